@@ -1,0 +1,423 @@
+//! Neighbour search: a uniform cell grid with a counting sort (default), a k-d tree (kiddo) and a
+//! brute-force oracle, all producing the same compact CSR neighbour list.
+//!
+//! A pair (i, j), i ≠ j, is listed when |x_i − x_j| < 2 max(h_i, h_j), the support of the
+//! symmetric pair kernel. The list for particle i is `indices[offsets[i]..offsets[i+1]]`, sorted
+//! in the grid's cell enumeration order (deterministic for any thread count). Every pass of a
+//! substep reuses the one list; only indices are stored (4 bytes a pair), distances are
+//! recomputed in each pass because that is cheaper than the memory traffic of storing them.
+//!
+//! Layout choice: the grid sorts particles by cell ([`CellGrid::build`] returns the permutation),
+//! the caller gathers its arrays in that order, so neighbours are close in memory. The rejected
+//! alternative, `Vec<Vec<u32>>` per particle, costs one allocation per particle per substep and
+//! was measured slower (DESIGN §2).
+
+use crate::periodic::Periodicity;
+use glam::Vec3A;
+use rayon::prelude::*;
+
+/// Particles per parallel work item; fixed so the output never depends on the thread count.
+pub const CHUNK: usize = 512;
+
+/// Compressed sparse row neighbour list.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct NeighborList {
+    /// `offsets[i]..offsets[i+1]` is particle i's range in `indices`; length N + 1.
+    pub offsets: Vec<u32>,
+    /// Neighbour indices, concatenated.
+    pub indices: Vec<u32>,
+}
+
+impl NeighborList {
+    /// Neighbours of particle `i`.
+    #[inline]
+    pub fn of(&self, i: usize) -> &[u32] {
+        &self.indices[self.offsets[i] as usize..self.offsets[i + 1] as usize]
+    }
+
+    /// Number of particles.
+    pub fn len(&self) -> usize {
+        self.offsets.len().saturating_sub(1)
+    }
+
+    /// True when the list covers no particles.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Total number of directed pairs.
+    pub fn pair_count(&self) -> usize {
+        self.indices.len()
+    }
+
+    /// Builds a list from per-chunk results (concatenated in chunk order).
+    fn from_chunks(n: usize, chunks: Vec<(Vec<u32>, Vec<u32>)>) -> Self {
+        let total: usize = chunks.iter().map(|c| c.1.len()).sum();
+        let mut offsets = Vec::with_capacity(n + 1);
+        let mut indices = Vec::with_capacity(total);
+        offsets.push(0u32);
+        for (counts, idx) in chunks {
+            for c in counts {
+                let last = *offsets.last().unwrap_or(&0);
+                offsets.push(last + c);
+            }
+            indices.extend_from_slice(&idx);
+        }
+        Self { offsets, indices }
+    }
+
+    /// The same list with each particle's neighbours sorted by index (for comparisons).
+    pub fn sorted(&self) -> Self {
+        let mut out = self.clone();
+        for i in 0..self.len() {
+            let (a, b) = (out.offsets[i] as usize, out.offsets[i + 1] as usize);
+            out.indices[a..b].sort_unstable();
+        }
+        out
+    }
+}
+
+#[inline]
+fn within(d: Vec3A, hi: f32, hj: f32, support_ratio: f32) -> bool {
+    let s = support_ratio * hi.max(hj);
+    d.length_squared() < s * s
+}
+
+/// Uniform grid of cubic-ish cells, particles sorted by cell.
+#[derive(Debug, Clone, Default)]
+pub struct CellGrid {
+    origin: Vec3A,
+    cell: Vec3A,
+    dims: [i64; 3],
+    /// `cell_start[c]..cell_start[c+1]` are the (sorted) particles in cell c.
+    cell_start: Vec<u32>,
+    periodic: [bool; 3],
+}
+
+/// Largest number of cells a grid may have per particle before cells are enlarged.
+const MAX_CELLS_PER_PARTICLE: i64 = 8;
+
+impl CellGrid {
+    /// Builds the grid over `pos` with cells no smaller than `min_cell` (m) and returns it with
+    /// the permutation `perm` such that `pos[perm[k]]` is the k-th particle in cell order
+    /// (stable counting sort). Along periodic axes the grid spans the periodic box exactly.
+    pub fn build(pos: &[Vec3A], min_cell: f32, periodic: &Periodicity) -> (Self, Vec<u32>) {
+        let n = pos.len();
+        let mut lo = Vec3A::splat(f32::MAX);
+        let mut hi = Vec3A::splat(f32::MIN);
+        for p in pos {
+            lo = lo.min(*p);
+            hi = hi.max(*p);
+        }
+        if n == 0 {
+            lo = Vec3A::ZERO;
+            hi = Vec3A::ZERO;
+        }
+        let mut cell_len = min_cell.max(1e-9);
+        let (mut origin, mut cell, mut dims);
+        loop {
+            origin = lo;
+            cell = Vec3A::splat(cell_len);
+            dims = [0i64; 3];
+            for a in 0..3 {
+                if periodic.active[a] {
+                    let len = periodic.length[a];
+                    let k = ((len / cell_len).floor() as i64).max(1);
+                    origin[a] = periodic.min[a];
+                    cell[a] = len / k as f32;
+                    dims[a] = k;
+                } else {
+                    dims[a] = (((hi[a] - lo[a]) / cell_len).floor() as i64 + 1).max(1);
+                }
+            }
+            let total = dims[0] * dims[1] * dims[2];
+            if total <= MAX_CELLS_PER_PARTICLE * (n as i64) + 1024 {
+                break;
+            }
+            cell_len *= 2.0;
+        }
+        let mut grid = Self {
+            origin,
+            cell,
+            dims,
+            cell_start: Vec::new(),
+            periodic: periodic.active,
+        };
+        let ncell = (dims[0] * dims[1] * dims[2]) as usize;
+        let keys: Vec<u32> = pos.iter().map(|p| grid.cell_index(*p) as u32).collect();
+        let mut start = vec![0u32; ncell + 1];
+        for &k in &keys {
+            start[k as usize + 1] += 1;
+        }
+        for c in 0..ncell {
+            start[c + 1] += start[c];
+        }
+        let mut fill = start.clone();
+        let mut perm = vec![0u32; n];
+        for (i, &k) in keys.iter().enumerate() {
+            perm[fill[k as usize] as usize] = i as u32;
+            fill[k as usize] += 1;
+        }
+        grid.cell_start = start;
+        (grid, perm)
+    }
+
+    #[inline]
+    fn coords(&self, p: Vec3A) -> [i64; 3] {
+        let mut c = [0i64; 3];
+        for a in 0..3 {
+            let mut v = ((p[a] - self.origin[a]) / self.cell[a]).floor() as i64;
+            if self.periodic[a] {
+                v = v.rem_euclid(self.dims[a]);
+            } else {
+                v = v.clamp(0, self.dims[a] - 1);
+            }
+            c[a] = v;
+        }
+        c
+    }
+
+    #[inline]
+    fn cell_index(&self, p: Vec3A) -> usize {
+        let c = self.coords(p);
+        ((c[2] * self.dims[1] + c[1]) * self.dims[0] + c[0]) as usize
+    }
+
+    /// The distinct neighbour cells (3×3×3 block, wrapped on periodic axes) of the cell of `p`.
+    fn neighbor_cells(&self, p: Vec3A, out: &mut Vec<usize>) {
+        out.clear();
+        let c = self.coords(p);
+        let mut ranges = [[0i64; 3]; 3];
+        let mut counts = [0usize; 3];
+        for a in 0..3 {
+            for d in -1..=1i64 {
+                let mut v = c[a] + d;
+                if self.periodic[a] {
+                    v = v.rem_euclid(self.dims[a]);
+                } else if v < 0 || v >= self.dims[a] {
+                    continue;
+                }
+                if !ranges[a][..counts[a]].contains(&v) {
+                    ranges[a][counts[a]] = v;
+                    counts[a] += 1;
+                }
+            }
+        }
+        for &z in &ranges[2][..counts[2]] {
+            for &y in &ranges[1][..counts[1]] {
+                for &x in &ranges[0][..counts[0]] {
+                    out.push(((z * self.dims[1] + y) * self.dims[0] + x) as usize);
+                }
+            }
+        }
+    }
+
+    /// Builds the CSR list over particles already sorted by this grid (`sorted_pos[k]` is
+    /// `pos[perm[k]]`), with per-particle smoothing lengths `h` in the same order.
+    pub fn neighbor_list(
+        &self,
+        sorted_pos: &[Vec3A],
+        h: &[f32],
+        support_ratio: f32,
+        periodic: &Periodicity,
+    ) -> NeighborList {
+        let n = sorted_pos.len();
+        let chunks: Vec<(Vec<u32>, Vec<u32>)> = (0..n.div_ceil(CHUNK))
+            .into_par_iter()
+            .map(|c| {
+                let lo = c * CHUNK;
+                let hi = (lo + CHUNK).min(n);
+                let mut counts = Vec::with_capacity(hi - lo);
+                let mut idx = Vec::with_capacity((hi - lo) * 64);
+                let mut cells = Vec::with_capacity(27);
+                for i in lo..hi {
+                    let before = idx.len();
+                    let pi = sorted_pos[i];
+                    self.neighbor_cells(pi, &mut cells);
+                    for &cell in &cells {
+                        let (a, b) = (self.cell_start[cell] as usize, self.cell_start[cell + 1] as usize);
+                        for j in a..b {
+                            if j != i && within(periodic.delta(pi, sorted_pos[j]), h[i], h[j], support_ratio) {
+                                idx.push(j as u32);
+                            }
+                        }
+                    }
+                    counts.push((idx.len() - before) as u32);
+                }
+                (counts, idx)
+            })
+            .collect();
+        NeighborList::from_chunks(n, chunks)
+    }
+
+    /// Calls `f(i, j)` for every listed pair without materialising a list: the bare cell-list
+    /// enumeration that is the floor a neighbour stage is measured against (DESIGN §2).
+    /// Returns the number of pairs found, summed over fixed chunks.
+    pub fn for_each_pair_count(
+        &self,
+        sorted_pos: &[Vec3A],
+        h: &[f32],
+        support_ratio: f32,
+        periodic: &Periodicity,
+    ) -> u64 {
+        let n = sorted_pos.len();
+        (0..n.div_ceil(CHUNK))
+            .into_par_iter()
+            .map(|c| {
+                let lo = c * CHUNK;
+                let hi = (lo + CHUNK).min(n);
+                let mut cells = Vec::with_capacity(27);
+                let mut count = 0u64;
+                for i in lo..hi {
+                    let pi = sorted_pos[i];
+                    self.neighbor_cells(pi, &mut cells);
+                    for &cell in &cells {
+                        let (a, b) = (self.cell_start[cell] as usize, self.cell_start[cell + 1] as usize);
+                        for j in a..b {
+                            if j != i && within(periodic.delta(pi, sorted_pos[j]), h[i], h[j], support_ratio) {
+                                count += 1;
+                            }
+                        }
+                    }
+                }
+                count
+            })
+            .collect::<Vec<u64>>()
+            .iter()
+            .sum()
+    }
+}
+
+/// Brute-force O(N²) neighbour list: the oracle the fast searches are tested against.
+pub fn brute_force(pos: &[Vec3A], h: &[f32], support_ratio: f32, periodic: &Periodicity) -> NeighborList {
+    let n = pos.len();
+    let chunks: Vec<(Vec<u32>, Vec<u32>)> = (0..n.div_ceil(CHUNK))
+        .into_par_iter()
+        .map(|c| {
+            let lo = c * CHUNK;
+            let hi = (lo + CHUNK).min(n);
+            let mut counts = Vec::new();
+            let mut idx = Vec::new();
+            for i in lo..hi {
+                let before = idx.len();
+                for j in 0..n {
+                    if j != i && within(periodic.delta(pos[i], pos[j]), h[i], h[j], support_ratio) {
+                        idx.push(j as u32);
+                    }
+                }
+                counts.push((idx.len() - before) as u32);
+            }
+            (counts, idx)
+        })
+        .collect();
+    NeighborList::from_chunks(n, chunks)
+}
+
+/// Neighbour list from a k-d tree (kiddo). Not periodic: callers use the grid for periodic
+/// domains. Neighbours of each particle are sorted by index.
+pub fn kd_tree(pos: &[Vec3A], h: &[f32], support_ratio: f32) -> NeighborList {
+    use kiddo::{KdTree, SquaredEuclidean};
+    let n = pos.len();
+    let mut tree: KdTree<f32, 3> = KdTree::with_capacity(n.max(1));
+    for (i, p) in pos.iter().enumerate() {
+        tree.add(&[p.x, p.y, p.z], i as u64);
+    }
+    let h_max = h.iter().copied().fold(0.0f32, f32::max);
+    let chunks: Vec<(Vec<u32>, Vec<u32>)> = (0..n.div_ceil(CHUNK))
+        .into_par_iter()
+        .map(|c| {
+            let lo = c * CHUNK;
+            let hi = (lo + CHUNK).min(n);
+            let mut counts = Vec::new();
+            let mut idx = Vec::new();
+            for i in lo..hi {
+                let r = support_ratio * h[i].max(h_max);
+                let p = pos[i];
+                let found = tree.within_unsorted::<SquaredEuclidean>(&[p.x, p.y, p.z], r * r);
+                let before = idx.len();
+                for nb in found {
+                    let j = nb.item as usize;
+                    if j != i && within(pos[i] - pos[j], h[i], h[j], support_ratio) {
+                        idx.push(j as u32);
+                    }
+                }
+                idx[before..].sort_unstable();
+                counts.push((idx.len() - before) as u32);
+            }
+            (counts, idx)
+        })
+        .collect();
+    NeighborList::from_chunks(n, chunks)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::SplitMix64;
+
+    fn cloud(n: usize, seed: u64, extent: f32) -> Vec<Vec3A> {
+        let mut r = SplitMix64::new(seed);
+        (0..n)
+            .map(|_| Vec3A::new(r.next_f32() * extent, r.next_f32() * extent, r.next_f32() * extent))
+            .collect()
+    }
+
+    fn grid_list(pos: &[Vec3A], h: &[f32], per: &Periodicity) -> NeighborList {
+        let hmax = h.iter().copied().fold(0.0, f32::max);
+        let (grid, perm) = CellGrid::build(pos, 2.0 * hmax, per);
+        let sp: Vec<Vec3A> = perm.iter().map(|&k| pos[k as usize]).collect();
+        let sh: Vec<f32> = perm.iter().map(|&k| h[k as usize]).collect();
+        let list = grid.neighbor_list(&sp, &sh, 2.0, per);
+        // Map back to original indices so lists are comparable.
+        let mut inv = vec![0u32; pos.len()];
+        for (k, &p) in perm.iter().enumerate() {
+            inv[p as usize] = k as u32;
+        }
+        let mut offsets = vec![0u32];
+        let mut indices = Vec::new();
+        for i in 0..pos.len() {
+            let mut nb: Vec<u32> = list.of(inv[i] as usize).iter().map(|&k| perm[k as usize]).collect();
+            nb.sort_unstable();
+            indices.extend(nb);
+            offsets.push(indices.len() as u32);
+        }
+        NeighborList { offsets, indices }
+    }
+
+    #[test]
+    fn grid_and_kdtree_equal_brute_force_with_mixed_h() {
+        let pos = cloud(3000, 7, 1.0);
+        let mut r = SplitMix64::new(99);
+        let h: Vec<f32> = (0..pos.len()).map(|_| 0.04 + 0.05 * r.next_f32()).collect();
+        let none = Periodicity::none();
+        let brute = brute_force(&pos, &h, 2.0, &none).sorted();
+        assert!(brute.pair_count() > 10 * pos.len(), "test needs real neighbourhoods");
+        assert_eq!(grid_list(&pos, &h, &none), brute);
+        assert_eq!(kd_tree(&pos, &h, 2.0).sorted(), brute);
+    }
+
+    #[test]
+    fn periodic_grid_equals_periodic_brute_force_on_thin_slab() {
+        // Slab only two supports thick in z: neighbour cells wrap onto each other.
+        let mut pos = cloud(2000, 3, 1.0);
+        for p in &mut pos {
+            p.z *= 0.1;
+        }
+        let h = vec![0.025f32; pos.len()];
+        let per = Periodicity::new([true, false, true], Vec3A::ZERO, Vec3A::new(1.0, 1.0, 0.1));
+        let brute = brute_force(&pos, &h, 2.0, &per).sorted();
+        assert_eq!(grid_list(&pos, &h, &per), brute);
+    }
+
+    #[test]
+    fn list_is_identical_for_one_and_two_threads() {
+        let pos = cloud(5000, 11, 1.0);
+        let h = vec![0.03f32; pos.len()];
+        let none = Periodicity::none();
+        let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+        let two = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
+        let a = one.install(|| grid_list(&pos, &h, &none));
+        let b = two.install(|| grid_list(&pos, &h, &none));
+        assert_eq!(a, b);
+    }
+}

@@ -1,0 +1,5 @@
+//! Files in and out of porous-sph: RON scene schema with validation and located errors,
+//! particle export (PLY, VTK), metrics lines and PNG previews.
+
+pub mod output;
+pub mod scene;

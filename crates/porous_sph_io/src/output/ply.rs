@@ -1,0 +1,314 @@
+//! Binary little-endian PLY particle frames.
+//!
+//! Layout (one `vertex` element, no faces), read by ParaView, Blender (as a point cloud with
+//! attributes) and Houdini:
+//!
+//! ```text
+//! ply
+//! format binary_little_endian 1.0
+//! comment porous-sph particle frame; kind: 0 fluid 1 boundary 2 porous 3 elastic 4 cloth 5 rigid
+//! comment id holds the low 32 bits of the particle id
+//! element vertex N
+//! property float x
+//! property float y
+//! property float z
+//! property float vx
+//! property float vy
+//! property float vz
+//! property uchar kind
+//! property float saturation
+//! property float wetness
+//! property double mass
+//! property uint id
+//! end_header
+//! ```
+//!
+//! followed by N packed records of [`PLY_RECORD_BYTES`] bytes. PLY has no 64-bit integer type,
+//! so `id` keeps the low 32 bits of the 64-bit particle id (ids at or above 2³² wrap).
+
+use std::fs::File;
+use std::io::{BufRead, BufReader, BufWriter, Read, Write};
+use std::path::Path;
+
+use super::{FrameView, OutputError, OwnedFrame};
+
+/// Bytes per particle record: 6 × f32, u8, 2 × f32, f64, u32.
+pub const PLY_RECORD_BYTES: usize = 6 * 4 + 1 + 2 * 4 + 8 + 4;
+
+/// Buffer size of the writer (the only allocation per file).
+const BUFFER_BYTES: usize = 1 << 16;
+
+/// The property lines after `element vertex N`, in record order.
+const PROPERTIES: [&str; 11] = [
+    "property float x",
+    "property float y",
+    "property float z",
+    "property float vx",
+    "property float vy",
+    "property float vz",
+    "property uchar kind",
+    "property float saturation",
+    "property float wetness",
+    "property double mass",
+    "property uint id",
+];
+
+const COMMENTS: [&str; 2] = [
+    "comment porous-sph particle frame; kind: 0 fluid 1 boundary 2 porous 3 elastic 4 cloth 5 rigid",
+    "comment id holds the low 32 bits of the particle id",
+];
+
+/// Writes `frame` to `path` as a binary little-endian PLY point cloud (layout in the module doc),
+/// replacing an existing file.
+///
+/// # Errors
+/// [`OutputError::LengthMismatch`] when the frame's slices differ in length,
+/// [`OutputError::Io`] when the file cannot be created or written.
+pub fn write_ply(path: &Path, frame: &FrameView) -> Result<(), OutputError> {
+    frame.validate()?;
+    let file = File::create(path).map_err(|e| OutputError::io(path, e))?;
+    let mut out = BufWriter::with_capacity(BUFFER_BYTES, file);
+    write_body(&mut out, frame)
+        .and_then(|()| out.flush())
+        .map_err(|e| OutputError::io(path, e))
+}
+
+fn write_body(out: &mut impl Write, frame: &FrameView) -> std::io::Result<()> {
+    writeln!(out, "ply")?;
+    writeln!(out, "format binary_little_endian 1.0")?;
+    for comment in COMMENTS {
+        writeln!(out, "{comment}")?;
+    }
+    writeln!(out, "element vertex {}", frame.len())?;
+    for property in PROPERTIES {
+        writeln!(out, "{property}")?;
+    }
+    writeln!(out, "end_header")?;
+
+    let mut record = [0u8; PLY_RECORD_BYTES];
+    for i in 0..frame.len() {
+        let mut at = 0;
+        let mut put = |bytes: &[u8]| {
+            record[at..at + bytes.len()].copy_from_slice(bytes);
+            at += bytes.len();
+        };
+        for c in frame.positions[i] {
+            put(&c.to_le_bytes());
+        }
+        for c in frame.velocities[i] {
+            put(&c.to_le_bytes());
+        }
+        put(&[frame.kinds[i]]);
+        put(&frame.saturation[i].to_le_bytes());
+        put(&frame.wetness[i].to_le_bytes());
+        put(&frame.mass[i].to_le_bytes());
+        // PLY has no 64-bit integers: keep the low 32 bits (documented).
+        put(&(frame.ids[i] as u32).to_le_bytes());
+        debug_assert_eq!(at, PLY_RECORD_BYTES);
+        out.write_all(&record)?;
+    }
+    Ok(())
+}
+
+/// Reads a PLY file with exactly the layout [`write_ply`] writes (same properties in the same
+/// order, binary little endian; comment lines are ignored). Ids come back as the stored 32 bits.
+///
+/// This is a reader for tests and tools of this crate, not a general PLY reader.
+///
+/// # Errors
+/// [`OutputError::Io`] when the file cannot be read or is truncated, [`OutputError::Format`] when
+/// the header differs from the written layout.
+pub fn read_ply(path: &Path) -> Result<OwnedFrame, OutputError> {
+    let file = File::open(path).map_err(|e| OutputError::io(path, e))?;
+    let mut input = BufReader::with_capacity(BUFFER_BYTES, file);
+
+    let mut header = HeaderReader {
+        input: &mut input,
+        path,
+        line: String::new(),
+    };
+    header.expect("ply")?;
+    header.expect("format binary_little_endian 1.0")?;
+    let element = header.next_line()?;
+    let n: usize = element
+        .strip_prefix("element vertex ")
+        .and_then(|count| count.trim().parse().ok())
+        .ok_or_else(|| {
+            OutputError::format(
+                path,
+                format!("expected `element vertex N`, found `{element}`"),
+            )
+        })?;
+    for property in PROPERTIES {
+        header.expect(property)?;
+    }
+    header.expect("end_header")?;
+
+    let mut frame = OwnedFrame::with_capacity(n);
+    let mut record = [0u8; PLY_RECORD_BYTES];
+    for _ in 0..n {
+        input
+            .read_exact(&mut record)
+            .map_err(|e| OutputError::io(path, e))?;
+        let mut at = 0;
+        let mut take = |len: usize| {
+            let bytes = &record[at..at + len];
+            at += len;
+            bytes
+        };
+        let mut f32_at = || f32::from_le_bytes(take(4).try_into().expect("4 bytes"));
+        let position = [f32_at(), f32_at(), f32_at()];
+        let velocity = [f32_at(), f32_at(), f32_at()];
+        frame.positions.push(position);
+        frame.velocities.push(velocity);
+        frame.kinds.push(take(1)[0]);
+        frame
+            .saturation
+            .push(f32::from_le_bytes(take(4).try_into().expect("4 bytes")));
+        frame
+            .wetness
+            .push(f32::from_le_bytes(take(4).try_into().expect("4 bytes")));
+        frame
+            .mass
+            .push(f64::from_le_bytes(take(8).try_into().expect("8 bytes")));
+        frame.ids.push(u64::from(u32::from_le_bytes(
+            take(4).try_into().expect("4 bytes"),
+        )));
+    }
+    let mut rest = [0u8; 1];
+    let trailing = input
+        .read(&mut rest)
+        .map_err(|e| OutputError::io(path, e))?;
+    if trailing != 0 {
+        return Err(OutputError::format(path, "bytes after the last vertex"));
+    }
+    Ok(frame)
+}
+
+/// Reads PLY header lines, skipping `comment` and `obj_info` lines.
+struct HeaderReader<'a, R> {
+    input: &'a mut R,
+    path: &'a Path,
+    line: String,
+}
+
+impl<R: BufRead> HeaderReader<'_, R> {
+    fn next_line(&mut self) -> Result<String, OutputError> {
+        loop {
+            self.line.clear();
+            let n = self
+                .input
+                .read_line(&mut self.line)
+                .map_err(|e| OutputError::io(self.path, e))?;
+            if n == 0 {
+                return Err(OutputError::format(
+                    self.path,
+                    "header ends before end_header",
+                ));
+            }
+            let trimmed = self.line.trim_end_matches(['\n', '\r']);
+            if !trimmed.starts_with("comment") && !trimmed.starts_with("obj_info") {
+                return Ok(trimmed.to_owned());
+            }
+        }
+    }
+
+    fn expect(&mut self, want: &str) -> Result<(), OutputError> {
+        let got = self.next_line()?;
+        if got == want {
+            Ok(())
+        } else {
+            Err(OutputError::format(
+                self.path,
+                format!("expected header line `{want}`, found `{got}`"),
+            ))
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::output::test_util::sample_frame;
+
+    #[test]
+    fn ply_round_trip_is_bit_exact() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("frame_00000.ply");
+        let mut frame = sample_frame(257);
+        // Awkward values survive bit for bit.
+        frame.positions[3] = [-0.0, f32::MIN_POSITIVE, f32::MAX];
+        frame.velocities[4] = [f32::NAN, f32::INFINITY, -1.0e-38];
+        frame.mass[5] = f64::EPSILON;
+        write_ply(&path, &frame.view()).unwrap();
+
+        let bytes = std::fs::metadata(&path).unwrap().len() as usize;
+        let header = std::fs::read(&path).unwrap();
+        let header_len = header
+            .windows(b"end_header\n".len())
+            .position(|w| w == b"end_header\n")
+            .unwrap()
+            + b"end_header\n".len();
+        assert_eq!(bytes, header_len + frame.ids.len() * PLY_RECORD_BYTES);
+
+        let back = read_ply(&path).unwrap();
+        let bits3 = |v: &[[f32; 3]]| -> Vec<[u32; 3]> {
+            v.iter()
+                .map(|p| [p[0].to_bits(), p[1].to_bits(), p[2].to_bits()])
+                .collect()
+        };
+        let bits = |v: &[f32]| -> Vec<u32> { v.iter().map(|x| x.to_bits()).collect() };
+        assert_eq!(bits3(&back.positions), bits3(&frame.positions));
+        assert_eq!(bits3(&back.velocities), bits3(&frame.velocities));
+        assert_eq!(back.kinds, frame.kinds);
+        assert_eq!(bits(&back.saturation), bits(&frame.saturation));
+        assert_eq!(bits(&back.wetness), bits(&frame.wetness));
+        let mass_bits = |v: &[f64]| -> Vec<u64> { v.iter().map(|x| x.to_bits()).collect() };
+        assert_eq!(mass_bits(&back.mass), mass_bits(&frame.mass));
+        assert_eq!(back.ids, frame.ids);
+    }
+
+    #[test]
+    fn ply_ids_keep_low_32_bits() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("ids.ply");
+        let mut frame = sample_frame(2);
+        frame.ids = vec![(1u64 << 32) + 5, u64::MAX];
+        write_ply(&path, &frame.view()).unwrap();
+        assert_eq!(read_ply(&path).unwrap().ids, vec![5, u64::from(u32::MAX)]);
+    }
+
+    #[test]
+    fn ply_empty_frame_round_trips() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("empty.ply");
+        let frame = OwnedFrame::default();
+        write_ply(&path, &frame.view()).unwrap();
+        assert_eq!(read_ply(&path).unwrap(), frame);
+    }
+
+    #[test]
+    fn ply_rejects_mismatched_lengths_and_truncation() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("bad.ply");
+        let mut frame = sample_frame(4);
+        frame.mass.pop();
+        let err = write_ply(&path, &frame.view()).unwrap_err();
+        assert!(matches!(
+            err,
+            OutputError::LengthMismatch {
+                field: "mass",
+                expected: 4,
+                found: 3
+            }
+        ));
+
+        let frame = sample_frame(4);
+        write_ply(&path, &frame.view()).unwrap();
+        let bytes = std::fs::read(&path).unwrap();
+        std::fs::write(&path, &bytes[..bytes.len() - 1]).unwrap();
+        let err = read_ply(&path).unwrap_err();
+        assert!(matches!(err, OutputError::Io { .. }), "{err}");
+        assert!(err.to_string().contains("bad.ply"), "{err}");
+    }
+}
