@@ -5,12 +5,16 @@
 //! Everything here works on slices of packed per-particle arrays so it can be tested and
 //! benchmarked alone; the ECS crate gathers components into these arrays and scatters back.
 
+pub mod fluid;
+pub mod integrate;
 pub mod kernel;
 pub mod neighbors;
 pub mod periodic;
 pub mod phase;
 pub mod reduce;
 pub mod rng;
+pub mod sampling;
+pub mod state;
 
 pub use glam::Vec3A;
 pub use kernel::{Kernel, KernelKind};

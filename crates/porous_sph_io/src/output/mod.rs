@@ -25,7 +25,10 @@ mod vtk;
 
 pub use metrics::{read_metrics, BodyMetrics, FrameMetrics, MetricsWriter};
 pub use ply::{read_ply, write_ply, PLY_RECORD_BYTES};
-pub use preview::{render_preview, write_png, PreviewColor, PreviewSettings, View};
+pub use preview::{
+    render_preview, saturation_ramp, viridis, write_png, PreviewColor, PreviewSettings, View,
+    PREVIEW_BACKGROUND,
+};
 pub use vtk::write_vtk;
 
 /// Name of the metrics file inside the output directory.

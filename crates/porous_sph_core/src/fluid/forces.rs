@@ -1,0 +1,82 @@
+//! Accelerations of fluid particles: pressure, viscosity, cohesion and gravity.
+
+use super::{FluidParams, R2_SOFTENING};
+use crate::kernel::Kernel;
+use crate::neighbors::NeighborList;
+use crate::periodic::Periodicity;
+use crate::state::ParticleArrays;
+use glam::Vec3A;
+use rayon::prelude::*;
+
+/// Computes `acc` of every fluid particle (solids get zero):
+/// - pressure, symmetric form a_i −= Σ_j m_j (p_i/ρ_i² + p_j/ρ_j²) ∇_iW_ij (momentum-conserving),
+///   walls with m_b = ρ0 V_b and their extrapolated pressure ([AIS12], [AHA12]);
+/// - Monaghan artificial viscosity Π_ij = −α c̄ h̄ (v_ij·x_ij)/(ρ̄ (r² + 0.01 h̄²)) for
+///   approaching pairs [Mon92];
+/// - Morris laminar viscosity a_i += Σ_j m_j ν (1/ρ_i + 1/ρ_j) (x_ij·∇_iW_ij)/(r² + 0.01 h̄²) v_ij
+///   [MFZ97] Eq. 8, against walls with the ghost velocity when `no_slip`;
+/// - cohesion a_i −= κ Σ_j V_j x_ij W_ij [BT07] Eq. 13 (with V_j = m_j/ρ_j);
+/// - gravity.
+pub fn fluid_accelerations(p: &mut ParticleArrays, nl: &NeighborList, kernel: Kernel, per: &Periodicity, fp: &FluidParams) {
+    let (pos, vel, h, phase, mass, rho, pres, vol, wall_vel) =
+        (&p.pos, &p.vel, &p.h, &p.phase, &p.mass, &p.density, &p.pressure, &p.volume, &p.wall_vel);
+    let rho0 = fp.rest_density;
+    let c = fp.sound_speed;
+    let alpha = fp.artificial_viscosity;
+    let alpha_b = fp.boundary_friction;
+    let nu = fp.kinematic_viscosity;
+    let kappa = fp.cohesion;
+    let rho0_wall_inv2 = 1.0 / (rho0 * rho0);
+    p.acc.par_iter_mut().enumerate().for_each(|(i, acc)| {
+        if phase[i].is_solid() {
+            *acc = Vec3A::ZERO;
+            return;
+        }
+        let (xi, vi, hi, rhoi) = (pos[i], vel[i], h[i], rho[i]);
+        let pi_r = pres[i] / (rhoi * rhoi);
+        let mut a = Vec3A::ZERO;
+        for &j in nl.of(i) {
+            let j = j as usize;
+            let d = per.delta(xi, pos[j]);
+            let r2 = d.length_squared();
+            let r = r2.sqrt();
+            let hj = h[j];
+            let grad = kernel.grad_sym(d, r, hi, hj);
+            let hbar = 0.5 * (hi + hj);
+            let soft = r2 + R2_SOFTENING * hbar * hbar;
+            if phase[j].is_solid() {
+                let mb = rho0 * vol[j];
+                a -= grad * (mb * (pi_r + pres[j] * rho0_wall_inv2));
+                let vib = vi - vel[j];
+                let vr = vib.dot(d);
+                if alpha_b > 0.0 && vr < 0.0 {
+                    let mu = hbar * vr / soft;
+                    let pi_ij = -alpha_b * c * mu / (0.5 * (rhoi + rho0));
+                    a -= grad * (mb * pi_ij);
+                }
+                if fp.no_slip && nu > 0.0 {
+                    let vg = vi - wall_vel[j];
+                    a += vg * (mb * nu * (1.0 / rhoi + 1.0 / rho0) * d.dot(grad) / soft);
+                }
+            } else {
+                let mj = mass[j] as f32;
+                let rhoj = rho[j];
+                a -= grad * (mj * (pi_r + pres[j] / (rhoj * rhoj)));
+                let vij = vi - vel[j];
+                let vr = vij.dot(d);
+                if alpha > 0.0 && vr < 0.0 {
+                    let mu = hbar * vr / soft;
+                    let pi_ij = -alpha * c * mu / (0.5 * (rhoi + rhoj));
+                    a -= grad * (mj * pi_ij);
+                }
+                if nu > 0.0 {
+                    a += vij * (mj * nu * (1.0 / rhoi + 1.0 / rhoj) * d.dot(grad) / soft);
+                }
+                if kappa > 0.0 {
+                    a -= d * (kappa * mj / rhoj * kernel.w_sym(r, hi, hj));
+                }
+            }
+        }
+        *acc = a + fp.gravity;
+    });
+}

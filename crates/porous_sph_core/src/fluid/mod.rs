@@ -1,0 +1,61 @@
+//! Weakly compressible SPH (WCSPH) for the free liquid and its walls.
+//!
+//! Citation keys: [BT07] Becker & Teschner 2007 (Tait EOS, cohesion); [Mon92]/[Mon05] Monaghan
+//! (artificial viscosity); [MFZ97] Morris, Fox & Zhu 1997 (laminar viscosity); [AIS12] Akinci et
+//! al. 2012 (boundary particle volumes); [AHA12] Adami, Hu & Adams 2012 (wall pressure and
+//! velocity extrapolation).
+
+pub mod boundary;
+pub mod density;
+pub mod eos;
+pub mod forces;
+
+use glam::Vec3A;
+use serde::{Deserialize, Serialize};
+
+pub use eos::Eos;
+
+/// Parameters of the liquid and its interaction with walls.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct FluidParams {
+    /// Rest density ρ0 (kg/m³). Default 1000, range [1, 1e5].
+    pub rest_density: f32,
+    /// Numerical speed of sound c (m/s); default 20; at least 10× the largest expected speed.
+    pub sound_speed: f32,
+    /// Equation of state.
+    pub eos: Eos,
+    /// Monaghan artificial viscosity α (dimensionless). Default 0.02, range [0, 1].
+    pub artificial_viscosity: f32,
+    /// Kinematic viscosity ν for the Morris laminar term (m²/s). Default 0, range [0, 10].
+    pub kinematic_viscosity: f32,
+    /// Becker–Teschner cohesion coefficient κ (1/s²), a_i = −κ Σ_j V_j x_ij W_ij. Default 0.
+    pub cohesion: f32,
+    /// Artificial viscosity α against walls (dimensionless). Default 0.
+    pub boundary_friction: f32,
+    /// No-slip walls: the laminar term acts against walls with the extrapolated wall velocity.
+    pub no_slip: bool,
+    /// Clamp negative pressures to zero (free-surface flows; avoids tensile clumping).
+    pub clamp_negative_pressure: bool,
+    /// Gravity (m/s²).
+    pub gravity: Vec3A,
+}
+
+impl Default for FluidParams {
+    fn default() -> Self {
+        Self {
+            rest_density: 1000.0,
+            sound_speed: 20.0,
+            eos: Eos::Tait { gamma: 7.0 },
+            artificial_viscosity: 0.02,
+            kinematic_viscosity: 0.0,
+            cohesion: 0.0,
+            boundary_friction: 0.0,
+            no_slip: false,
+            clamp_negative_pressure: true,
+            gravity: Vec3A::new(0.0, 0.0, -9.81),
+        }
+    }
+}
+
+/// Softening of 1/r² terms, as a fraction of h² (the classic 0.01 h² of [Mon92]).
+pub const R2_SOFTENING: f32 = 0.01;

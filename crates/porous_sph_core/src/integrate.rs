@@ -1,0 +1,93 @@
+//! Time integration and time-step control.
+
+use crate::fluid::FluidParams;
+use crate::periodic::Periodicity;
+use crate::phase::Phase;
+use crate::reduce;
+use crate::state::ParticleArrays;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+/// Symplectic Euler (kick then drift): v ← v + Δt a, x ← x + Δt v for fluid particles; solids
+/// move with their prescribed velocity. It is the variable-step form of leap-frog ([LAD08] §2:
+/// "when using variable time steps we revert to a first order" scheme), symplectic for fixed Δt.
+/// Positions are wrapped on periodic axes.
+pub fn symplectic_euler(p: &mut ParticleArrays, dt: f32, per: &Periodicity) {
+    let (phase, acc) = (&p.phase, &p.acc);
+    p.vel
+        .par_iter_mut()
+        .zip(p.pos.par_iter_mut())
+        .enumerate()
+        .for_each(|(i, (v, x))| {
+            if phase[i] == Phase::Fluid {
+                *v += acc[i] * dt;
+            }
+            if phase[i] == Phase::Fluid || *v != glam::Vec3A::ZERO {
+                *x = per.wrap(*x + *v * dt);
+            }
+        });
+}
+
+/// Time-step controls (all dimensionless factors).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct TimestepParams {
+    /// CFL factor λ in Δt ≤ λ h_min / (c + |v|max). Default 0.4, range (0, 1].
+    pub cfl: f32,
+    /// Force factor in Δt ≤ f √(h_min / |a|max) (Monaghan 1992). Default 0.25.
+    pub force_factor: f32,
+    /// Viscous factor in Δt ≤ f h_min² / ν (Morris et al. 1997). Default 0.125.
+    pub viscous_factor: f32,
+    /// Upper bound (s). Default 1e-3.
+    pub max_dt: f32,
+}
+
+impl Default for TimestepParams {
+    fn default() -> Self {
+        Self {
+            cfl: 0.4,
+            force_factor: 0.25,
+            viscous_factor: 0.125,
+            max_dt: 1e-3,
+        }
+    }
+}
+
+/// Figures behind a time-step choice.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct TimestepInfo {
+    /// Chosen Δt (s).
+    pub dt: f32,
+    /// Largest fluid speed (m/s).
+    pub max_speed: f32,
+    /// Largest fluid acceleration (m/s²).
+    pub max_acc: f32,
+}
+
+/// Chooses Δt from the CFL condition on the smallest fluid h, the force bound and the viscous
+/// bound. The porous diffusion never enters: it has its own multi-rate step (DESIGN §2).
+pub fn choose_dt(p: &ParticleArrays, fp: &FluidParams, tp: &TimestepParams) -> TimestepInfo {
+    let n = p.len();
+    let is_fluid = |i: usize| p.phase[i] == Phase::Fluid;
+    let vmax = reduce::max_f32(n, 0.0, |i| if is_fluid(i) { p.vel[i].length() } else { 0.0 });
+    let amax = reduce::max_f32(n, 0.0, |i| if is_fluid(i) { p.acc[i].length() } else { 0.0 });
+    let Some(hmin) = p.min_fluid_h() else {
+        return TimestepInfo {
+            dt: tp.max_dt,
+            max_speed: 0.0,
+            max_acc: 0.0,
+        };
+    };
+    let mut dt = tp.max_dt;
+    dt = dt.min(tp.cfl * hmin / (fp.sound_speed + vmax));
+    if amax > 0.0 {
+        dt = dt.min(tp.force_factor * (hmin / amax).sqrt());
+    }
+    if fp.kinematic_viscosity > 0.0 {
+        dt = dt.min(tp.viscous_factor * hmin * hmin / fp.kinematic_viscosity);
+    }
+    TimestepInfo {
+        dt,
+        max_speed: vmax,
+        max_acc: amax,
+    }
+}
