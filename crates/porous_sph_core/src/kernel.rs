@@ -112,6 +112,24 @@ impl Kernel {
         xij * (self.dw_dr(r, h) / r)
     }
 
+    /// Σ_k W(|k| dx, h) over the points k of an infinite cubic lattice of spacing `dx` (1/m³),
+    /// self included. A lattice of particles of mass m has summation density m·Σ, so the
+    /// particle mass that makes a lattice exactly ρ0 is ρ0 / Σ (not ρ0 dx³: at h = 1.2 dx the
+    /// two differ by about 1 %, which the Tait EOS turns into a pressure of ~0.07 ρ0 c²).
+    pub fn lattice_sum(&self, h: f32, dx: f32) -> f32 {
+        let n = (SUPPORT_RATIO * h / dx).ceil() as i32;
+        let mut sum = 0.0f64;
+        for i in -n..=n {
+            for j in -n..=n {
+                for k in -n..=n {
+                    let r = dx * ((i * i + j * j + k * k) as f32).sqrt();
+                    sum += self.w(r, h) as f64;
+                }
+            }
+        }
+        sum as f32
+    }
+
     /// Symmetric W_ij = ½(W(r,h_i) + W(r,h_j)).
     #[inline]
     pub fn w_sym(&self, r: f32, hi: f32, hj: f32) -> f32 {
@@ -186,6 +204,15 @@ mod tests {
                 let i = integrate(|p| k.w(p.length(), h) as f64, h, 80);
                 assert!((i - 1.0).abs() < 1e-3, "{kind:?} h={h}: ∫W dV = {i}");
             }
+        }
+    }
+
+    #[test]
+    fn lattice_sum_is_within_3_percent_of_one_over_dx3() {
+        for kind in [KernelKind::CubicSpline, KernelKind::WendlandC2] {
+            let k = Kernel::new(kind);
+            let s = k.lattice_sum(1.2 * 0.01, 0.01) * 1e-6;
+            assert!((s - 1.0).abs() < 0.03, "{kind:?}: Σ W dx³ = {s}");
         }
     }
 

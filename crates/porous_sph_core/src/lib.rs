@@ -11,6 +11,7 @@ pub mod kernel;
 pub mod neighbors;
 pub mod periodic;
 pub mod phase;
+pub mod porous;
 pub mod reduce;
 pub mod rng;
 pub mod sampling;

@@ -1,1 +1,20 @@
-//! placeholder
+//! The ECS layer of porous-sph: particles and bodies as entities, the one-substep
+//! [`SphSchedule`] with its ordered public stage sets [`SphStepSystems`], and
+//! [`PorousSphPlugin`] for `bevy_app` hosts ([`install`] for bare `World`s).
+//!
+//! Data path of a substep: `Gather` copies components into packed, cell-sorted arrays
+//! ([`SphState`]); the stages run `porous_sph_core` kernels over them with rayon; `Scatter`
+//! writes back; `Topology` applies spawns and despawns as commands.
+
+pub mod components;
+pub mod plugin;
+pub mod porous_stage;
+pub mod resources;
+pub mod schedule;
+pub mod spawn;
+pub mod stages;
+
+pub use components::*;
+pub use plugin::PorousSphPlugin;
+pub use resources::*;
+pub use schedule::{advance, build_schedule, install, install_with, step, SphSchedule, SphStepSystems, SphSystems};

@@ -6,10 +6,14 @@ use crate::periodic::Periodicity;
 use crate::state::ParticleArrays;
 use rayon::prelude::*;
 
-/// Solid particle volumes V_b = 1 / Σ_k W_bk over solid neighbours k including b itself
-/// [AIS12] Eq. 4; a wall sampled more densely gets smaller volumes, so its contribution to the
-/// fluid's density does not depend on how it was sampled. Fluid entries are left unchanged.
-pub fn solid_volumes(p: &mut ParticleArrays, nl: &NeighborList, kernel: Kernel, per: &Periodicity) {
+/// Solid particle volumes V_b = min(1 / Σ_k W_bk, V_lattice) over solid neighbours k including
+/// b itself [AIS12] Eq. 4. A wall sampled more densely than the lattice gets smaller volumes,
+/// so its contribution to the fluid's density does not depend on how it was sampled. The cap
+/// `max_volume` (the lattice volume 1/Σ_lattice W) matters for walls several layers thick:
+/// their surface layer sees only a half space of wall neighbours, and the plain [AIS12] volume
+/// would be ~1.6× too large there, which measured a 4 % density excess in the fluid next to it.
+/// Fluid entries are left unchanged.
+pub fn solid_volumes(p: &mut ParticleArrays, nl: &NeighborList, kernel: Kernel, per: &Periodicity, max_volume: f32) {
     let (pos, h, phase) = (&p.pos, &p.h, &p.phase);
     p.volume.par_iter_mut().enumerate().for_each(|(i, v)| {
         if !phase[i].is_solid() {
@@ -23,7 +27,7 @@ pub fn solid_volumes(p: &mut ParticleArrays, nl: &NeighborList, kernel: Kernel, 
                 sum += kernel.w_sym(d.length(), h[i], h[j]);
             }
         }
-        *v = 1.0 / sum;
+        *v = (1.0 / sum).min(max_volume);
     });
 }
 

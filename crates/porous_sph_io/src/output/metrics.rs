@@ -6,9 +6,10 @@
 //! NaN figures), and [`MetricsWriter::write`] refuses a line with a non-finite value with
 //! [`OutputError::NonFinite`] naming the field.
 //!
-//! Floats are printed with the shortest representation that reads back to the same `f64`;
-//! serde_json's default parser reads them back exactly in all but rare cases (off by at most one
-//! unit in the last place).
+//! Floats are printed with the shortest representation that reads back to the same `f64`, but
+//! serde_json's default (fast) parser reads arbitrary values back only to within a few units in
+//! the last place (measured here: 15 % of random values off, by at most 2 ULP); simple decimal
+//! values come back exactly. serde_json's `float_roundtrip` feature makes every value exact.
 
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -207,9 +208,7 @@ impl MetricsWriter {
     /// # Errors
     /// [`OutputError::Io`] when writing fails.
     pub fn flush(&mut self) -> Result<(), OutputError> {
-        self.out
-            .flush()
-            .map_err(|e| OutputError::io(&self.path, e))
+        self.out.flush().map_err(|e| OutputError::io(&self.path, e))
     }
 }
 
@@ -309,6 +308,37 @@ mod tests {
     }
 
     #[test]
+    fn metrics_arbitrary_floats_round_trip_within_4_ulp() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("metrics.jsonl");
+        let mut m = sample(7);
+        let values = [
+            1.0 / 3.0,
+            std::f64::consts::PI * 1e-7,
+            0.1 + 0.2,
+            6.02214076e23,
+        ];
+        m.time = values[0];
+        m.dt_min = values[1];
+        m.kinetic_energy = values[2];
+        m.potential_energy = -values[3];
+        MetricsWriter::create(&path).unwrap().write(&m).unwrap();
+        let back = read_metrics(&path).unwrap().remove(0);
+        let got = [
+            back.time,
+            back.dt_min,
+            back.kinetic_energy,
+            -back.potential_energy,
+        ];
+        for (want, got) in values.into_iter().zip(got) {
+            let ulps = want.to_bits().abs_diff(got.to_bits());
+            assert!(ulps <= 4, "{want} read back as {got} ({ulps} ULP)");
+        }
+        assert_eq!(back.frame, 7);
+        assert_eq!(back.bodies, m.bodies);
+    }
+
+    #[test]
     fn metrics_line_has_the_contract_keys() {
         let value = serde_json::to_value(sample(1)).unwrap();
         for key in [
@@ -372,9 +402,6 @@ mod tests {
         let good = serde_json::to_string(&sample(0)).unwrap();
         std::fs::write(&path, format!("{good}\n\n{{\"frame\": 1}}\n")).unwrap();
         let err = read_metrics(&path).unwrap_err();
-        assert!(
-            matches!(&err, OutputError::Json { line: 3, .. }),
-            "{err}"
-        );
+        assert!(matches!(&err, OutputError::Json { line: 3, .. }), "{err}");
     }
 }

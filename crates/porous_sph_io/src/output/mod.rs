@@ -277,11 +277,13 @@ pub(crate) mod test_util {
             let t = i as f32;
             f.positions
                 .push([0.01 * t, -0.5 + 0.003 * t, 1.0e-3 * (t * 0.7).sin()]);
-            f.velocities.push([(t * 0.3).cos(), -9.81 * 0.01 * t, 1.0e-7]);
+            f.velocities
+                .push([(t * 0.3).cos(), -9.81 * 0.01 * t, 1.0e-7]);
             f.kinds.push((i % 6) as u8);
             f.saturation.push((i as f32 / n.max(1) as f32).min(1.0));
             f.wetness.push(0.4 * (i as f32 / n.max(1) as f32));
-            f.mass.push(1.0e-3 + 1.0e-9 * i as f64 + std::f64::consts::PI * 1e-12);
+            f.mass
+                .push(1.0e-3 + 1.0e-9 * i as f64 + std::f64::consts::PI * 1e-12);
             f.ids.push(i as u64 * 7 + 3);
         }
         f

@@ -1,12 +1,14 @@
 //! PNG previews: an orthographic splat of the particles, one small disc per particle.
 //!
-//! - Particles are projected along one axis ([`View`]) and sorted by depth, far first, so nearer
-//!   particles cover farther ones. Ties keep the particle order, so the image is deterministic.
+//! - Particles are projected along one axis ([`View`]). Boundary particles are drawn first, as a
+//!   backdrop, so that walls in front of the liquid never hide it; then all other particles,
+//!   sorted by depth, far first, so nearer particles cover farther ones. Ties keep the particle
+//!   order, so the image is deterministic.
 //! - The disc diameter in pixels is the particle spacing (given or estimated) times the image
 //!   scale, slightly enlarged so that a lattice of particles shows no gaps. Opaque discs are
 //!   shaded darker towards the rim to show their round shape.
-//! - Boundary particles are blended in light grey at low opacity so that the liquid behind and
-//!   inside the walls stays visible.
+//! - Boundary particles are blended in light grey at low opacity, so overlapping wall layers
+//!   show as lighter grey and the walls read as translucent.
 //! - Fluid is coloured by speed with a viridis-like map ([`viridis`]); porous, elastic, cloth and
 //!   rigid particles by saturation with the dry-blue → cyan → green → yellow → wet-red ramp of
 //!   Lenaerts et al. 2008, Fig. 5 ([`saturation_ramp`]). Non-finite values are drawn magenta.
@@ -129,7 +131,9 @@ fn ramp(points: &[[u8; 3]], t: f32) -> [u8; 3] {
     let i = (x.floor() as usize).min(points.len() - 2);
     let f = x - i as f32;
     let (a, b) = (points[i], points[i + 1]);
-    std::array::from_fn(|c| (f32::from(a[c]) + f * (f32::from(b[c]) - f32::from(a[c]))).round() as u8)
+    std::array::from_fn(|c| {
+        (f32::from(a[c]) + f * (f32::from(b[c]) - f32::from(a[c]))).round() as u8
+    })
 }
 
 /// Viridis-like perceptual colour map: dark purple (0) → blue → teal → green → yellow (1).
@@ -338,9 +342,15 @@ pub fn render_preview(frame: &FrameView, settings: &PreviewSettings) -> RgbImage
         }
     };
 
-    // Far first; ties in particle order.
+    // Boundary first, then far first; ties in particle order.
+    let is_boundary = |j: usize| frame.kinds[visible[j]] == kind::BOUNDARY;
     let mut order: Vec<usize> = (0..visible.len()).collect();
-    order.sort_by(|&a, &b| projected[a].2.total_cmp(&projected[b].2).then(a.cmp(&b)));
+    order.sort_by(|&a, &b| {
+        is_boundary(b)
+            .cmp(&is_boundary(a))
+            .then(projected[a].2.total_cmp(&projected[b].2))
+            .then(a.cmp(&b))
+    });
 
     let r2 = radius * radius;
     for j in order {
@@ -445,7 +455,7 @@ mod tests {
     }
 
     #[test]
-    fn nearer_particle_is_drawn_last_and_boundary_is_translucent() {
+    fn nearer_particle_is_drawn_last_and_boundary_never_hides_bodies() {
         // Same image position in the front view; the wet one is nearer (smaller y).
         let f = frame_of(&[
             ([0.0, -1.0, 0.0], [0.0; 3], kind::POROUS, 1.0),
@@ -462,21 +472,25 @@ mod tests {
         let [r, _, b] = img.get_pixel(pair.0, pair.1).0;
         assert!(r > b, "nearer wet particle on top");
 
-        // A boundary particle in front of a fluid particle keeps the fluid visible.
+        // A boundary particle in front of a body does not cover it.
         let behind = frame_of(&[
             ([0.0, 1.0, 0.0], [0.0; 3], kind::POROUS, 1.0),
             ([0.0, -1.0, 0.0], [0.0; 3], kind::BOUNDARY, 0.0),
             ([1.0, 0.0, 1.0], [0.0; 3], kind::BOUNDARY, 0.0),
         ]);
         let img = render_preview(&behind.view(), &settings);
-        let [r, g, b] = img.get_pixel(pair.0, pair.1).0;
-        assert!(r > g + 60 && r > b + 60, "wet body behind a wall: {:?}", [r, g, b]);
+        assert_eq!(
+            img.get_pixel(pair.0, pair.1).0,
+            saturation_ramp(1.0),
+            "wet body behind a wall"
+        );
         let wall = pixel_of(&settings, &behind, [1.0, 0.0, 1.0]);
         let [r, g, b] = img.get_pixel(wall.0, wall.1).0;
         assert!(r == g && g == b && r > PREVIEW_BACKGROUND[0], "grey wall");
     }
 
-    /// Pixel of world point `p` in the front view with automatic bounds.
+    /// Pixel of world point `p` in the front view with automatic bounds (frames whose bounding
+    /// box is not degenerate).
     fn pixel_of(settings: &PreviewSettings, f: &OwnedFrame, p: [f32; 3]) -> (u32, u32) {
         let (mut lo, mut hi) = ([f32::INFINITY; 2], [f32::NEG_INFINITY; 2]);
         for q in &f.positions {
@@ -521,7 +535,7 @@ mod tests {
     fn speed_colours_follow_viridis_and_empty_frames_are_background() {
         let f = frame_of(&[
             ([0.0, 0.0, 0.0], [0.0; 3], kind::FLUID, 0.0),
-            ([1.0, 0.0, 0.0], [2.0, 0.0, 0.0], kind::FLUID, 0.0),
+            ([1.0, 0.0, 0.5], [2.0, 0.0, 0.0], kind::FLUID, 0.0),
         ]);
         let settings = PreviewSettings {
             width: 200,
@@ -531,7 +545,7 @@ mod tests {
         };
         let img = render_preview(&f.view(), &settings);
         let slow = pixel_of(&settings, &f, [0.0, 0.0, 0.0]);
-        let fast = pixel_of(&settings, &f, [1.0, 0.0, 0.0]);
+        let fast = pixel_of(&settings, &f, [1.0, 0.0, 0.5]);
         assert_eq!(img.get_pixel(slow.0, slow.1).0, viridis(0.0));
         assert_eq!(img.get_pixel(fast.0, fast.1).0, viridis(1.0));
 

@@ -164,7 +164,10 @@ mod tests {
             at: 0,
         };
         assert_eq!(c.line(), "# vtk DataFile Version 3.0");
-        assert!(c.line().len() <= 256, "title line is at most 256 characters");
+        assert!(
+            c.line().len() <= 256,
+            "title line is at most 256 characters"
+        );
         assert_eq!(c.line(), "BINARY");
         assert_eq!(c.line(), "DATASET POLYDATA");
         assert_eq!(c.line(), format!("POINTS {n} float"));

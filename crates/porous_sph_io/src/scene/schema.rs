@@ -186,10 +186,11 @@ pub enum DiffusionModel {
 }
 
 /// How the smoothing length of a fluid particle that loses mass evolves.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub enum ShrinkPolicy {
     /// Keep the nominal h; only mass and volume shrink. Written `KeepNominalH`. The default.
+    #[default]
     KeepNominalH,
     /// Shrink h with the volume, but not below `min_ratio` × the nominal h.
     /// Written `ClampH(min_ratio: 0.5)`.
@@ -198,12 +199,6 @@ pub enum ShrinkPolicy {
         #[serde(default = "default_min_ratio")]
         min_ratio: f64,
     },
-}
-
-impl Default for ShrinkPolicy {
-    fn default() -> Self {
-        Self::KeepNominalH
-    }
 }
 
 fn default_min_ratio() -> f64 {
@@ -246,12 +241,12 @@ impl Default for FluidMaterial {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub enum Material {
-    /// A rigid porous skeleton that absorbs and releases liquid ([LAD08]).
+    /// A rigid porous skeleton that absorbs and releases liquid (\[LAD08\]).
     /// Written `Porous(porosity: 0.7, permeability: Isotropic(1e-9))`.
     Porous(PorousMaterial),
 }
 
-/// Parameters of a porous material ([LAD08] §3 and §6; symbols as in `DESIGN.md` §3).
+/// Parameters of a porous material (\[LAD08\] §3 and §6; symbols as in `DESIGN.md` §3).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PorousMaterial {

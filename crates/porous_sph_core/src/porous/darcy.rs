@@ -1,0 +1,255 @@
+//! Fluid–porous exchange of the `Darcy` model: absorption (§4.1) and emission into touching fluid
+//! (§4.2) through the same two-point flux as inside the body, explicit every fluid substep,
+//! flux-limited, with a no-overshoot limit (module docs of [`crate::porous`]).
+//!
+//! A fluid particle f in contact with porous particle p has Ψ_f = P_f − ρ_f g·x_f (its SPH
+//! pressure; free water has no suction), volume V_f = m_f/ρ_f, and takes p's permeability and
+//! viscosity. k_r = 1 when the fluid gives, S_p^β when p gives. Bounds: a fluid particle keeps
+//! 0 ≤ m_f ≤ max(m_f, nominal) (it grows up to nominal size, §4.2); a porous particle keeps
+//! 0 ≤ m^p ≤ (1 + MAX_OVERFILL) ρ_f φV and, no-overshoot, its Ψ never crosses that of the
+//! fluid it exchanges with (its mass stays between ρ_f φV S(Ψ_lowest receiver) and
+//! ρ_f φV S(Ψ_highest donor)). Fixed particles are unbounded reservoirs; what they give is
+//! reported as boundary inflow.
+
+use super::constitutive as law;
+use super::limiter;
+use super::state::{transmissibility, update_pressures, PorousContext, PorousState};
+use crate::reduce;
+use glam::Vec3A;
+use rayon::prelude::*;
+
+/// What one fluid–porous exchange did.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct FluidExchange {
+    /// Mass change of every fluid particle (kg), length N (zero for other phases); already
+    /// added to the fluid masses.
+    pub fluid_mass_delta: Vec<f64>,
+    /// Momentum change of every fluid particle (kg·m/s), length N: −(mass given)·v_f +
+    /// Σ(mass received)·v_solid. New velocity = (m_old v_old + Δp) / m_new.
+    pub fluid_momentum_delta: Vec<[f64; 3]>,
+    /// Liquid absorbed from fluid particles this call (kg).
+    pub absorbed: f64,
+    /// Liquid emitted into fluid particles this call (kg), including delivered seepage.
+    pub emitted: f64,
+    /// Net liquid given by fixed porous particles (kg; negative when they took liquid).
+    pub boundary_inflow: f64,
+    /// Momentum carried into each body by absorbed liquid, Σ Δm v_fluid (kg·m/s), sorted by body.
+    pub body_momentum: Vec<(u32, [f64; 3])>,
+    /// Particles whose fluxes were scaled down.
+    pub limited_particles: usize,
+}
+
+/// Read/write view of the fluid arrays used by the exchange.
+#[derive(Debug)]
+pub struct FluidArrays<'a> {
+    /// Fluid particle masses (kg), length N; changed by the exchange.
+    pub mass: &'a mut [f64],
+    /// Fluid SPH pressure P_f (Pa), length N, read only.
+    pub pressure: &'a [f32],
+    /// Nominal fluid particle mass (kg): a receiving particle grows at most to this.
+    pub nominal_mass: f64,
+}
+
+#[inline]
+fn add3(a: &mut [f64; 3], v: Vec3A, s: f64) {
+    a[0] += s * v.x as f64;
+    a[1] += s * v.y as f64;
+    a[2] += s * v.z as f64;
+}
+
+/// Explicit fluid–porous exchange over `dt` (s), every fluid substep. Also delivers pending
+/// seepage mass ([`PorousState::seep_pending`]) to the nearest touching fluid particle.
+/// Refreshes the porous pressures before and after.
+pub fn exchange_fluid(ctx: &PorousContext, st: &mut PorousState, fluid: FluidArrays, dt: f64) -> FluidExchange {
+    update_pressures(ctx, st);
+    let n = ctx.len();
+    let nl = ctx.neighbors;
+    let rho = ctx.fluid_density;
+    let mut out = FluidExchange {
+        fluid_mass_delta: vec![0.0; n],
+        fluid_momentum_delta: vec![[0.0; 3]; n],
+        ..Default::default()
+    };
+
+    // 1. Pending seepage goes to the nearest touching fluid particle.
+    let nearest_fluid: Vec<u32> = (0..n)
+        .into_par_iter()
+        .map(|i| {
+            if !ctx.is_porous(i) || st.seep_pending[i] <= 0.0 {
+                return u32::MAX;
+            }
+            let mut best = (f32::MAX, u32::MAX);
+            for &j in nl.of(i) {
+                if ctx.is_fluid(j as usize) {
+                    let r = ctx.delta(i, j as usize).1;
+                    if r < best.0 {
+                        best = (r, j);
+                    }
+                }
+            }
+            best.1
+        })
+        .collect();
+    for i in 0..n {
+        let f = nearest_fluid[i];
+        if f != u32::MAX {
+            let m = st.seep_pending[i];
+            st.seep_pending[i] = 0.0;
+            fluid.mass[f as usize] += m;
+            out.fluid_mass_delta[f as usize] += m;
+            add3(&mut out.fluid_momentum_delta[f as usize], ctx.vel[i], m);
+            out.emitted += m;
+        }
+    }
+
+    // 2. Potentials: porous from the state, fluid Ψ = P_f − ρ_f g·x.
+    let psi: Vec<f64> = (0..n)
+        .map(|i| {
+            if ctx.is_porous(i) {
+                st.potential[i]
+            } else if ctx.is_fluid(i) {
+                fluid.pressure[i] as f64 + ctx.gravity_potential(i)
+            } else {
+                0.0
+            }
+        })
+        .collect();
+    let kr: Vec<f64> = (0..n)
+        .map(|i| {
+            if ctx.is_porous(i) {
+                let beta = ctx.materials[st.material[i] as usize].relative_permeability_exponent;
+                law::relative_permeability(st.saturation[i], beta)
+            } else {
+                1.0
+            }
+        })
+        .collect();
+    let fmass: &[f64] = fluid.mass;
+    let flow = {
+        let st = &*st;
+        limiter::per_edge(nl, |i, j| {
+            let (p, f) = if ctx.is_porous(i) && ctx.is_fluid(j) {
+                (i, j)
+            } else if ctx.is_fluid(i) && ctx.is_porous(j) {
+                (j, i)
+            } else {
+                return 0.0;
+            };
+            if fmass[f] <= 0.0 {
+                return 0.0;
+            }
+            let mat = &ctx.materials[st.material[p] as usize];
+            let (vi, vj) = if i == p {
+                (st.volume[p], fmass[f] / rho)
+            } else {
+                (fmass[f] / rho, st.volume[p])
+            };
+            let k = &st.permeability[p];
+            let mp = &st.second_moment[p];
+            let t = transmissibility(ctx, i, j, k, k, mat.liquid_viscosity, mat.liquid_viscosity, vi, vj, mp, mp);
+            let lam = if psi[i] > psi[j] { kr[i] } else { kr[j] };
+            dt * (t * lam) * (psi[i] - psi[j])
+        })
+    };
+
+    // 3. Bounds, including the no-overshoot limit.
+    let bounds: Vec<(f64, f64, f64)> = (0..n)
+        .into_par_iter()
+        .map(|i| {
+            if ctx.is_fluid(i) {
+                return (fmass[i], 0.0, fmass[i].max(fluid.nominal_mass));
+            }
+            if !ctx.is_porous(i) {
+                return (0.0, 0.0, 0.0);
+            }
+            let m = st.absorbed_mass[i];
+            if st.fixed[i] {
+                return (m, f64::NEG_INFINITY, f64::INFINITY);
+            }
+            let (mut psi_hi, mut psi_lo) = (f64::NEG_INFINITY, f64::INFINITY);
+            for &j in nl.of(i) {
+                let j = j as usize;
+                if ctx.is_fluid(j) && fmass[j] > 0.0 {
+                    if psi[j] > psi[i] {
+                        psi_hi = psi_hi.max(psi[j]);
+                    } else if psi[j] < psi[i] {
+                        psi_lo = psi_lo.min(psi[j]);
+                    }
+                }
+            }
+            let pm = rho * st.pore_volume(i);
+            let cap = st.capacity(i, rho);
+            let hi = if psi_hi.is_finite() {
+                cap.min(pm * st.saturation_at_potential(ctx, i, psi_hi))
+            } else {
+                cap
+            };
+            let lo = if psi_lo.is_finite() {
+                (pm * st.saturation_at_potential(ctx, i, psi_lo)).clamp(0.0, m.max(0.0))
+            } else {
+                0.0
+            };
+            (m, lo, hi)
+        })
+        .collect();
+    let mass: Vec<f64> = bounds.iter().map(|b| b.0).collect();
+    let lo: Vec<f64> = bounds.iter().map(|b| b.1).collect();
+    let hi: Vec<f64> = bounds.iter().map(|b| b.2).collect();
+    let lim = limiter::limit(nl, &flow, &mass, &lo, &hi);
+    let dm = limiter::apply(nl, &flow, &lim.factor);
+    out.limited_particles = lim.limited_particles;
+
+    // 4. Bookkeeping per particle (gather form), then apply.
+    let per: Vec<(f64, f64, [f64; 3])> = (0..n)
+        .into_par_iter()
+        .map(|i| {
+            let (a, b) = (nl.offsets[i] as usize, nl.offsets[i + 1] as usize);
+            let (mut gave, mut got, mut mom) = (0.0, 0.0, [0.0; 3]);
+            for e in a..b {
+                let x = flow[e] * lim.factor[e];
+                if x == 0.0 {
+                    continue;
+                }
+                let j = nl.indices[e] as usize;
+                if x > 0.0 {
+                    gave += x;
+                    if ctx.is_fluid(i) {
+                        add3(&mut mom, ctx.vel[i], -x);
+                    }
+                } else {
+                    got -= x;
+                    // Fluid receives the solid's velocity; porous receives the fluid's momentum.
+                    add3(&mut mom, ctx.vel[j], -x);
+                }
+            }
+            (gave, got, mom)
+        })
+        .collect();
+    out.absorbed = reduce::sum_f64(n, |i| if ctx.is_fluid(i) { per[i].0 } else { 0.0 });
+    out.emitted += reduce::sum_f64(n, |i| if ctx.is_fluid(i) { per[i].1 } else { 0.0 });
+    out.boundary_inflow = -reduce::sum_f64(n, |i| if ctx.is_porous(i) && st.fixed[i] { dm[i] } else { 0.0 });
+    let mut bodies: std::collections::BTreeMap<u32, [f64; 3]> = std::collections::BTreeMap::new();
+    for i in 0..n {
+        if ctx.is_fluid(i) {
+            fluid.mass[i] += dm[i];
+            out.fluid_mass_delta[i] += dm[i];
+            let m = &mut out.fluid_momentum_delta[i];
+            for a in 0..3 {
+                m[a] += per[i].2[a];
+            }
+        } else if ctx.is_porous(i) {
+            if !st.fixed[i] {
+                st.absorbed_mass[i] += dm[i];
+            }
+            if per[i].1 > 0.0 {
+                let e = bodies.entry(ctx.body[i]).or_insert([0.0; 3]);
+                for a in 0..3 {
+                    e[a] += per[i].2[a];
+                }
+            }
+        }
+    }
+    out.body_momentum = bodies.into_iter().collect();
+    update_pressures(ctx, st);
+    out
+}

@@ -1,0 +1,348 @@
+//! Porous–porous exchange of the `Darcy` model: backward Euler on the potential Ψ with
+//! positions frozen, in the mass-conservative mixed form [CBZ90] (module docs of
+//! [`crate::porous`] give the derivation).
+//!
+//! Unknown Ψ_i of every free porous particle; fixed particles are Dirichlet nodes. Residual
+//!
+//! R_i(Ψ) = ρ_f φ_iV_i (S_i(Ψ_i) − S^n_i) + Δt Σ_j T_ij λ_ij (Ψ_i − Ψ_j),
+//!
+//! T_ij the two-point transmissibility ([`super::state::transmissibility`]), λ_ij = S^β of the
+//! upwind particle at the previous iterate (Picard in k_r), S_i(Ψ) the inverse state law
+//! linearised each iteration (Newton in S). Each iteration solves the symmetric positive
+//! definite system (diag(ρ_f φV dS/dΨ) + Δt L_λ) δ = −R by Jacobi-preconditioned CG, with a
+//! backtracking line search on max_i |R_i|/(ρ_f φ_iV_i). The final update applies the limited,
+//! antisymmetric pair fluxes at the last iterate, so mass is exact whatever the residual.
+
+use super::constitutive as law;
+use super::limiter;
+use super::state::{transmissibility, update_pressures, PorousContext, PorousState};
+use crate::reduce;
+use rayon::prelude::*;
+
+/// Settings of the implicit porous–porous solve.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ImplicitSettings {
+    /// Largest number of nonlinear (Picard/Newton) iterations, default 60.
+    pub max_iterations: usize,
+    /// Convergence: max_i |R_i| / (ρ_f φ_i V_i), in saturation units, default 1e−7.
+    pub tolerance: f64,
+    /// Largest number of CG iterations per linear solve, default 2000.
+    pub max_cg_iterations: usize,
+    /// CG stops at ‖r‖₂ ≤ `cg_tolerance` ‖b‖₂, default 1e−9.
+    pub cg_tolerance: f64,
+    /// Halvings of the step in the line search, default 6.
+    pub line_search_steps: usize,
+}
+
+impl Default for ImplicitSettings {
+    fn default() -> Self {
+        Self {
+            max_iterations: 60,
+            tolerance: 1e-7,
+            max_cg_iterations: 2000,
+            cg_tolerance: 1e-9,
+            line_search_steps: 6,
+        }
+    }
+}
+
+/// What one implicit step did.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ImplicitStats {
+    /// Nonlinear iterations performed.
+    pub iterations: usize,
+    /// CG iterations summed over the nonlinear iterations.
+    pub cg_iterations: usize,
+    /// Final max_i |R_i| / (ρ_f φ_i V_i) (saturation units).
+    pub residual: f64,
+    /// True when `residual` ≤ tolerance.
+    pub converged: bool,
+    /// Net liquid mass given by fixed particles to the body (kg; negative: taken out).
+    pub boundary_inflow: f64,
+    /// Particles whose fluxes the limiter scaled down.
+    pub limited_particles: usize,
+}
+
+struct System<'a> {
+    ctx: &'a PorousContext<'a>,
+    active: Vec<bool>,
+    node: Vec<bool>,
+    /// ρ_f φ V of active particles (kg).
+    pore_mass: Vec<f64>,
+    s_old: Vec<f64>,
+    t: Vec<f64>,
+    dt: f64,
+}
+
+impl System<'_> {
+    fn n(&self) -> usize {
+        self.active.len()
+    }
+
+    fn saturation(&self, st: &PorousState, psi: &[f64]) -> Vec<f64> {
+        (0..self.n())
+            .into_par_iter()
+            .map(|i| {
+                if self.active[i] {
+                    st.saturation_at_potential(self.ctx, i, psi[i])
+                } else {
+                    st.saturation[i]
+                }
+            })
+            .collect()
+    }
+
+    /// Upwind relative permeability per edge, from the current iterate.
+    fn lambda(&self, st: &PorousState, psi: &[f64], s: &[f64]) -> Vec<f64> {
+        let ctx = self.ctx;
+        let kr: Vec<f64> = (0..self.n())
+            .into_par_iter()
+            .map(|i| {
+                if self.node[i] {
+                    let beta = ctx.materials[st.material[i] as usize].relative_permeability_exponent;
+                    law::relative_permeability(s[i], beta)
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        limiter::per_edge(ctx.neighbors, |i, j| {
+            if psi[i] > psi[j] {
+                kr[i]
+            } else if psi[j] > psi[i] {
+                kr[j]
+            } else {
+                kr[i].max(kr[j])
+            }
+        })
+    }
+
+    /// R_i / 1 (kg) for active particles.
+    fn residual(&self, psi: &[f64], s: &[f64], lam: &[f64]) -> Vec<f64> {
+        let nl = self.ctx.neighbors;
+        (0..self.n())
+            .into_par_iter()
+            .map(|i| {
+                if !self.active[i] {
+                    return 0.0;
+                }
+                let (a, b) = (nl.offsets[i] as usize, nl.offsets[i + 1] as usize);
+                let mut flux = 0.0;
+                for e in a..b {
+                    if self.t[e] != 0.0 {
+                        let j = nl.indices[e] as usize;
+                        flux += self.t[e] * lam[e] * (psi[i] - psi[j]);
+                    }
+                }
+                self.pore_mass[i] * (s[i] - self.s_old[i]) + self.dt * flux
+            })
+            .collect()
+    }
+
+    fn norm(&self, r: &[f64]) -> f64 {
+        let m: Vec<f64> = (0..self.n())
+            .into_par_iter()
+            .map(|i| if self.active[i] { (r[i] / self.pore_mass[i]).abs() } else { 0.0 })
+            .collect();
+        m.iter().copied().fold(0.0, f64::max)
+    }
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    reduce::sum_f64(a.len(), |i| a[i] * b[i])
+}
+
+/// Jacobi-preconditioned CG for (diag + Δt L) x = b on the active set. Returns iterations.
+fn pcg(sys: &System, diag: &[f64], coef: &[f64], b: &[f64], x: &mut [f64], max_it: usize, tol: f64) -> usize {
+    let nl = sys.ctx.neighbors;
+    let n = sys.n();
+    let matvec = |v: &[f64], out: &mut Vec<f64>| {
+        (0..n)
+            .into_par_iter()
+            .map(|i| {
+                if !sys.active[i] {
+                    return 0.0;
+                }
+                let (a, bb) = (nl.offsets[i] as usize, nl.offsets[i + 1] as usize);
+                let mut y = diag[i] * v[i];
+                for e in a..bb {
+                    let j = nl.indices[e] as usize;
+                    if coef[e] != 0.0 && sys.active[j] {
+                        y -= coef[e] * v[j];
+                    }
+                }
+                y
+            })
+            .collect_into_vec(out);
+    };
+    x.iter_mut().for_each(|v| *v = 0.0);
+    let mut r = b.to_vec();
+    let bnorm = dot(b, b).sqrt();
+    if bnorm == 0.0 {
+        return 0;
+    }
+    let inv: Vec<f64> = (0..n).map(|i| if sys.active[i] && diag[i] > 0.0 { 1.0 / diag[i] } else { 0.0 }).collect();
+    let mut z: Vec<f64> = (0..n).map(|i| inv[i] * r[i]).collect();
+    let mut p = z.clone();
+    let mut rz = dot(&r, &z);
+    let mut ap = Vec::with_capacity(n);
+    for it in 0..max_it {
+        matvec(&p, &mut ap);
+        let pap = dot(&p, &ap);
+        if pap <= 0.0 || !pap.is_finite() {
+            return it;
+        }
+        let alpha = rz / pap;
+        x.par_iter_mut().zip(p.par_iter()).for_each(|(x, p)| *x += alpha * p);
+        r.par_iter_mut().zip(ap.par_iter()).for_each(|(r, a)| *r -= alpha * a);
+        if dot(&r, &r).sqrt() <= tol * bnorm {
+            return it + 1;
+        }
+        z.par_iter_mut().zip(r.par_iter()).zip(inv.par_iter()).for_each(|((z, r), d)| *z = d * r);
+        let rz_new = dot(&r, &z);
+        let beta = rz_new / rz;
+        rz = rz_new;
+        p.par_iter_mut().zip(z.par_iter()).for_each(|(p, z)| *p = z + beta * *p);
+    }
+    max_it
+}
+
+/// One backward-Euler step of porous–porous Darcy exchange over `dt` (s) (multi-rate: the
+/// caller passes k·Δt every k fluid substeps). Refreshes the pressures before and after;
+/// call [`super::state::update_density`] first when positions changed.
+pub fn exchange_porous(ctx: &PorousContext, st: &mut PorousState, dt: f64, settings: &ImplicitSettings) -> ImplicitStats {
+    update_pressures(ctx, st);
+    let n = ctx.len();
+    let rho = ctx.fluid_density;
+    let node: Vec<bool> = (0..n).map(|i| ctx.is_porous(i)).collect();
+    let active: Vec<bool> = (0..n).map(|i| node[i] && !st.fixed[i]).collect();
+    let pore_mass: Vec<f64> = (0..n).map(|i| if node[i] { rho * st.pore_volume(i) } else { 0.0 }).collect();
+    let t = {
+        let st = &*st;
+        limiter::per_edge(ctx.neighbors, |i, j| {
+            if node[i] && node[j] && (active[i] || active[j]) {
+                let (mi, mj) = (&ctx.materials[st.material[i] as usize], &ctx.materials[st.material[j] as usize]);
+                transmissibility(
+                    ctx,
+                    i,
+                    j,
+                    &st.permeability[i],
+                    &st.permeability[j],
+                    mi.liquid_viscosity,
+                    mj.liquid_viscosity,
+                    st.volume[i],
+                    st.volume[j],
+                    &st.second_moment[i],
+                    &st.second_moment[j],
+                )
+            } else {
+                0.0
+            }
+        })
+    };
+    let sys = System {
+        ctx,
+        active,
+        node,
+        pore_mass,
+        s_old: st.saturation.clone(),
+        t,
+        dt,
+    };
+    let mut psi = st.potential.clone();
+    let mut stats = ImplicitStats::default();
+    let mut s = sys.saturation(st, &psi);
+    let mut lam = sys.lambda(st, &psi, &s);
+    let nl = ctx.neighbors;
+    let mut delta = vec![0.0; n];
+    for it in 0..=settings.max_iterations {
+        let r = sys.residual(&psi, &s, &lam);
+        let norm = sys.norm(&r);
+        stats.residual = norm;
+        stats.iterations = it;
+        if std::env::var("PSPH_DEBUG").is_ok() {
+            eprintln!("it {it} norm {norm:.3e}");
+        }
+        if norm <= settings.tolerance {
+            stats.converged = true;
+            break;
+        }
+        if it == settings.max_iterations {
+            break;
+        }
+        // Jacobian: diag(ρφV dS/dΨ) + Δt L_λ (k_r lagged).
+        let coef: Vec<f64> = sys.t.par_iter().zip(lam.par_iter()).map(|(t, l)| dt * t * l).collect();
+        let diag: Vec<f64> = (0..n)
+            .into_par_iter()
+            .map(|i| {
+                if !sys.active[i] {
+                    return 0.0;
+                }
+                let m = &ctx.materials[st.material[i] as usize];
+                let p = psi[i] - ctx.gravity_potential(i) - st.pore_pressure[i];
+                let c = sys.pore_mass[i]
+                    * law::saturation_slope(p, m.capillary_pressure, m.capillary_exponent, m.pore_water_modulus);
+                let (a, b) = (nl.offsets[i] as usize, nl.offsets[i + 1] as usize);
+                c + coef[a..b].iter().sum::<f64>()
+            })
+            .collect();
+        let rhs: Vec<f64> = r.iter().map(|v| -v).collect();
+        stats.cg_iterations += pcg(
+            &sys,
+            &diag,
+            &coef,
+            &rhs,
+            &mut delta,
+            settings.max_cg_iterations,
+            settings.cg_tolerance,
+        );
+        // Backtracking line search on the residual with the same λ.
+        let mut omega = 1.0;
+        let mut trial = psi.clone();
+        for k in 0..=settings.line_search_steps {
+            for i in 0..n {
+                trial[i] = if sys.active[i] { psi[i] + omega * delta[i] } else { psi[i] };
+            }
+            let s_trial = sys.saturation(st, &trial);
+            let r_trial = sys.residual(&trial, &s_trial, &lam);
+            if sys.norm(&r_trial) < norm || k == settings.line_search_steps {
+                break;
+            }
+            omega *= 0.5;
+        }
+        psi.copy_from_slice(&trial);
+        s = sys.saturation(st, &psi);
+        lam = sys.lambda(st, &psi, &s);
+    }
+    // Final mass update from the antisymmetric pair fluxes at the last iterate.
+    let flow: Vec<f64> = (0..n)
+        .into_par_iter()
+        .flat_map_iter(|i| {
+            let (a, b) = (nl.offsets[i] as usize, nl.offsets[i + 1] as usize);
+            let (sys, psi, lam) = (&sys, &psi, &lam);
+            (a..b).map(move |e| {
+                if sys.t[e] == 0.0 {
+                    0.0
+                } else {
+                    let j = nl.indices[e] as usize;
+                    dt * (sys.t[e] * lam[e]) * (psi[i] - psi[j])
+                }
+            })
+        })
+        .collect();
+    let lo: Vec<f64> = (0..n).map(|i| if sys.active[i] { 0.0 } else { f64::NEG_INFINITY }).collect();
+    let hi: Vec<f64> = (0..n)
+        .map(|i| if sys.active[i] { st.capacity(i, rho) } else { f64::INFINITY })
+        .collect();
+    let lim = limiter::limit(nl, &flow, &st.absorbed_mass, &lo, &hi);
+    let dm = limiter::apply(nl, &flow, &lim.factor);
+    stats.limited_particles = lim.limited_particles;
+    stats.boundary_inflow = -reduce::sum_f64(n, |i| if sys.node[i] && !sys.active[i] { dm[i] } else { 0.0 });
+    for i in 0..n {
+        if sys.active[i] {
+            st.absorbed_mass[i] += dm[i];
+        }
+    }
+    update_pressures(ctx, st);
+    stats
+}

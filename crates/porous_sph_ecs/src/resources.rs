@@ -1,0 +1,289 @@
+//! Resources: configuration, the packed per-substep state, statistics, request queues.
+
+use bevy_ecs::prelude::*;
+use glam::Vec3A;
+use porous_sph_core::fluid::FluidParams;
+use porous_sph_core::integrate::TimestepParams;
+use porous_sph_core::neighbors::CellGrid;
+use porous_sph_core::state::ParticleArrays;
+use porous_sph_core::{Kernel, NeighborList, Periodicity, Phase};
+use std::time::Duration;
+
+/// How neighbours are found.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum NeighborSearch {
+    /// Uniform grid with counting sort (default).
+    #[default]
+    Grid,
+    /// kiddo k-d tree (not periodic).
+    KdTree,
+    /// O(N²) oracle, for tests.
+    BruteForce,
+}
+
+/// Solver configuration, read by every stage.
+#[derive(Resource, Debug, Clone)]
+pub struct SphConfig {
+    /// Smoothing kernel (support 2h).
+    pub kernel: Kernel,
+    /// Liquid parameters.
+    pub fluid: FluidParams,
+    /// Time-step controls.
+    pub timestep: TimestepParams,
+    /// Neighbour search method.
+    pub neighbor_search: NeighborSearch,
+    /// Periodic axes.
+    pub periodic: Periodicity,
+    /// Particles leaving this box on a non-periodic axis are removed as outflow (m).
+    pub domain: Option<(Vec3A, Vec3A)>,
+    /// Particle spacing dx (m) of the scene; nominal fluid particle mass is ρ0 dx³.
+    pub spacing: f32,
+    /// h / dx (dimensionless), default 1.2.
+    pub smoothing_ratio: f32,
+    /// Seed of all randomness (keyed further by particle id and step).
+    pub seed: u64,
+    /// Most substeps one call of [`crate::advance`] may take before it reports an error.
+    pub max_substeps_per_advance: u32,
+}
+
+impl Default for SphConfig {
+    fn default() -> Self {
+        Self {
+            kernel: Kernel::default(),
+            fluid: FluidParams::default(),
+            timestep: TimestepParams::default(),
+            neighbor_search: NeighborSearch::Grid,
+            periodic: Periodicity::none(),
+            domain: None,
+            spacing: 0.01,
+            smoothing_ratio: 1.2,
+            seed: 0,
+            max_substeps_per_advance: 1_000_000,
+        }
+    }
+}
+
+impl SphConfig {
+    /// Nominal smoothing length h = ratio · dx (m).
+    pub fn nominal_h(&self) -> f32 {
+        self.smoothing_ratio * self.spacing
+    }
+
+    /// Nominal fluid particle mass (kg): ρ0 / Σ_lattice W, the mass that gives a particle of
+    /// a cubic lattice of spacing dx exactly the rest density (see
+    /// [`Kernel::lattice_sum`]); within about 1 % of ρ0 dx³.
+    pub fn nominal_fluid_mass(&self) -> f64 {
+        self.fluid.rest_density as f64 / self.kernel.lattice_sum(self.nominal_h(), self.spacing) as f64
+    }
+
+    /// Nominal fluid particle volume m/ρ0 (m³).
+    pub fn nominal_volume(&self) -> f64 {
+        self.nominal_fluid_mass() / self.fluid.rest_density as f64
+    }
+}
+
+/// The packed state of the current substep.
+///
+/// Between `Gather` and `Scatter` these arrays are the truth: systems inserted in that window
+/// read and change `particles` (see [`porous_sph_core::state::ParticleArrays`] for the fields
+/// and [`crate::SphStepSystems`] for what is valid after which set); find a particle's slot by
+/// its stable id with [`SphState::slot_of`]. Outside that window use the components.
+#[derive(Resource, Debug, Default)]
+pub struct SphState {
+    /// Packed per-particle arrays, sorted by grid cell.
+    pub particles: ParticleArrays,
+    /// Entity of each slot.
+    pub entities: Vec<Entity>,
+    /// CSR neighbour list of this substep (valid after `Neighbors`).
+    pub neighbors: NeighborList,
+    /// Grid of this substep.
+    pub(crate) grid: CellGrid,
+    /// Slot of each particle id (`u32::MAX` if absent), valid after `Gather`.
+    pub(crate) slot_by_id: Vec<u32>,
+    /// Δt of the current substep (s), valid after `Timestep`.
+    pub dt: f32,
+    /// Simulated time at the start of the current substep (s).
+    pub time: f64,
+    /// Substeps taken so far.
+    pub step: u64,
+    /// The driver's target time: Δt is shortened to land on it (s).
+    pub target_time: Option<f64>,
+    /// This substep lands exactly on `target_time`.
+    pub(crate) landing: bool,
+}
+
+impl SphState {
+    /// Slot of the particle with stable id `id` in the packed arrays, if it is there.
+    pub fn slot_of(&self, id: u64) -> Option<usize> {
+        self.slot_by_id
+            .get(id as usize)
+            .copied()
+            .filter(|&s| s != u32::MAX)
+            .map(|s| s as usize)
+    }
+
+    /// Number of particles of a phase in the arrays.
+    pub fn count(&self, phase: Phase) -> usize {
+        self.particles.phase.iter().filter(|p| **p == phase).count()
+    }
+}
+
+/// Allocator of stable particle ids (sequential from 0).
+#[derive(Resource, Debug, Default)]
+pub struct ParticleIds {
+    next: u64,
+}
+
+impl ParticleIds {
+    /// A fresh id.
+    pub fn allocate(&mut self) -> u64 {
+        let id = self.next;
+        self.next += 1;
+        id
+    }
+}
+
+/// A particle to spawn in `Topology`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SpawnParticle {
+    /// Position (m).
+    pub position: Vec3A,
+    /// Velocity (m/s).
+    pub velocity: Vec3A,
+    /// Mass (kg).
+    pub mass: f64,
+    /// Smoothing length (m).
+    pub h: f32,
+}
+
+/// Spawn and despawn requests that `Topology` applies (as commands) at the end of the substep.
+/// Despawned particles' mass is counted as outflow unless `absorbed` says it went elsewhere.
+#[derive(Resource, Debug, Default)]
+pub struct SphRequests {
+    /// Fluid particles to spawn; their mass counts as inflow.
+    pub spawn: Vec<SpawnParticle>,
+    /// Ids of particles to remove; their mass counts as outflow.
+    pub despawn: Vec<u64>,
+    /// Ids of fluid particles to remove whose mass has already been moved elsewhere (absorbed
+    /// or merged); not counted as outflow.
+    pub despawn_emptied: Vec<u64>,
+    /// Fluid particles to spawn whose mass was taken from the porous bodies (emission); not
+    /// counted as inflow.
+    pub spawn_emitted: Vec<SpawnParticle>,
+}
+
+/// Mass bookkeeping across the run (kg, f64).
+#[derive(Resource, Debug, Default, Clone)]
+pub struct SphLedger {
+    /// Mass that entered through emitters, requests and fixed-saturation sources (kg).
+    pub inflow_mass: f64,
+    /// Mass that left through sinks, the domain, requests and fixed-saturation sources (kg).
+    pub outflow_mass: f64,
+    /// Fluid particles removed because they were absorbed.
+    pub absorbed_particles: u64,
+    /// Fluid particles spawned by emission.
+    pub emitted_particles: u64,
+    /// Momentum carried into porous bodies by absorbed liquid (kg·m/s).
+    pub absorbed_momentum: [f64; 3],
+}
+
+/// Per-stage wall time of the last substep and accumulated, plus counters (DESIGN §7: one
+/// diagnostics resource with a `Duration` per stage).
+#[derive(Resource, Debug, Default, Clone)]
+pub struct SphStats {
+    /// Wall time of each stage in the last substep.
+    pub last: StageTimes,
+    /// Wall time of each stage summed over all substeps.
+    pub total: StageTimes,
+    /// Substeps taken.
+    pub substeps: u64,
+    /// Smallest Δt taken (s).
+    pub dt_min: f32,
+    /// Sum of Δt (s) (for the mean).
+    pub dt_sum: f64,
+    /// Directed neighbour pairs in the last substep.
+    pub pairs: u64,
+    /// Largest fluid speed of the last substep (m/s).
+    pub max_speed: f32,
+}
+
+/// One `Duration` per pipeline stage.
+#[derive(Debug, Default, Clone, Copy, PartialEq)]
+pub struct StageTimes {
+    /// `Timestep`.
+    pub timestep: Duration,
+    /// `Gather`.
+    pub gather: Duration,
+    /// `Neighbors`.
+    pub neighbors: Duration,
+    /// `Density`.
+    pub density: Duration,
+    /// `Pressure`.
+    pub pressure: Duration,
+    /// `PorousFlow`.
+    pub porous_flow: Duration,
+    /// `Forces`.
+    pub forces: Duration,
+    /// `Integrate`.
+    pub integrate: Duration,
+    /// `Scatter`.
+    pub scatter: Duration,
+    /// `Topology`.
+    pub topology: Duration,
+}
+
+impl StageTimes {
+    /// (name, duration) of every stage, in pipeline order.
+    pub fn named(&self) -> [(&'static str, Duration); 10] {
+        [
+            ("timestep", self.timestep),
+            ("gather", self.gather),
+            ("neighbors", self.neighbors),
+            ("density", self.density),
+            ("pressure", self.pressure),
+            ("porous_flow", self.porous_flow),
+            ("forces", self.forces),
+            ("integrate", self.integrate),
+            ("scatter", self.scatter),
+            ("topology", self.topology),
+        ]
+    }
+
+    /// Adds another set of times.
+    pub fn add(&mut self, o: &StageTimes) {
+        self.timestep += o.timestep;
+        self.gather += o.gather;
+        self.neighbors += o.neighbors;
+        self.density += o.density;
+        self.pressure += o.pressure;
+        self.porous_flow += o.porous_flow;
+        self.forces += o.forces;
+        self.integrate += o.integrate;
+        self.scatter += o.scatter;
+        self.topology += o.topology;
+    }
+}
+
+/// A failure found between stages.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SphError {
+    /// A non-finite value appeared.
+    #[error("non-finite {quantity} after stage {stage} at particle id {particle} (substep {step})")]
+    NonFinite {
+        /// The stage after which it was found.
+        stage: &'static str,
+        /// The quantity.
+        quantity: &'static str,
+        /// Stable particle id.
+        particle: u64,
+        /// Substep index.
+        step: u64,
+    },
+    /// The driver needed more substeps than allowed.
+    #[error("more than {0} substeps for one advance: the time step collapsed")]
+    TooManySubsteps(u32),
+}
+
+/// The first error a stage found in this substep (the driver returns it).
+#[derive(Resource, Debug, Default)]
+pub struct SphFault(pub Option<SphError>);

@@ -1,0 +1,166 @@
+//! `SphSchedule` (one substep), its ordered public sets, and the drivers that run it.
+
+use crate::resources::*;
+use crate::stages;
+use bevy_ecs::prelude::*;
+use bevy_ecs::schedule::{LogLevel, ScheduleBuildSettings, ScheduleLabel};
+
+/// The schedule that runs exactly one SPH substep. Run it with [`step`] or [`advance`]; in a
+/// `bevy_app` host the [`crate::PorousSphPlugin`] drives it from the host schedule.
+#[derive(ScheduleLabel, Debug, Clone, PartialEq, Eq, Hash)]
+pub struct SphSchedule;
+
+/// Outer sets in the host schedule (default `FixedUpdate`), chained in this order. The driver
+/// runs in `Step`; `First`/`Last` are empty hooks.
+#[derive(SystemSet, Debug, Clone, PartialEq, Eq, Hash)]
+pub enum SphSystems {
+    /// Empty hook before everything.
+    First,
+    /// Host-side preparation (user systems that set up the next frame).
+    Prepare,
+    /// Runs [`SphSchedule`] as many times as the adaptive Δt needs for the host's tick.
+    Step,
+    /// Host-side reads of the new state (rendering sync, metrics).
+    Writeback,
+    /// Empty hook after everything.
+    Last,
+}
+
+/// The stages of one substep, chained in this order. Insert a system between two stages with
+/// `.after(SphStepSystems::A).before(SphStepSystems::B)`, or into `First`/`Last`.
+///
+/// 1. `First` — empty hook.
+/// 2. `Timestep` — reads last substep's speeds and accelerations, writes `SphState::dt`; moves
+///    scripted bodies (sets boundary velocities); emitters spawn inflow (commands).
+/// 3. `Gather` — components → `SphState::particles`, sorted by grid cell; `slot_of` valid.
+/// 4. `Neighbors` — `SphState::neighbors` (CSR) valid.
+/// 5. `Density` — solid volumes, fluid `density` and `volume`; porous solid density, porosity
+///    (Eq 5), saturation (Eq 2), bulk rest density (Eq 11).
+/// 6. `Pressure` — fluid `pressure` (EOS), wall pressure and ghost velocity; pore pressure
+///    (Eq 6), capillary pressure (Eq 4), potential.
+/// 7. `PorousFlow` — porous mass exchange (Eq 3, 7–10, §4.1–4.2); fluid `mass` may change.
+/// 8. `Forces` — fluid `acc` valid (pressure, viscosity, cohesion, gravity). User forces go
+///    after `Forces` and before `Integrate` and add to `acc`.
+/// 9. `Integrate` — `vel`, `pos` advanced by Δt; periodic wrap.
+/// 10. `Scatter` — arrays → components.
+/// 11. `Topology` — spawn/despawn requests, sinks and domain outflow applied as commands.
+/// 12. `Diagnostics` — `SphStats` updated, time advanced.
+/// 13. `Last` — empty hook.
+#[derive(SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum SphStepSystems {
+    /// Empty hook.
+    First,
+    /// Choose Δt, scripted motion, emitters.
+    Timestep,
+    /// Components into packed arrays.
+    Gather,
+    /// Neighbour list.
+    Neighbors,
+    /// Densities, volumes, porosity, saturation.
+    Density,
+    /// Pressures and potentials.
+    Pressure,
+    /// Porous mass exchange.
+    PorousFlow,
+    /// Accelerations.
+    Forces,
+    /// Time integration.
+    Integrate,
+    /// Packed arrays back into components.
+    Scatter,
+    /// Spawns and despawns.
+    Topology,
+    /// Statistics.
+    Diagnostics,
+    /// Empty hook.
+    Last,
+}
+
+/// Builds the substep schedule with the crate's systems, a single-threaded executor
+/// (parallelism lives inside stages, with rayon) and the given ambiguity detection level.
+pub fn build_schedule(ambiguity: LogLevel) -> Schedule {
+    use SphStepSystems::*;
+    let mut s = Schedule::new(SphSchedule);
+    s.set_executor(bevy_ecs::schedule::SingleThreadedExecutor::default());
+    s.set_build_settings(ScheduleBuildSettings {
+        ambiguity_detection: ambiguity,
+        ..Default::default()
+    });
+    s.configure_sets(
+        (
+            First, Timestep, Gather, Neighbors, Density, Pressure, PorousFlow, Forces, Integrate, Scatter, Topology,
+            Diagnostics, Last,
+        )
+            .chain(),
+    );
+    s.add_systems(
+        (
+            (stages::timestep::choose_timestep, stages::timestep::move_scripted_bodies, stages::emit::emit_inflow)
+                .chain()
+                .in_set(Timestep),
+            stages::gather::gather_particles.in_set(Gather),
+            stages::neighbors::find_neighbors.in_set(Neighbors),
+            stages::density::compute_density.in_set(Density),
+            stages::pressure::compute_pressure.in_set(Pressure),
+            stages::forces::compute_forces.in_set(Forces),
+            stages::integrate::integrate_particles.in_set(Integrate),
+            stages::scatter::scatter_particles.in_set(Scatter),
+            stages::topology::apply_topology.in_set(Topology),
+            stages::diagnostics::record_diagnostics.in_set(Diagnostics),
+        ),
+    );
+    crate::porous_stage::add_porous_systems(&mut s);
+    s
+}
+
+/// Installs the resources and `SphSchedule` into a bare `World` (hosts without `bevy_app`),
+/// with ambiguity detection `Warn` for user systems added later.
+pub fn install(world: &mut World) {
+    install_with(world, LogLevel::Warn);
+}
+
+/// [`install`] with a chosen ambiguity detection level.
+pub fn install_with(world: &mut World, ambiguity: LogLevel) {
+    world.init_resource::<SphConfig>();
+    world.init_resource::<SphState>();
+    world.init_resource::<SphStats>();
+    world.init_resource::<SphRequests>();
+    world.init_resource::<SphLedger>();
+    world.init_resource::<ParticleIds>();
+    world.init_resource::<SphFault>();
+    crate::porous_stage::init_porous_resources(world);
+    world.add_schedule(build_schedule(ambiguity));
+}
+
+/// Runs one substep. Returns the Δt taken (s).
+///
+/// # Errors
+/// A non-finite value found between stages, naming the stage and the particle.
+pub fn step(world: &mut World) -> Result<f32, SphError> {
+    world.run_schedule(SphSchedule);
+    if let Some(e) = world.resource_mut::<SphFault>().0.take() {
+        return Err(e);
+    }
+    Ok(world.resource::<SphState>().dt)
+}
+
+/// Advances the simulation by `duration` seconds with adaptive substeps, landing exactly on the
+/// end time. Returns the number of substeps taken.
+///
+/// # Errors
+/// A non-finite value (stage and particle named) or a collapsed time step.
+pub fn advance(world: &mut World, duration: f64) -> Result<u32, SphError> {
+    let target = world.resource::<SphState>().time + duration;
+    world.resource_mut::<SphState>().target_time = Some(target);
+    let limit = world.resource::<SphConfig>().max_substeps_per_advance;
+    let mut n = 0u32;
+    while world.resource::<SphState>().time < target {
+        step(world)?;
+        n += 1;
+        if n > limit {
+            return Err(SphError::TooManySubsteps(limit));
+        }
+    }
+    world.resource_mut::<SphState>().target_time = None;
+    Ok(n)
+}

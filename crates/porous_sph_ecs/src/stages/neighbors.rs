@@ -1,0 +1,22 @@
+//! `Neighbors`: the CSR neighbour list every later pass reuses.
+
+use crate::resources::{NeighborSearch, SphConfig, SphState, SphStats};
+use bevy_ecs::prelude::*;
+use porous_sph_core::kernel::SUPPORT_RATIO;
+use porous_sph_core::neighbors;
+use std::time::Instant;
+
+/// Builds `SphState::neighbors` with the configured search (the k-d tree falls back to the
+/// grid on periodic domains, which it cannot represent).
+pub fn find_neighbors(config: Res<SphConfig>, mut state: ResMut<SphState>, mut stats: ResMut<SphStats>) {
+    let t0 = Instant::now();
+    let state = &mut *state;
+    let p = &state.particles;
+    state.neighbors = match config.neighbor_search {
+        NeighborSearch::KdTree if !config.periodic.any() => neighbors::kd_tree(&p.pos, &p.h, SUPPORT_RATIO),
+        NeighborSearch::BruteForce => neighbors::brute_force(&p.pos, &p.h, SUPPORT_RATIO, &config.periodic),
+        _ => state.grid.neighbor_list(&p.pos, &p.h, SUPPORT_RATIO, &config.periodic),
+    };
+    stats.pairs = state.neighbors.pair_count() as u64;
+    stats.last.neighbors = t0.elapsed();
+}

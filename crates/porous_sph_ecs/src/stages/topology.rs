@@ -1,0 +1,86 @@
+//! `Topology`: spawn/despawn requests, sinks and the domain, applied as commands.
+
+use crate::components::{Fluid, Mass, Particle, Position, Sink, SmoothingLength, Velocity};
+use crate::resources::{ParticleIds, SpawnParticle, SphConfig, SphLedger, SphRequests, SphState, SphStats};
+use bevy_ecs::prelude::*;
+use glam::{Vec3, Vec3A};
+use porous_sph_core::state::NO_BODY;
+use porous_sph_core::Phase;
+use std::time::Instant;
+
+fn spawn_fluid(commands: &mut Commands, ids: &mut ParticleIds, s: &SpawnParticle) {
+    let id = ids.allocate();
+    commands.spawn((
+        Particle { id, phase: Phase::Fluid, body: NO_BODY },
+        Fluid,
+        Position(Vec3::from(s.position)),
+        Velocity(Vec3::from(s.velocity)),
+        Mass(s.mass),
+        SmoothingLength(s.h),
+    ));
+}
+
+fn outside(x: Vec3A, lo: Vec3A, hi: Vec3A, periodic: [bool; 3]) -> bool {
+    (0..3).any(|a| !periodic[a] && (x[a] < lo[a] || x[a] > hi[a]))
+}
+
+/// Applies [`SphRequests`], removes fluid particles inside sinks or outside the domain
+/// (outflow), and books every mass change in [`SphLedger`].
+#[expect(clippy::too_many_arguments, reason = "a system's parameters are its data access")]
+pub fn apply_topology(
+    mut commands: Commands,
+    mut requests: ResMut<SphRequests>,
+    mut ledger: ResMut<SphLedger>,
+    mut ids: ResMut<ParticleIds>,
+    sinks: Query<&Sink>,
+    config: Res<SphConfig>,
+    state: Res<SphState>,
+    mut stats: ResMut<SphStats>,
+) {
+    let t0 = Instant::now();
+    let p = &state.particles;
+    let mut removed = vec![false; p.len()];
+    let mut remove = |slot: usize, count_outflow: bool, ledger: &mut SphLedger, commands: &mut Commands| {
+        if !removed[slot] {
+            removed[slot] = true;
+            if count_outflow {
+                ledger.outflow_mass += p.mass[slot];
+            }
+            commands.entity(state.entities[slot]).despawn();
+        }
+    };
+    for id in std::mem::take(&mut requests.despawn) {
+        if let Some(slot) = state.slot_of(id) {
+            remove(slot, true, &mut ledger, &mut commands);
+        }
+    }
+    for id in std::mem::take(&mut requests.despawn_emptied) {
+        if let Some(slot) = state.slot_of(id) {
+            remove(slot, false, &mut ledger, &mut commands);
+            ledger.absorbed_particles += 1;
+        }
+    }
+    let sinks: Vec<Sink> = sinks.iter().copied().collect();
+    if !sinks.is_empty() || config.domain.is_some() {
+        for slot in 0..p.len() {
+            if p.phase[slot] != Phase::Fluid {
+                continue;
+            }
+            let x = p.pos[slot];
+            let in_sink = sinks.iter().any(|s| x.cmpge(s.min.into()).all() && x.cmple(s.max.into()).all());
+            let out = config.domain.is_some_and(|(lo, hi)| outside(x, lo, hi, config.periodic.active));
+            if in_sink || out {
+                remove(slot, true, &mut ledger, &mut commands);
+            }
+        }
+    }
+    for s in std::mem::take(&mut requests.spawn) {
+        ledger.inflow_mass += s.mass;
+        spawn_fluid(&mut commands, &mut ids, &s);
+    }
+    for s in std::mem::take(&mut requests.spawn_emitted) {
+        ledger.emitted_particles += 1;
+        spawn_fluid(&mut commands, &mut ids, &s);
+    }
+    stats.last.topology = t0.elapsed();
+}

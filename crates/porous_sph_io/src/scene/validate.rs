@@ -1,0 +1,888 @@
+//! Range and consistency checks of a parsed [`Scene`].
+//!
+//! The walk follows the declaration order of the schema's fields, so the error reported for a
+//! scene with several problems is always the same one: the first in that order. Each failure
+//! names the path of the offending value (see [`locate`](super::locate) for the syntax) and
+//! says what would be valid.
+
+use super::locate::{field, index, key, last_field};
+use super::schema::{
+    Body, Boundary, BoundaryShape, Domain, Emitter, Eos, FluidBlock, FluidMaterial, Material,
+    Motion, Output, Permeability, PermeabilityRegion, PorousMaterial, Region, Scene, Shape,
+    ShrinkPolicy, Sink, Solver, SCENE_VERSION,
+};
+
+/// A failed check: the path of the value and a message saying what is valid.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub(crate) struct Invalid {
+    /// Path of the offending value, `""` for the scene as a whole.
+    pub path: String,
+    /// What is wrong and what would be valid.
+    pub message: String,
+}
+
+/// Result of one check.
+pub(crate) type Check = Result<(), Invalid>;
+
+/// Tolerance of the orthonormality test of permeability axes.
+const ORTHONORMAL_TOLERANCE: f64 = 1e-6;
+
+/// Largest permeability accepted, in m².
+const MAX_PERMEABILITY: f64 = 1e-3;
+
+/// Checks every value of `scene` against its documented range, in declaration order.
+pub(crate) fn validate(scene: &Scene) -> Check {
+    version(scene.version)?;
+    non_empty("name", &scene.name)?;
+    range("duration", scene.duration, Excl(0.0), Incl(1e5), "s")?;
+    range("frame_rate", scene.frame_rate, Excl(0.0), Incl(1e4), "1/s")?;
+    range("spacing", scene.spacing, Incl(1e-5), Incl(10.0), "m")?;
+    finite3("gravity", &scene.gravity)?;
+    let g = norm(&scene.gravity);
+    if g > 1000.0 {
+        return fail(
+            "gravity",
+            format!(
+                "gravity must have |g| <= 1000 m/s², got |g| = {}",
+                approx(g)
+            ),
+        );
+    }
+    solver("solver", &scene.solver)?;
+    fluid("fluid", &scene.fluid)?;
+    for (name, material) in &scene.materials {
+        let path = key("materials", name);
+        if name.trim().is_empty() {
+            return fail(path, "material names must not be empty");
+        }
+        match material {
+            Material::Porous(porous) => porous_material(&path, porous)?,
+        }
+    }
+    for (i, block) in scene.fluid_blocks.iter().enumerate() {
+        fluid_block(&index("fluid_blocks", i), block)?;
+    }
+    for (i, body) in scene.bodies.iter().enumerate() {
+        let path = index("bodies", i);
+        if let Some(first) = scene.bodies[..i].iter().position(|b| b.name == body.name) {
+            return fail(
+                field(&path, "name"),
+                format!(
+                    "body name `{}` is already used by bodies[{first}]; body names must be unique",
+                    body.name
+                ),
+            );
+        }
+        self::body(&path, body, scene)?;
+    }
+    for (i, boundary) in scene.boundaries.iter().enumerate() {
+        self::boundary(&index("boundaries", i), boundary)?;
+    }
+    for (i, emitter) in scene.emitters.iter().enumerate() {
+        let path = index("emitters", i);
+        let earlier = scene.emitters[..i].iter().map(|e| e.name.as_deref());
+        unique_name(
+            &path,
+            "emitter",
+            emitter.name.as_deref(),
+            "emitters",
+            earlier,
+        )?;
+        self::emitter(&path, emitter)?;
+    }
+    for (i, sink) in scene.sinks.iter().enumerate() {
+        let path = index("sinks", i);
+        let earlier = scene.sinks[..i].iter().map(|s| s.name.as_deref());
+        unique_name(&path, "sink", sink.name.as_deref(), "sinks", earlier)?;
+        self::sink(&path, sink)?;
+    }
+    if let Some(domain) = &scene.domain {
+        self::domain("domain", domain)?;
+    }
+    output("output", &scene.output)?;
+    if scene.fluid_blocks.is_empty()
+        && scene.bodies.is_empty()
+        && scene.boundaries.is_empty()
+        && scene.emitters.is_empty()
+    {
+        return fail(
+            "",
+            "the scene has no particle source: add at least one fluid block, body, boundary or \
+             emitter",
+        );
+    }
+    Ok(())
+}
+
+/// Checks the schema version alone (also used before the full parse).
+pub(crate) fn version(version: u32) -> Check {
+    if version == SCENE_VERSION {
+        Ok(())
+    } else {
+        fail(
+            "version",
+            format!(
+                "version must be {SCENE_VERSION} (the scene schema this build reads), got \
+                 {version}"
+            ),
+        )
+    }
+}
+
+fn solver(path: &str, s: &Solver) -> Check {
+    range(
+        &field(path, "smoothing_ratio"),
+        s.smoothing_ratio,
+        Incl(0.8),
+        Incl(3.0),
+        "",
+    )?;
+    let c = s.sound_speed;
+    if !(c.is_finite() && (0.0..=1e4).contains(&c)) {
+        return fail(
+            field(path, "sound_speed"),
+            format!(
+                "sound_speed must be 0 (automatic: 10 √(2 g H)) or in (0, 10000] m/s, got {}",
+                num(c)
+            ),
+        );
+    }
+    match s.eos {
+        Eos::Tait { gamma } => {
+            range(
+                &field(&field(path, "eos"), "gamma"),
+                gamma,
+                Incl(1.0),
+                Incl(10.0),
+                "",
+            )?;
+        }
+        Eos::Linear => {}
+    }
+    range(&field(path, "cfl"), s.cfl, Excl(0.0), Incl(1.0), "")?;
+    range(&field(path, "max_dt"), s.max_dt, Excl(0.0), Unbounded, "s")?;
+    range(
+        &field(path, "porous_dt"),
+        s.porous_dt,
+        Excl(0.0),
+        Incl(1.0),
+        "s",
+    )?;
+    range(
+        &field(path, "volume_floor"),
+        s.volume_floor,
+        Excl(0.0),
+        Incl(0.5),
+        "",
+    )?;
+    match s.shrink {
+        ShrinkPolicy::KeepNominalH => {}
+        ShrinkPolicy::ClampH { min_ratio } => {
+            let p = field(&field(path, "shrink"), "min_ratio");
+            range(&p, min_ratio, Incl(0.1), Incl(1.0), "")?;
+        }
+    }
+    Ok(())
+}
+
+fn fluid(path: &str, f: &FluidMaterial) -> Check {
+    range(
+        &field(path, "density"),
+        f.density,
+        Incl(1.0),
+        Incl(1e5),
+        "kg/m³",
+    )?;
+    let alpha = f.artificial_viscosity;
+    range(
+        &field(path, "artificial_viscosity"),
+        alpha,
+        Incl(0.0),
+        Incl(1.0),
+        "",
+    )?;
+    let nu = f.kinematic_viscosity;
+    range(
+        &field(path, "kinematic_viscosity"),
+        nu,
+        Incl(0.0),
+        Incl(10.0),
+        "m²/s",
+    )?;
+    range(
+        &field(path, "cohesion"),
+        f.cohesion,
+        Incl(0.0),
+        Incl(1e6),
+        "1/s²",
+    )?;
+    let friction = f.boundary_friction;
+    range(
+        &field(path, "boundary_friction"),
+        friction,
+        Incl(0.0),
+        Incl(1.0),
+        "",
+    )?;
+    Ok(())
+}
+
+fn porous_material(path: &str, m: &PorousMaterial) -> Check {
+    range(
+        &field(path, "porosity"),
+        m.porosity,
+        Excl(0.0),
+        Excl(1.0),
+        "",
+    )?;
+    permeability(&field(path, "permeability"), &m.permeability)?;
+    let kc = m.capillary_pressure;
+    range(
+        &field(path, "capillary_pressure"),
+        kc,
+        Incl(0.0),
+        Incl(1e8),
+        "Pa",
+    )?;
+    let alpha = m.capillary_alpha;
+    range(
+        &field(path, "capillary_alpha"),
+        alpha,
+        Excl(0.0),
+        Incl(1.0),
+        "",
+    )?;
+    range(&field(path, "beta"), m.beta, Excl(0.0), Incl(50.0), "")?;
+    range(
+        &field(path, "pore_pressure"),
+        m.pore_pressure,
+        Incl(0.0),
+        Unbounded,
+        "Pa",
+    )?;
+    range(
+        &field(path, "pore_gamma"),
+        m.pore_gamma,
+        Incl(1.0),
+        Incl(10.0),
+        "",
+    )?;
+    range(&field(path, "eta"), m.eta, Incl(0.0), Incl(1.0), "")?;
+    range(
+        &field(path, "darkening"),
+        m.darkening,
+        Excl(0.0),
+        Excl(1.0),
+        "",
+    )?;
+    let mu = m.liquid_viscosity;
+    range(
+        &field(path, "liquid_viscosity"),
+        mu,
+        Excl(0.0),
+        Incl(1e3),
+        "Pa·s",
+    )?;
+    let rho = m.solid_density;
+    range(
+        &field(path, "solid_density"),
+        rho,
+        Excl(0.0),
+        Incl(1e5),
+        "kg/m³",
+    )?;
+    Ok(())
+}
+
+fn permeability(path: &str, p: &Permeability) -> Check {
+    match p {
+        Permeability::Isotropic(k) => {
+            range(path, *k, Excl(0.0), Incl(MAX_PERMEABILITY), "m²")?;
+        }
+        Permeability::Tensor { principal, axes } => {
+            let valid = |k: &f64| k.is_finite() && *k > 0.0 && *k <= MAX_PERMEABILITY;
+            if !principal.iter().all(valid) {
+                return fail(
+                    field(path, "principal"),
+                    format!(
+                        "principal permeabilities must each be in (0, {}] m² (a positive \
+                         definite tensor), got {}",
+                        num(MAX_PERMEABILITY),
+                        vec3(principal)
+                    ),
+                );
+            }
+            let axes_path = field(path, "axes");
+            for (i, axis) in axes.iter().enumerate() {
+                finite3(&index(&axes_path, i), axis)?;
+            }
+            for i in 0..3 {
+                for j in i..3 {
+                    let d = dot(&axes[i], &axes[j]);
+                    let expected = if i == j { 1.0 } else { 0.0 };
+                    if (d - expected).abs() > ORTHONORMAL_TOLERANCE {
+                        let what = if i == j {
+                            format!("axes[{i}] has squared length {}", approx(d))
+                        } else {
+                            format!("axes[{i}] · axes[{j}] = {}", approx(d))
+                        };
+                        return fail(
+                            axes_path,
+                            format!(
+                                "axes must be orthonormal within {} (unit length, mutually \
+                                 perpendicular), but {what}",
+                                num(ORTHONORMAL_TOLERANCE)
+                            ),
+                        );
+                    }
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+fn shape(path: &str, s: &Shape) -> Check {
+    match s {
+        Shape::Box { min, max } => box_order(path, min, max),
+        Shape::Sphere { center, radius } => {
+            finite3(&field(path, "center"), center)?;
+            range(&field(path, "radius"), *radius, Excl(0.0), Unbounded, "m")
+        }
+        Shape::Cylinder { base, axis, radius } => {
+            finite3(&field(path, "base"), base)?;
+            non_zero3(&field(path, "axis"), axis)?;
+            range(&field(path, "radius"), *radius, Excl(0.0), Unbounded, "m")
+        }
+        Shape::Mesh {
+            path: file,
+            scale,
+            offset,
+        } => {
+            if file.trim().is_empty() {
+                return fail(field(path, "path"), "path must name an OBJ file, got \"\"");
+            }
+            range(&field(path, "scale"), *scale, Excl(0.0), Unbounded, "")?;
+            finite3(&field(path, "offset"), offset)
+        }
+    }
+}
+
+fn region(path: &str, r: &Region) -> Check {
+    match r {
+        Region::Box { min, max } => box_order(path, min, max),
+        Region::Sphere { center, radius } => {
+            finite3(&field(path, "center"), center)?;
+            range(&field(path, "radius"), *radius, Excl(0.0), Unbounded, "m")
+        }
+        Region::Path { points, radius } => {
+            let points_path = field(path, "points");
+            if points.len() < 2 {
+                return fail(
+                    points_path,
+                    format!("points must list at least 2 points, got {}", points.len()),
+                );
+            }
+            for (i, p) in points.iter().enumerate() {
+                finite3(&index(&points_path, i), p)?;
+            }
+            range(&field(path, "radius"), *radius, Excl(0.0), Unbounded, "m")
+        }
+    }
+}
+
+fn fluid_block(path: &str, b: &FluidBlock) -> Check {
+    shape(&field(path, "shape"), &b.shape)?;
+    finite3(&field(path, "velocity"), &b.velocity)
+}
+
+fn body(path: &str, b: &Body, scene: &Scene) -> Check {
+    non_empty(&field(path, "name"), &b.name)?;
+    shape(&field(path, "shape"), &b.shape)?;
+    if !scene.materials.contains_key(&b.material) {
+        let defined: Vec<String> = scene.materials.keys().map(|k| format!("`{k}`")).collect();
+        let choice = if defined.is_empty() {
+            "no materials are defined in `materials`".to_owned()
+        } else {
+            format!("defined materials: {}", defined.join(", "))
+        };
+        return fail(
+            field(path, "material"),
+            format!("material `{}` is not defined; {choice}", b.material),
+        );
+    }
+    range(
+        &field(path, "saturation"),
+        b.saturation,
+        Incl(0.0),
+        Incl(1.0),
+        "",
+    )?;
+    finite3(&field(path, "velocity"), &b.velocity)?;
+    if let Some(m) = &b.motion {
+        motion(&field(path, "motion"), m)?;
+    }
+    let regions_path = field(path, "permeability_regions");
+    for (i, r) in b.permeability_regions.iter().enumerate() {
+        let region_path = index(&regions_path, i);
+        let earlier = b.permeability_regions[..i]
+            .iter()
+            .map(|r| r.name.as_deref());
+        unique_name(
+            &region_path,
+            "region",
+            r.name.as_deref(),
+            &regions_path,
+            earlier,
+        )?;
+        permeability_region(&region_path, r)?;
+    }
+    Ok(())
+}
+
+fn permeability_region(path: &str, r: &PermeabilityRegion) -> Check {
+    region(&field(path, "region"), &r.region)?;
+    permeability(&field(path, "permeability"), &r.permeability)
+}
+
+fn boundary(path: &str, b: &Boundary) -> Check {
+    let shape_path = field(path, "shape");
+    match &b.shape {
+        BoundaryShape::Container { min, max, .. } => box_order(&shape_path, min, max)?,
+        BoundaryShape::Solid { shape } => self::shape(&field(&shape_path, "shape"), shape)?,
+        BoundaryShape::Plane {
+            point,
+            normal,
+            half_extent,
+        } => {
+            finite3(&field(&shape_path, "point"), point)?;
+            non_zero3(&field(&shape_path, "normal"), normal)?;
+            let p = field(&shape_path, "half_extent");
+            range(&p, *half_extent, Excl(0.0), Unbounded, "m")?;
+        }
+        BoundaryShape::Funnel {
+            top_center,
+            top_radius,
+            bottom_radius,
+            height,
+        } => {
+            finite3(&field(&shape_path, "top_center"), top_center)?;
+            let p = field(&shape_path, "top_radius");
+            range(&p, *top_radius, Excl(0.0), Unbounded, "m")?;
+            let r = *bottom_radius;
+            if !(r.is_finite() && r > 0.0 && r <= *top_radius) {
+                return fail(
+                    field(&shape_path, "bottom_radius"),
+                    format!(
+                        "bottom_radius must be in (0, top_radius] = (0, {}] m, got {}",
+                        num(*top_radius),
+                        num(r)
+                    ),
+                );
+            }
+            range(
+                &field(&shape_path, "height"),
+                *height,
+                Excl(0.0),
+                Unbounded,
+                "m",
+            )?;
+        }
+    }
+    if !(1..=6).contains(&b.layers) {
+        return fail(
+            field(path, "layers"),
+            format!("layers must be in 1..=6, got {}", b.layers),
+        );
+    }
+    if let Some(m) = &b.motion {
+        motion(&field(path, "motion"), m)?;
+    }
+    Ok(())
+}
+
+fn motion(path: &str, m: &Motion) -> Check {
+    match m {
+        Motion::Translate {
+            velocity,
+            start,
+            stop,
+        } => {
+            finite3(&field(path, "velocity"), velocity)?;
+            start_stop(path, *start, *stop)
+        }
+        Motion::Rotate {
+            center,
+            axis,
+            angular_velocity,
+            start,
+            stop,
+        } => {
+            finite3(&field(path, "center"), center)?;
+            non_zero3(&field(path, "axis"), axis)?;
+            let p = field(path, "angular_velocity");
+            range(&p, *angular_velocity, Unbounded, Unbounded, "rad/s")?;
+            start_stop(path, *start, *stop)
+        }
+        Motion::Keyframes { times, positions } => {
+            let times_path = field(path, "times");
+            if times.len() < 2 {
+                return fail(
+                    times_path,
+                    format!("times must list at least 2 key times, got {}", times.len()),
+                );
+            }
+            for (i, t) in times.iter().enumerate() {
+                range(&index(&times_path, i), *t, Unbounded, Unbounded, "s")?;
+            }
+            for i in 1..times.len() {
+                if times[i] <= times[i - 1] {
+                    return fail(
+                        index(&times_path, i),
+                        format!(
+                            "times must be strictly increasing, but times[{i}] = {} s does not \
+                             exceed times[{}] = {} s",
+                            num(times[i]),
+                            i - 1,
+                            num(times[i - 1])
+                        ),
+                    );
+                }
+            }
+            let positions_path = field(path, "positions");
+            if positions.len() != times.len() {
+                return fail(
+                    positions_path,
+                    format!(
+                        "positions must have one entry per key time: {} times, {} positions",
+                        times.len(),
+                        positions.len()
+                    ),
+                );
+            }
+            for (i, p) in positions.iter().enumerate() {
+                finite3(&index(&positions_path, i), p)?;
+            }
+            Ok(())
+        }
+    }
+}
+
+fn emitter(path: &str, e: &Emitter) -> Check {
+    finite3(&field(path, "position"), &e.position)?;
+    non_zero3(&field(path, "direction"), &e.direction)?;
+    range(
+        &field(path, "speed"),
+        e.speed,
+        Excl(0.0),
+        Incl(200.0),
+        "m/s",
+    )?;
+    range(&field(path, "radius"), e.radius, Excl(0.0), Unbounded, "m")?;
+    start_stop(path, e.start, e.stop)
+}
+
+fn sink(path: &str, s: &Sink) -> Check {
+    box_order(path, &s.min, &s.max)
+}
+
+fn domain(path: &str, d: &Domain) -> Check {
+    box_order(path, &d.min, &d.max)
+}
+
+fn output(path: &str, o: &Output) -> Check {
+    if o.every == 0 {
+        return fail(field(path, "every"), "every must be >= 1, got 0");
+    }
+    Ok(())
+}
+
+/// `start` finite and ≥ 0; `stop`, when given, finite and > `start`.
+fn start_stop(path: &str, start: f64, stop: Option<f64>) -> Check {
+    range(&field(path, "start"), start, Incl(0.0), Unbounded, "s")?;
+    if let Some(stop) = stop {
+        if !(stop.is_finite() && stop > start) {
+            return fail(
+                field(path, "stop"),
+                format!(
+                    "stop must be finite and > start ({} s), got {}",
+                    num(start),
+                    num(stop)
+                ),
+            );
+        }
+    }
+    Ok(())
+}
+
+/// `name`, when given, is non-empty and differs from the `earlier` names of the same list.
+fn unique_name<'a>(
+    path: &str,
+    what: &str,
+    name: Option<&str>,
+    list: &str,
+    earlier: impl Iterator<Item = Option<&'a str>>,
+) -> Check {
+    let Some(name) = name else {
+        return Ok(());
+    };
+    let name_path = field(path, "name");
+    non_empty(&name_path, name)?;
+    for (i, other) in earlier.enumerate() {
+        if other == Some(name) {
+            return fail(
+                name_path,
+                format!(
+                    "{what} name `{name}` is already used by {}; {what} names must be unique",
+                    index(list, i)
+                ),
+            );
+        }
+    }
+    Ok(())
+}
+
+fn non_empty(path: &str, value: &str) -> Check {
+    if value.trim().is_empty() {
+        fail(path, format!("{} must not be empty", last_field(path)))
+    } else {
+        Ok(())
+    }
+}
+
+/// `min` < `max` on every axis, both finite; reported at `path.min` (or `path.max`).
+fn box_order(path: &str, min: &[f64; 3], max: &[f64; 3]) -> Check {
+    let min_path = field(path, "min");
+    finite3(&min_path, min)?;
+    finite3(&field(path, "max"), max)?;
+    if min.iter().zip(max).all(|(a, b)| a < b) {
+        Ok(())
+    } else {
+        fail(
+            min_path,
+            format!(
+                "min must be < max on every axis, got min {} and max {}",
+                vec3(min),
+                vec3(max)
+            ),
+        )
+    }
+}
+
+fn finite3(path: &str, v: &[f64; 3]) -> Check {
+    if v.iter().all(|c| c.is_finite()) {
+        Ok(())
+    } else {
+        fail(
+            path,
+            format!(
+                "{} must have finite components, got {}",
+                last_field(path),
+                vec3(v)
+            ),
+        )
+    }
+}
+
+fn non_zero3(path: &str, v: &[f64; 3]) -> Check {
+    if v.iter().all(|c| c.is_finite()) && norm(v) > 0.0 {
+        Ok(())
+    } else {
+        fail(
+            path,
+            format!(
+                "{} must be a finite, non-zero vector, got {}",
+                last_field(path),
+                vec3(v)
+            ),
+        )
+    }
+}
+
+/// One end of an interval.
+#[derive(Debug, Clone, Copy)]
+enum Bound {
+    /// The value may equal the bound.
+    Incl(f64),
+    /// The value must differ from the bound.
+    Excl(f64),
+    /// No bound on this side (the value must still be finite).
+    Unbounded,
+}
+
+use Bound::{Excl, Incl, Unbounded};
+
+/// `value` finite and within (`lo`, `hi`); the message names the last field of `path`.
+fn range(path: &str, value: f64, lo: Bound, hi: Bound, unit: &str) -> Check {
+    let above = match lo {
+        Incl(a) => value >= a,
+        Excl(a) => value > a,
+        Unbounded => true,
+    };
+    let below = match hi {
+        Incl(b) => value <= b,
+        Excl(b) => value < b,
+        Unbounded => true,
+    };
+    if value.is_finite() && above && below {
+        return Ok(());
+    }
+    let unit = if unit.is_empty() {
+        String::new()
+    } else {
+        format!(" {unit}")
+    };
+    let valid = match (parts(lo), parts(hi)) {
+        (None, None) => format!("a finite number{unit}"),
+        (Some((incl, a)), None) => {
+            format!(
+                "finite and {} {}{unit}",
+                if incl { ">=" } else { ">" },
+                num(a)
+            )
+        }
+        (None, Some((incl, b))) => {
+            format!(
+                "finite and {} {}{unit}",
+                if incl { "<=" } else { "<" },
+                num(b)
+            )
+        }
+        (Some((false, a)), Some((false, b))) => {
+            format!("in ({}, {}){unit} exclusive", num(a), num(b))
+        }
+        (Some((lo_incl, a)), Some((hi_incl, b))) => format!(
+            "in {}{}, {}{}{unit}",
+            if lo_incl { '[' } else { '(' },
+            num(a),
+            num(b),
+            if hi_incl { ']' } else { ')' }
+        ),
+    };
+    fail(
+        path,
+        format!("{} must be {valid}, got {}", last_field(path), num(value)),
+    )
+}
+
+/// Whether a bound is inclusive, and its number; `None` when unbounded.
+fn parts(bound: Bound) -> Option<(bool, f64)> {
+    match bound {
+        Incl(a) => Some((true, a)),
+        Excl(a) => Some((false, a)),
+        Unbounded => None,
+    }
+}
+
+fn fail(path: impl Into<String>, message: impl Into<String>) -> Check {
+    Err(Invalid {
+        path: path.into(),
+        message: message.into(),
+    })
+}
+
+fn dot(a: &[f64; 3], b: &[f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+fn norm(v: &[f64; 3]) -> f64 {
+    dot(v, v).sqrt()
+}
+
+/// A number as a person would write it: `0.05`, `15000`, `1e-9`, `NaN`, `inf`.
+pub(crate) fn num(x: f64) -> String {
+    let a = x.abs();
+    if x == 0.0 || !x.is_finite() || (1e-4..1e7).contains(&a) {
+        format!("{x}")
+    } else {
+        format!("{x:e}")
+    }
+}
+
+/// A computed number, rounded to 6 significant digits: `1.21`, not `1.2100000000000002`.
+fn approx(x: f64) -> String {
+    let rounded = format!("{x:.5e}").parse::<f64>().unwrap_or(x);
+    num(rounded)
+}
+
+/// A 3-vector as written in RON: `(0, 0, -9.81)`.
+fn vec3(v: &[f64; 3]) -> String {
+    format!("({}, {}, {})", num(v[0]), num(v[1]), num(v[2]))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn numbers_read_naturally() {
+        assert_eq!(num(0.05), "0.05");
+        assert_eq!(num(15000.0), "15000");
+        assert_eq!(num(1e-9), "1e-9");
+        assert_eq!(num(-1e8), "-1e8");
+        assert_eq!(num(f64::NAN), "NaN");
+        assert_eq!(num(f64::INFINITY), "inf");
+        assert_eq!(num(0.0), "0");
+        assert_eq!(vec3(&[0.0, 0.0, -9.81]), "(0, 0, -9.81)");
+    }
+
+    #[test]
+    fn range_messages_say_what_is_valid() {
+        let msg = |r: Check| r.err().map(|e| e.message).unwrap_or_default();
+        assert_eq!(
+            msg(range("m.porosity", 1.2, Excl(0.0), Excl(1.0), "")),
+            "porosity must be in (0, 1) exclusive, got 1.2"
+        );
+        assert_eq!(
+            msg(range("spacing", -0.01, Incl(1e-5), Incl(10.0), "m")),
+            "spacing must be in [1e-5, 10] m, got -0.01"
+        );
+        assert_eq!(
+            msg(range("solver.cfl", 2.0, Excl(0.0), Incl(1.0), "")),
+            "cfl must be in (0, 1], got 2"
+        );
+        assert_eq!(
+            msg(range("max_dt", f64::INFINITY, Excl(0.0), Unbounded, "s")),
+            "max_dt must be finite and > 0 s, got inf"
+        );
+        assert!(range("x", 0.5, Incl(0.0), Incl(1.0), "").is_ok());
+        assert!(range("x", f64::NAN, Unbounded, Unbounded, "").is_err());
+    }
+
+    #[test]
+    fn tensor_permeability_matrix_and_projection() {
+        let s = std::f64::consts::FRAC_1_SQRT_2;
+        let p = Permeability::Tensor {
+            principal: [4e-9, 1e-9, 2e-9],
+            axes: [[s, s, 0.0], [-s, s, 0.0], [0.0, 0.0, 1.0]],
+        };
+        assert!(permeability("k", &p).is_ok());
+        let m = p.matrix();
+        assert!((m[0][0] - 2.5e-9).abs() < 1e-20);
+        assert!((m[0][1] - 1.5e-9).abs() < 1e-20);
+        assert!((m[2][2] - 2e-9).abs() < 1e-20);
+        assert!((p.along([s, s, 0.0]) - 4e-9).abs() < 1e-20);
+        assert!((Permeability::Isotropic(3e-9).along([0.0, 1.0, 0.0]) - 3e-9).abs() < 1e-24);
+        let skew = Permeability::Tensor {
+            principal: [1e-9; 3],
+            axes: [[1.0, 0.0, 0.0], [0.1, 1.0, 0.0], [0.0, 0.0, 1.0]],
+        };
+        let err = permeability("k", &skew)
+            .err()
+            .map(|e| e.message)
+            .unwrap_or_default();
+        assert!(err.ends_with("but axes[0] · axes[1] = 0.1"), "{err}");
+        let long = Permeability::Tensor {
+            principal: [1e-9; 3],
+            axes: [[1.0, 0.0, 0.0], [0.0, 1.1, 0.0], [0.0, 0.0, 1.0]],
+        };
+        let err = permeability("k", &long)
+            .err()
+            .map(|e| e.message)
+            .unwrap_or_default();
+        assert!(
+            err.ends_with("but axes[1] has squared length 1.21"),
+            "{err}"
+        );
+    }
+}

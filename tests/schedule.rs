@@ -1,0 +1,1 @@
+//! Schedule shape: ambiguity-free, custom systems, plugin driving.
