@@ -183,13 +183,15 @@ impl CellGrid {
         ((c[2] * self.dims[1] + c[1]) * self.dims[0] + c[0]) as usize
     }
 
-    /// The distinct neighbour cells (3×3×3 block, wrapped on periodic axes) of the cell of `p`.
-    fn neighbor_cells(&self, p: Vec3A, out: &mut Vec<usize>) {
+    /// The particle index ranges of the distinct neighbour cells (3×3×3 block, wrapped on
+    /// periodic axes) of the cell of `p`. Cells adjacent along x are contiguous in the sorted
+    /// order, so each (y, z) row of up to three cells is one range (9 ranges instead of 27).
+    fn neighbor_ranges(&self, p: Vec3A, out: &mut Vec<(u32, u32)>) {
         out.clear();
         let c = self.coords(p);
         let mut ranges = [[0i64; 3]; 3];
         let mut counts = [0usize; 3];
-        for a in 0..3 {
+        for a in 1..3 {
             for d in -1..=1i64 {
                 let mut v = c[a] + d;
                 if self.periodic[a] {
@@ -203,10 +205,40 @@ impl CellGrid {
                 }
             }
         }
+        // x: a contiguous run unless it wraps periodically.
+        let nx = self.dims[0];
+        let mut xruns = [(0i64, 0i64); 3];
+        let mut nruns = 0;
+        if self.periodic[0] && nx < 3 {
+            xruns[0] = (0, nx - 1);
+            nruns = 1;
+        } else if self.periodic[0] {
+            let (lo, hi) = (c[0] - 1, c[0] + 1);
+            if lo < 0 {
+                xruns[0] = (0, hi);
+                xruns[1] = (nx - 1, nx - 1);
+                nruns = 2;
+            } else if hi >= nx {
+                xruns[0] = (lo, nx - 1);
+                xruns[1] = (0, 0);
+                nruns = 2;
+            } else {
+                xruns[0] = (lo, hi);
+                nruns = 1;
+            }
+        } else {
+            xruns[0] = ((c[0] - 1).max(0), (c[0] + 1).min(nx - 1));
+            nruns = nruns.max(1);
+        }
         for &z in &ranges[2][..counts[2]] {
             for &y in &ranges[1][..counts[1]] {
-                for &x in &ranges[0][..counts[0]] {
-                    out.push(((z * self.dims[1] + y) * self.dims[0] + x) as usize);
+                let row = (z * self.dims[1] + y) * nx;
+                for &(x0, x1) in &xruns[..nruns] {
+                    let a = self.cell_start[(row + x0) as usize];
+                    let b = self.cell_start[(row + x1) as usize + 1];
+                    if b > a {
+                        out.push((a, b));
+                    }
                 }
             }
         }
@@ -233,10 +265,9 @@ impl CellGrid {
                 for i in lo..hi {
                     let before = idx.len();
                     let pi = sorted_pos[i];
-                    self.neighbor_cells(pi, &mut cells);
-                    for &cell in &cells {
-                        let (a, b) = (self.cell_start[cell] as usize, self.cell_start[cell + 1] as usize);
-                        for j in a..b {
+                    self.neighbor_ranges(pi, &mut cells);
+                    for &(a, b) in &cells {
+                        for j in a as usize..b as usize {
                             if j != i && within(periodic.delta(pi, sorted_pos[j]), h[i], h[j], support_ratio) {
                                 idx.push(j as u32);
                             }
@@ -270,10 +301,9 @@ impl CellGrid {
                 let mut count = 0u64;
                 for i in lo..hi {
                     let pi = sorted_pos[i];
-                    self.neighbor_cells(pi, &mut cells);
-                    for &cell in &cells {
-                        let (a, b) = (self.cell_start[cell] as usize, self.cell_start[cell + 1] as usize);
-                        for j in a..b {
+                    self.neighbor_ranges(pi, &mut cells);
+                    for &(a, b) in &cells {
+                        for j in a as usize..b as usize {
                             if j != i && within(periodic.delta(pi, sorted_pos[j]), h[i], h[j], support_ratio) {
                                 count += 1;
                             }
@@ -405,6 +435,15 @@ mod tests {
         }
         let h = vec![0.025f32; pos.len()];
         let per = Periodicity::new([true, false, true], Vec3A::ZERO, Vec3A::new(1.0, 1.0, 0.1));
+        let brute = brute_force(&pos, &h, 2.0, &per).sorted();
+        assert_eq!(grid_list(&pos, &h, &per), brute);
+    }
+
+    #[test]
+    fn periodic_grid_equals_brute_force_with_x_periodic_and_wrapping() {
+        let pos = cloud(2500, 5, 1.0);
+        let h = vec![0.06f32; pos.len()];
+        let per = Periodicity::new([true, true, false], Vec3A::ZERO, Vec3A::ONE);
         let brute = brute_force(&pos, &h, 2.0, &per).sorted();
         assert_eq!(grid_list(&pos, &h, &per), brute);
     }

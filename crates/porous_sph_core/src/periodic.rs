@@ -44,7 +44,9 @@ impl Periodicity {
         self.active[0] || self.active[1] || self.active[2]
     }
 
-    /// Minimum-image displacement a − b.
+    /// Minimum-image displacement a − b, for positions inside the periodic box (|a − b| < L
+    /// on every periodic axis, which [`Periodicity::wrap`] guarantees): one compare per axis,
+    /// no rounding call.
     #[inline]
     pub fn delta(&self, a: Vec3A, b: Vec3A) -> Vec3A {
         let mut d = a - b;
@@ -52,7 +54,11 @@ impl Periodicity {
             for k in 0..3 {
                 if self.active[k] {
                     let l = self.length[k];
-                    d[k] -= l * (d[k] / l).round();
+                    if d[k] > 0.5 * l {
+                        d[k] -= l;
+                    } else if d[k] < -0.5 * l {
+                        d[k] += l;
+                    }
                 }
             }
         }

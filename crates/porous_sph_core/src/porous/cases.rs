@@ -70,6 +70,7 @@ impl PorousScene {
         for i in 0..n {
             if phase[i] == Phase::Porous {
                 state.solid_mass[i] = CASE_SOLID_DENSITY * (dx as f64).powi(3);
+                state.rest_volume[i] = (dx as f64).powi(3);
                 state.material[i] = material[i];
                 state.permeability[i] = materials[material[i] as usize].permeability;
             }
@@ -537,7 +538,7 @@ pub fn imbibition(p: &ImbibitionParams) -> ImbibitionResult {
         let (ctx, st) = scene.split();
         update_pressures(&ctx, st);
     }
-    let settings = ImplicitSettings::default();
+    let settings = p.solver;
     let mut out = ImbibitionResult {
         times: Vec::new(),
         fronts: Vec::new(),

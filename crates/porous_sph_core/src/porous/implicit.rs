@@ -32,6 +32,10 @@ pub struct ImplicitSettings {
     pub cg_tolerance: f64,
     /// Halvings of the step in the line search, default 6.
     pub line_search_steps: usize,
+    /// Newton also in k_r (upwind derivative in the Jacobian, BiCGStab), default true; false:
+    /// Picard with k_r lagged (symmetric Jacobian, CG). Quadratic instead of linear
+    /// convergence at a sharp front (β = 7: about 5 instead of 25 iterations a step).
+    pub newton_relative_permeability: bool,
 }
 
 impl Default for ImplicitSettings {
@@ -42,6 +46,7 @@ impl Default for ImplicitSettings {
             max_cg_iterations: 2000,
             cg_tolerance: 1e-9,
             line_search_steps: 6,
+            newton_relative_permeability: true,
         }
     }
 }
@@ -207,6 +212,90 @@ fn pcg(sys: &System, diag: &[f64], coef: &[f64], b: &[f64], x: &mut [f64], max_i
     max_it
 }
 
+/// Jacobi-preconditioned BiCGStab for the (nonsymmetric) Newton Jacobian
+/// diag − offdiag on the active set. Returns iterations.
+fn bicgstab(sys: &System, diag: &[f64], off: &[f64], b: &[f64], x: &mut [f64], max_it: usize, tol: f64) -> usize {
+    let nl = sys.ctx.neighbors;
+    let n = sys.n();
+    let matvec = |v: &[f64], out: &mut Vec<f64>| {
+        (0..n)
+            .into_par_iter()
+            .map(|i| {
+                if !sys.active[i] {
+                    return 0.0;
+                }
+                let (a, bb) = (nl.offsets[i] as usize, nl.offsets[i + 1] as usize);
+                let mut y = diag[i] * v[i];
+                for e in a..bb {
+                    let j = nl.indices[e] as usize;
+                    if off[e] != 0.0 && sys.active[j] {
+                        y -= off[e] * v[j];
+                    }
+                }
+                y
+            })
+            .collect_into_vec(out);
+    };
+    x.iter_mut().for_each(|v| *v = 0.0);
+    let bnorm = dot(b, b).sqrt();
+    if bnorm == 0.0 {
+        return 0;
+    }
+    let inv: Vec<f64> = (0..n).map(|i| if sys.active[i] && diag[i] > 0.0 { 1.0 / diag[i] } else { 0.0 }).collect();
+    let mut r = b.to_vec();
+    let r0 = r.clone();
+    let (mut rho, mut alpha, mut omega) = (1.0f64, 1.0f64, 1.0f64);
+    let mut v = vec![0.0; n];
+    let mut p = vec![0.0; n];
+    let mut y = vec![0.0; n];
+    let mut z = vec![0.0; n];
+    let mut s = vec![0.0; n];
+    let mut t = Vec::with_capacity(n);
+    for it in 0..max_it {
+        let rho_new = dot(&r0, &r);
+        if rho_new == 0.0 || !rho_new.is_finite() {
+            return it;
+        }
+        let beta = (rho_new / rho) * (alpha / omega);
+        rho = rho_new;
+        p.par_iter_mut()
+            .zip(r.par_iter())
+            .zip(v.par_iter())
+            .for_each(|((p, r), v)| *p = r + beta * (*p - omega * v));
+        y.par_iter_mut().zip(p.par_iter()).zip(inv.par_iter()).for_each(|((y, p), d)| *y = d * p);
+        matvec(&y, &mut v);
+        let r0v = dot(&r0, &v);
+        if r0v == 0.0 || !r0v.is_finite() {
+            return it;
+        }
+        alpha = rho / r0v;
+        s.par_iter_mut()
+            .zip(r.par_iter())
+            .zip(v.par_iter())
+            .for_each(|((s, r), v)| *s = r - alpha * v);
+        if dot(&s, &s).sqrt() <= tol * bnorm {
+            x.par_iter_mut().zip(y.par_iter()).for_each(|(x, y)| *x += alpha * y);
+            return it + 1;
+        }
+        z.par_iter_mut().zip(s.par_iter()).zip(inv.par_iter()).for_each(|((z, s), d)| *z = d * s);
+        matvec(&z, &mut t);
+        let tt = dot(&t, &t);
+        omega = if tt > 0.0 { dot(&t, &s) / tt } else { 0.0 };
+        x.par_iter_mut()
+            .zip(y.par_iter())
+            .zip(z.par_iter())
+            .for_each(|((x, y), z)| *x += alpha * y + omega * z);
+        r.par_iter_mut()
+            .zip(s.par_iter())
+            .zip(t.par_iter())
+            .for_each(|((r, s), t)| *r = s - omega * t);
+        if dot(&r, &r).sqrt() <= tol * bnorm || omega == 0.0 {
+            return it + 1;
+        }
+    }
+    max_it
+}
+
 /// One backward-Euler step of porous–porous Darcy exchange over `dt` (s) (multi-rate: the
 /// caller passes k·Δt every k fluid substeps). Refreshes the pressures before and after;
 /// call [`super::state::update_density`] first when positions changed.
@@ -255,14 +344,20 @@ pub fn exchange_porous(ctx: &PorousContext, st: &mut PorousState, dt: f64, setti
     let mut lam = sys.lambda(st, &psi, &s);
     let nl = ctx.neighbors;
     let mut delta = vec![0.0; n];
+    let mut r = sys.residual(&psi, &s, &lam);
+    let mut norm = sys.norm(&r);
+    let beta: Vec<f64> = (0..n)
+        .map(|i| {
+            if sys.node[i] {
+                ctx.materials[st.material[i] as usize].relative_permeability_exponent
+            } else {
+                0.0
+            }
+        })
+        .collect();
     for it in 0..=settings.max_iterations {
-        let r = sys.residual(&psi, &s, &lam);
-        let norm = sys.norm(&r);
         stats.residual = norm;
         stats.iterations = it;
-        if std::env::var("PSPH_DEBUG").is_ok() {
-            eprintln!("it {it} norm {norm:.3e}");
-        }
         if norm <= settings.tolerance {
             stats.converged = true;
             break;
@@ -270,9 +365,8 @@ pub fn exchange_porous(ctx: &PorousContext, st: &mut PorousState, dt: f64, setti
         if it == settings.max_iterations {
             break;
         }
-        // Jacobian: diag(ρφV dS/dΨ) + Δt L_λ (k_r lagged).
-        let coef: Vec<f64> = sys.t.par_iter().zip(lam.par_iter()).map(|(t, l)| dt * t * l).collect();
-        let diag: Vec<f64> = (0..n)
+        // dS/dΨ of every active particle at the iterate.
+        let slope: Vec<f64> = (0..n)
             .into_par_iter()
             .map(|i| {
                 if !sys.active[i] {
@@ -280,39 +374,86 @@ pub fn exchange_porous(ctx: &PorousContext, st: &mut PorousState, dt: f64, setti
                 }
                 let m = &ctx.materials[st.material[i] as usize];
                 let p = psi[i] - ctx.gravity_potential(i) - st.pore_pressure[i];
-                let c = sys.pore_mass[i]
-                    * law::saturation_slope(p, m.capillary_pressure, m.capillary_exponent, m.pore_water_modulus);
+                law::saturation_slope(p, m.capillary_pressure, m.capillary_exponent, m.pore_water_modulus)
+            })
+            .collect();
+        // dk_r/dΨ of the upwind particle (Newton in k_r), 0 in Picard mode.
+        let dkr: Vec<f64> = (0..n)
+            .into_par_iter()
+            .map(|i| {
+                if !sys.active[i] || !settings.newton_relative_permeability || s[i] >= 1.0 || s[i] <= 0.0 {
+                    return 0.0;
+                }
+                beta[i] * s[i].powf(beta[i] - 1.0) * slope[i]
+            })
+            .collect();
+        // Off-diagonal a_e (J_ij = −a_e) and the diagonal.
+        let offdiag: Vec<f64> = limiter::per_edge_indexed(nl, |i, e, j| {
+            let t = sys.t[e];
+            if t == 0.0 {
+                return 0.0;
+            }
+            let base = dt * t * lam[e];
+            if psi[j] > psi[i] {
+                base + dt * t * (psi[j] - psi[i]) * dkr[j]
+            } else {
+                base
+            }
+        });
+        let diag: Vec<f64> = (0..n)
+            .into_par_iter()
+            .map(|i| {
+                if !sys.active[i] {
+                    return 0.0;
+                }
                 let (a, b) = (nl.offsets[i] as usize, nl.offsets[i + 1] as usize);
-                c + coef[a..b].iter().sum::<f64>()
+                let mut d = sys.pore_mass[i] * slope[i];
+                for e in a..b {
+                    if sys.t[e] == 0.0 {
+                        continue;
+                    }
+                    let j = nl.indices[e] as usize;
+                    d += dt * sys.t[e] * lam[e];
+                    if psi[i] > psi[j] {
+                        d += dt * sys.t[e] * (psi[i] - psi[j]) * dkr[i];
+                    }
+                }
+                d
             })
             .collect();
         let rhs: Vec<f64> = r.iter().map(|v| -v).collect();
-        stats.cg_iterations += pcg(
-            &sys,
-            &diag,
-            &coef,
-            &rhs,
-            &mut delta,
-            settings.max_cg_iterations,
-            settings.cg_tolerance,
-        );
-        // Backtracking line search on the residual with the same λ.
+        stats.cg_iterations += if settings.newton_relative_permeability {
+            bicgstab(&sys, &diag, &offdiag, &rhs, &mut delta, settings.max_cg_iterations, settings.cg_tolerance)
+        } else {
+            pcg(&sys, &diag, &offdiag, &rhs, &mut delta, settings.max_cg_iterations, settings.cg_tolerance)
+        };
+        // Backtracking line search on the residual.
         let mut omega = 1.0;
         let mut trial = psi.clone();
+        let mut accepted = None;
         for k in 0..=settings.line_search_steps {
             for i in 0..n {
                 trial[i] = if sys.active[i] { psi[i] + omega * delta[i] } else { psi[i] };
             }
-            let s_trial = sys.saturation(st, &trial);
-            let r_trial = sys.residual(&trial, &s_trial, &lam);
-            if sys.norm(&r_trial) < norm || k == settings.line_search_steps {
+            let s_t = sys.saturation(st, &trial);
+            let lam_t = sys.lambda(st, &trial, &s_t);
+            let r_t = sys.residual(&trial, &s_t, &lam_t);
+            let norm_t = sys.norm(&r_t);
+            if norm_t < norm || k == settings.line_search_steps {
+                accepted = Some((s_t, lam_t, r_t, norm_t));
                 break;
             }
             omega *= 0.5;
         }
+        let Some((s_t, lam_t, r_t, norm_t)) = accepted else { break };
         psi.copy_from_slice(&trial);
-        s = sys.saturation(st, &psi);
-        lam = sys.lambda(st, &psi, &s);
+        s = s_t;
+        lam = lam_t;
+        r = r_t;
+        norm = norm_t;
+        if std::env::var("PSPH_DEBUG").is_ok() {
+            eprintln!("it {it} norm {norm:.3e}");
+        }
     }
     // Final mass update from the antisymmetric pair fluxes at the last iterate.
     let flow: Vec<f64> = (0..n)

@@ -98,6 +98,11 @@ pub struct PorousState {
     pub absorbed_mass: Vec<f64>,
     /// Rest solid density ρ^s_0,i (kg/m³), computed once at spawn by [`rest_solid_density`].
     pub rest_solid_density: Vec<f64>,
+    /// Rest bulk volume V_0,i (m³), e.g. dx³ of the sampling lattice; 0 means "use
+    /// m_i/ρ^s_i". With it, V_i = V_0,i ρ^s_0,i/ρ^s_i: the same deformation ratio as
+    /// m_i/ρ^s_i, without the kernel-sum deficit of SPH density (Σ_j W_ij dx³ ≈ 1.017 on a
+    /// cubic lattice at h = 1.2 dx, which otherwise biases fluxes per geometric area by 1.7 %).
+    pub rest_volume: Vec<f64>,
     /// Per-particle permeability tensor (m²); regions may override the material's.
     pub permeability: Vec<Permeability>,
     /// Fixed-saturation source/sink particles: their m^p never changes; what they give or take
@@ -114,7 +119,7 @@ pub struct PorousState {
     pub solid_density: Vec<f64>,
     /// Porosity φ_i (Eq 5), in (0, 1).
     pub porosity: Vec<f64>,
-    /// Bulk volume V_i = m_i / ρ^s_i (m³).
+    /// Bulk volume V_i = m_i / ρ^s_i (m³), or V_0,i ρ^s_0,i/ρ^s_i when a rest volume is given.
     pub volume: Vec<f64>,
     /// Saturation S_i (Eq 2).
     pub saturation: Vec<f64>,
@@ -147,6 +152,7 @@ impl PorousState {
             material: vec![0; n],
             absorbed_mass: vec![0.0; n],
             rest_solid_density: vec![0.0; n],
+            rest_volume: vec![0.0; n],
             permeability: vec![Permeability::default(); n],
             fixed: vec![false; n],
             fixed_pressure: vec![0.0; n],
@@ -240,7 +246,12 @@ pub fn update_density(ctx: &PorousContext, st: &mut PorousState) {
             let m = &ctx.materials[st.material[i] as usize];
             // [LAD08] Eq 5, clamped to (0, 1).
             let phi = law::porosity(m.porosity, st.rest_solid_density[i], rho);
-            (rho, phi, st.solid_mass[i] / rho)
+            let v = if st.rest_volume[i] > 0.0 {
+                st.rest_volume[i] * st.rest_solid_density[i] / rho
+            } else {
+                st.solid_mass[i] / rho
+            };
+            (rho, phi, v)
         })
         .collect();
     for (i, (rho, phi, v)) in out.into_iter().enumerate() {

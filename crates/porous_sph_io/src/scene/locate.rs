@@ -602,6 +602,9 @@ fn is_ident(word: &str) -> bool {
         .is_some_and(|c| c.is_alphabetic() || c == '_')
 }
 
+/// Deepest bracket nesting the scan follows (ron's own limit is 128).
+const MAX_DEPTH: usize = 256;
+
 struct Parser {
     tokens: Vec<Token>,
     at: usize,
@@ -673,6 +676,15 @@ impl Parser {
     /// Parses a bracketed group opened by `open` at the cursor.
     fn group(&mut self, open: char, path: &str, named: bool) {
         let open_pos = self.tokens[self.at].start;
+        if self.stack.len() >= MAX_DEPTH {
+            // Far deeper than any scene: stop rather than risk the stack.
+            self.report(
+                open_pos,
+                format!("brackets nested deeper than {MAX_DEPTH} levels"),
+            );
+            self.at = self.tokens.len();
+            return;
+        }
         self.at += 1;
         self.stack.push(open);
         let close = closer(open);
@@ -880,6 +892,15 @@ mod tests {
         assert!(index
             .syntax_error()
             .is_some_and(|(_, m)| m.contains("unterminated string")));
+    }
+
+    #[test]
+    fn deep_nesting_is_cut_off_without_overflowing() {
+        let deep = "[".repeat(200_000);
+        let index = SourceIndex::new(&deep);
+        assert!(index
+            .syntax_error()
+            .is_some_and(|(_, m)| m.contains("nested deeper")));
     }
 
     #[test]

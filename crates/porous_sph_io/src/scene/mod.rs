@@ -228,7 +228,6 @@ pub fn parse_scene(source: &str, file: &Path) -> Result<Scene, SceneError> {
     // A newer schema may not parse at all as v1: say so before anything else.
     if let Ok(probe) = ron_options().from_str::<VersionProbe>(source) {
         if let Some(version) = probe.version {
-            let version = u32::try_from(version).unwrap_or(u32::MAX);
             validate::version(version).map_err(|e| SceneError::invalid(file, &index, e))?;
         }
     }
@@ -303,12 +302,13 @@ fn ron_error(file: &Path, source: &str, index: &SourceIndex, err: &SpannedError)
             format!("`{text}`")
         }
     };
-    let list = |names: &[&str]| {
-        names
-            .iter()
-            .map(|n| format!("`{n}`"))
-            .collect::<Vec<_>>()
-            .join(", ")
+    let expected = |names: &[&str]| {
+        let quoted: Vec<String> = names.iter().map(|n| format!("`{n}`")).collect();
+        match quoted.as_slice() {
+            [] => "there are none".to_owned(),
+            [one] => format!("expected {one}"),
+            _ => format!("expected one of {}", quoted.join(", ")),
+        }
     };
     let within = |outer: &Option<String>| {
         outer
@@ -317,27 +317,27 @@ fn ron_error(file: &Path, source: &str, index: &SourceIndex, err: &SpannedError)
     };
     let (path, message) = match &err.code {
         RonError::NoSuchStructField {
-            expected,
+            expected: names,
             found,
             outer,
         } => (
             path,
             format!(
-                "unknown field `{found}`{}; expected one of {}",
+                "unknown field `{found}`{}; {}",
                 within(outer),
-                list(expected)
+                expected(names)
             ),
         ),
         RonError::NoSuchEnumVariant {
-            expected,
+            expected: names,
             found,
             outer,
         } => (
             path,
             format!(
-                "unknown variant `{found}`{}; expected one of {}",
+                "unknown variant `{found}`{}; {}",
                 within(outer),
-                list(expected)
+                expected(names)
             ),
         ),
         RonError::MissingStructField { field, outer } => (

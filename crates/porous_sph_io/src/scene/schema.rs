@@ -1,9 +1,8 @@
 //! Serde types of the RON scene schema, version 1.
 //!
 //! Every struct rejects unknown fields. Fields marked "required" must appear in the file; every
-//! other field has the default given in its documentation. The ranges stated here are checked by
-//! [`validate`](super::validate) after parsing; a value outside its range is an error, never
-//! silently clamped.
+//! other field has the default given in its documentation. The ranges stated here are checked
+//! after parsing; a value outside its range is an error, never silently clamped.
 
 use std::collections::BTreeMap;
 

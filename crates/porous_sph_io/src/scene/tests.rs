@@ -303,6 +303,14 @@ fn wrong_vector_length_is_explained() {
 }
 
 #[test]
+fn a_huge_version_is_echoed_exactly() {
+    let src = MINIMAL.replace("version: 1,", "version: 99999999999,");
+    let e = parse_err(&src);
+    assert_eq!(e.field, "version");
+    assert!(e.message.ends_with("got 99999999999"), "{}", e.message);
+}
+
+#[test]
 fn a_newer_version_is_reported_before_schema_errors() {
     let src = MINIMAL.replace("version: 1,", "version: 2, new_field: 1,");
     let e = parse_err(&src);
@@ -415,9 +423,29 @@ fn bad_input_never_panics() {
         "/* open",
         "(version: 1, name: \"x\", duration: 1e400, spacing: 0.01)",
         "(version: 99999999999, name: \"x\")",
+        &"(".repeat(100_000),
         "[[[[{{{{(((('",
         "(a: r#\"raw ) string\"#, b: 'c', c: b\"x\")",
     ] {
         assert!(parse(src).is_err(), "{src}");
     }
+}
+
+#[test]
+fn unknown_fields_inside_variants_are_refused() {
+    let src = MINIMAL.replace("max: (0.1, 0.1, 0.2)", "max: (0.1, 0.1, 0.2), size: 1");
+    let e = parse_err(&src);
+    assert_eq!(e.field, "fluid_blocks[0].shape.size");
+    assert!(
+        e.message.contains("unknown field `size`") && e.message.contains("`min`, `max`"),
+        "{}",
+        e.message
+    );
+    let src = MINIMAL.replace(
+        "spacing: 0.01,",
+        "spacing: 0.01, solver: (eos: Tait(gama: 7)),",
+    );
+    let e = parse_err(&src);
+    assert_eq!(e.field, "solver.eos.gama");
+    assert!(e.message.contains("expected `gamma`"), "{}", e.message);
 }

@@ -32,7 +32,7 @@ const MAX_PERMEABILITY: f64 = 1e-3;
 
 /// Checks every value of `scene` against its documented range, in declaration order.
 pub(crate) fn validate(scene: &Scene) -> Check {
-    version(scene.version)?;
+    version(u64::from(scene.version))?;
     non_empty("name", &scene.name)?;
     range("duration", scene.duration, Excl(0.0), Incl(1e5), "s")?;
     range("frame_rate", scene.frame_rate, Excl(0.0), Incl(1e4), "1/s")?;
@@ -115,8 +115,8 @@ pub(crate) fn validate(scene: &Scene) -> Check {
 }
 
 /// Checks the schema version alone (also used before the full parse).
-pub(crate) fn version(version: u32) -> Check {
-    if version == SCENE_VERSION {
+pub(crate) fn version(version: u64) -> Check {
+    if version == u64::from(SCENE_VERSION) {
         Ok(())
     } else {
         fail(
