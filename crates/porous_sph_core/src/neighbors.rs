@@ -244,6 +244,47 @@ impl CellGrid {
         }
     }
 
+    /// Marks the particles (in sorted order) whose own list is needed: those with `needs[k]`
+    /// (fluid, porous), and every other particle whose cell touches (3×3×3) a cell holding
+    /// such a particle. A wall particle farther away is never within a support radius of a
+    /// fluid or porous particle (cells are at least one support radius wide), so its list,
+    /// volume and pressure are never read: deep wall layers then cost one flag each.
+    pub fn active_mask(&self, sorted_pos: &[Vec3A], needs: &[bool]) -> Vec<bool> {
+        let ncell = self.cell_start.len().saturating_sub(1);
+        let mut marked = vec![false; ncell];
+        let mut dilated = vec![false; ncell];
+        let mut ranges = Vec::with_capacity(27);
+        let mut cell = 0usize;
+        for (k, p) in sorted_pos.iter().enumerate() {
+            while self.cell_start[cell + 1] as usize <= k {
+                cell += 1;
+            }
+            if needs[k] && !dilated[cell] {
+                dilated[cell] = true;
+                // Mark the cell ranges around this one: one lookup per touched cell row.
+                self.neighbor_ranges(*p, &mut ranges);
+                for &(a, b) in &ranges {
+                    let (a, b) = (a as usize, b as usize);
+                    let mut c = cell_of(&self.cell_start, a);
+                    while c < ncell && (self.cell_start[c] as usize) < b {
+                        marked[c] = true;
+                        c += 1;
+                    }
+                }
+                marked[cell] = true;
+            }
+        }
+        let mut active = vec![false; sorted_pos.len()];
+        for c in 0..ncell {
+            if marked[c] {
+                for a in &mut active[self.cell_start[c] as usize..self.cell_start[c + 1] as usize] {
+                    *a = true;
+                }
+            }
+        }
+        active
+    }
+
     /// Builds the CSR list over particles already sorted by this grid (`sorted_pos[k]` is
     /// `pos[perm[k]]`), with per-particle smoothing lengths `h` in the same order.
     pub fn neighbor_list(
@@ -252,6 +293,19 @@ impl CellGrid {
         h: &[f32],
         support_ratio: f32,
         periodic: &Periodicity,
+    ) -> NeighborList {
+        self.neighbor_list_masked(sorted_pos, h, support_ratio, periodic, None)
+    }
+
+    /// [`CellGrid::neighbor_list`] where particles with `active[k] == false` get an empty list
+    /// (they still appear in the lists of active particles).
+    pub fn neighbor_list_masked(
+        &self,
+        sorted_pos: &[Vec3A],
+        h: &[f32],
+        support_ratio: f32,
+        periodic: &Periodicity,
+        active: Option<&[bool]>,
     ) -> NeighborList {
         let n = sorted_pos.len();
         let chunks: Vec<(Vec<u32>, Vec<u32>)> = (0..n.div_ceil(CHUNK))
@@ -264,6 +318,10 @@ impl CellGrid {
                 let mut cells = Vec::with_capacity(27);
                 for i in lo..hi {
                     let before = idx.len();
+                    if active.is_some_and(|a| !a[i]) {
+                        counts.push(0);
+                        continue;
+                    }
                     let pi = sorted_pos[i];
                     self.neighbor_ranges(pi, &mut cells);
                     for &(a, b) in &cells {
@@ -316,6 +374,11 @@ impl CellGrid {
             .iter()
             .sum()
     }
+}
+
+/// The cell holding sorted particle `k` (binary search in the cell starts).
+fn cell_of(cell_start: &[u32], k: usize) -> usize {
+    cell_start.partition_point(|&s| s as usize <= k) - 1
 }
 
 /// Brute-force O(N²) neighbour list: the oracle the fast searches are tested against.
@@ -446,6 +509,35 @@ mod tests {
         let per = Periodicity::new([true, true, false], Vec3A::ZERO, Vec3A::ONE);
         let brute = brute_force(&pos, &h, 2.0, &per).sorted();
         assert_eq!(grid_list(&pos, &h, &per), brute);
+    }
+
+    #[test]
+    fn masked_list_keeps_every_pair_of_a_needed_particle() {
+        // Every neighbour of a "needed" particle must have its own full list too (so that
+        // per-neighbour quantities such as wall volumes are available).
+        let pos = cloud(4000, 21, 1.0);
+        let h = vec![0.03f32; pos.len()];
+        let none = Periodicity::none();
+        let (grid, perm) = CellGrid::build(&pos, 0.06, &none);
+        let sp: Vec<Vec3A> = perm.iter().map(|&k| pos[k as usize]).collect();
+        let needs: Vec<bool> = sp.iter().map(|p| p.x < 0.3).collect();
+        let active = grid.active_mask(&sp, &needs);
+        let full = grid.neighbor_list(&sp, &h, 2.0, &none);
+        let masked = grid.neighbor_list_masked(&sp, &h, 2.0, &none, Some(&active));
+        let mut skipped = 0;
+        for i in 0..sp.len() {
+            if needs[i] {
+                assert_eq!(masked.of(i), full.of(i));
+                for &j in full.of(i) {
+                    assert!(active[j as usize], "neighbour of a needed particle is inactive");
+                    assert_eq!(masked.of(j as usize), full.of(j as usize));
+                }
+            }
+            if !active[i] {
+                skipped += 1;
+            }
+        }
+        assert!(skipped > 1000, "the mask should skip far particles: {skipped}");
     }
 
     #[test]

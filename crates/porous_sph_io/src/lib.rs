@@ -3,3 +3,5 @@
 
 pub mod output;
 pub mod scene;
+pub mod snapshot;
+pub mod spawn;

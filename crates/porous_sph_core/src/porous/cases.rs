@@ -6,7 +6,8 @@
 use super::implicit::{exchange_porous, ImplicitSettings};
 use super::material::{Permeability, PorousMaterial};
 use super::state::{
-    pore_velocity, rest_solid_density, transmissibility, update_density, update_pressures, PorousContext, PorousState,
+    pore_velocity, rest_solid_density, transmissibility, update_density, update_pressures,
+    PorousContext, PorousState,
 };
 use crate::kernel::{Kernel, KernelKind};
 use crate::neighbors::{brute_force, NeighborList};
@@ -52,7 +53,10 @@ pub struct PorousScene {
 impl PorousScene {
     /// Builds a scene of particles at `pos` (phases, bodies, material indices given), spacing
     /// `dx`; computes the neighbour list, solid masses, rest densities and volumes.
-    #[expect(clippy::too_many_arguments, reason = "a plain constructor of a test scene")]
+    #[expect(
+        clippy::too_many_arguments,
+        reason = "a plain constructor of a test scene"
+    )]
     pub fn new(
         pos: Vec<Vec3A>,
         phase: Vec<Phase>,
@@ -136,7 +140,13 @@ fn layer_of(p: Vec3A, axis: usize, origin: f32, dx: f32) -> i64 {
 }
 
 /// Mean saturation per layer along `axis` over free porous particles: (layer centre, mean S).
-fn layer_means(scene: &PorousScene, axis: usize, origin: f32, dx: f32, layers: usize) -> Vec<(f64, f64)> {
+fn layer_means(
+    scene: &PorousScene,
+    axis: usize,
+    origin: f32,
+    dx: f32,
+    layers: usize,
+) -> Vec<(f64, f64)> {
     let mut sum = vec![0.0; layers];
     let mut cnt = vec![0usize; layers];
     for i in 0..scene.pos.len() {
@@ -320,7 +330,9 @@ pub fn capillary_column(p: &ColumnParams) -> ColumnResult {
         iterations += stats.iterations;
         time += dt;
         steps += 1;
-        let change = (0..n).map(|i| (st.saturation[i] - before[i]).abs()).fold(0.0, f64::max);
+        let change = (0..n)
+            .map(|i| (st.saturation[i] - before[i]).abs())
+            .fold(0.0, f64::max);
         if change < p.steady_tolerance && dt >= p.dt_max {
             steady = true;
             break;
@@ -330,19 +342,36 @@ pub fn capillary_column(p: &ColumnParams) -> ColumnResult {
     let (ctx, st) = scene.split();
     pore_velocity(&ctx, st);
     let held = st.absorbed_total(&ctx);
-    let mass_error = if held > 0.0 { (held - inflow).abs() / held } else { 0.0 };
+    let mass_error = if held > 0.0 {
+        (held - inflow).abs() / held
+    } else {
+        0.0
+    };
     let profile = layer_means(&scene, 2, 0.0, dx, nz_col);
     let z_max = p.capillary_pressure / (rho * p.gravity);
     let exact_at = |z: f64| (1.0 - (z / z_max).powf(1.0 / p.capillary_exponent)).max(0.0);
     let z: Vec<f64> = profile.iter().map(|q| q.0).collect();
     let saturation: Vec<f64> = profile.iter().map(|q| q.1).collect();
     let exact: Vec<f64> = z.iter().map(|&z| exact_at(z)).collect();
-    let rms = (saturation.iter().zip(&exact).map(|(a, b)| (a - b) * (a - b)).sum::<f64>() / z.len() as f64).sqrt();
+    let rms = (saturation
+        .iter()
+        .zip(&exact)
+        .map(|(a, b)| (a - b) * (a - b))
+        .sum::<f64>()
+        / z.len() as f64)
+        .sqrt();
     let z_half = crossing(&profile, 0.5).unwrap_or(f64::NAN);
-    let z_top_wet = profile.iter().filter(|q| q.1 > 0.01).map(|q| q.0).fold(0.0, f64::max);
+    let z_top_wet = profile
+        .iter()
+        .filter(|q| q.1 > 0.01)
+        .map(|q| q.0)
+        .fold(0.0, f64::max);
     let mut max_pore_speed = 0.0f64;
     for i in 0..n {
-        if scene.phase[i] == Phase::Porous && !scene.state.fixed[i] && scene.state.saturation[i] > 0.01 {
+        if scene.phase[i] == Phase::Porous
+            && !scene.state.fixed[i]
+            && scene.state.saturation[i] > 0.01
+        {
             max_pore_speed = max_pore_speed.max(scene.state.pore_velocity[i].length() as f64);
         }
     }
@@ -467,7 +496,10 @@ impl ImbibitionResult {
         if pts.len() < 2 {
             return (f64::NAN, 0.0);
         }
-        let (mx, my) = (pts.iter().map(|p| p.0).sum::<f64>() / k, pts.iter().map(|p| p.1).sum::<f64>() / k);
+        let (mx, my) = (
+            pts.iter().map(|p| p.0).sum::<f64>() / k,
+            pts.iter().map(|p| p.1).sum::<f64>() / k,
+        );
         let sxy: f64 = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
         let sxx: f64 = pts.iter().map(|p| (p.0 - mx) * (p.0 - mx)).sum();
         let decades = (pts.last().map(|p| p.0).unwrap_or(0.0) - pts[0].0) / std::f64::consts::LN_10;
@@ -624,6 +656,14 @@ pub struct DarcyColumnParams {
     /// default 1000: the reservoirs stand for free water, which has no flow resistance, so the
     /// pairs crossing the face get the harmonic mean 2K of the column side.
     pub reservoir_permeability_ratio: f64,
+    /// Porous-flow model, default `Darcy` (implicit); `Paper` runs [`super::paper::step`]
+    /// explicitly with `paper_dt` for `paper_steps` and measures the sink inflow over the last
+    /// quarter of the run.
+    pub model: super::DiffusionModel,
+    /// Explicit step of the `Paper` model (s), default 1e−3.
+    pub paper_dt: f64,
+    /// Steps of the `Paper` model, default 20 000.
+    pub paper_steps: usize,
     /// Implicit step (s), default 10.
     pub dt: f64,
     /// Steps, default 10.
@@ -643,6 +683,9 @@ impl Default for DarcyColumnParams {
             capillary_pressure: 1000.0,
             gravity: 9.81,
             reservoir_permeability_ratio: 1000.0,
+            model: super::DiffusionModel::Darcy,
+            paper_dt: 1e-3,
+            paper_steps: 20_000,
             dt: 10.0,
             steps: 10,
         }
@@ -676,7 +719,11 @@ pub fn darcy_column(p: &DarcyColumnParams) -> DarcyColumnResult {
     let dx = p.dx as f32;
     let nc = p.cross_layers;
     let nr = p.reservoir_layers;
-    let layer_n: Vec<usize> = p.layers.iter().map(|l| (l.0 / p.dx).round() as usize).collect();
+    let layer_n: Vec<usize> = p
+        .layers
+        .iter()
+        .map(|l| (l.0 / p.dx).round() as usize)
+        .collect();
     let ncol: usize = layer_n.iter().sum();
     let length = ncol as f64 * p.dx;
     // z = 0 at the bottom face, column up to z = L.
@@ -710,7 +757,11 @@ pub fn darcy_column(p: &DarcyColumnParams) -> DarcyColumnResult {
     };
     let material: Vec<u16> = pos.iter().map(|q| mat_of(q.z as f64)).collect();
     let side = nc as f32 * dx;
-    let periodic = Periodicity::new([true, true, false], Vec3A::ZERO, Vec3A::new(side, side, 1.0));
+    let periodic = Periodicity::new(
+        [true, true, false],
+        Vec3A::ZERO,
+        Vec3A::new(side, side, 1.0),
+    );
     let mut scene = PorousScene::new(
         pos,
         vec![Phase::Porous; n],
@@ -746,6 +797,9 @@ pub fn darcy_column(p: &DarcyColumnParams) -> DarcyColumnResult {
             sink[i] = true;
         }
     }
+    if p.model == super::DiffusionModel::Paper {
+        return paper_darcy_column(p, &mut scene, &sink, length, side as f64);
+    }
     let settings = ImplicitSettings::default();
     let mut last = Default::default();
     for _ in 0..p.steps {
@@ -766,7 +820,10 @@ pub fn darcy_column(p: &DarcyColumnParams) -> DarcyColumnResult {
             if st.fixed[j] {
                 continue;
             }
-            let (mi, mj) = (&ctx.materials[st.material[i] as usize], &ctx.materials[st.material[j] as usize]);
+            let (mi, mj) = (
+                &ctx.materials[st.material[i] as usize],
+                &ctx.materials[st.material[j] as usize],
+            );
             let t = transmissibility(
                 &ctx,
                 i,
@@ -780,14 +837,19 @@ pub fn darcy_column(p: &DarcyColumnParams) -> DarcyColumnResult {
                 &st.second_moment[i],
                 &st.second_moment[j],
             );
-            let up = if st.potential[j] > st.potential[i] { j } else { i };
+            let up = if st.potential[j] > st.potential[i] {
+                j
+            } else {
+                i
+            };
             let kr = super::constitutive::relative_permeability(st.saturation[up], 1.0);
             rate += t * kr * (st.potential[j] - st.potential[i]);
         }
     }
     let area = (side as f64) * (side as f64);
     let flux = rate / (rho * area);
-    let k_eff = p.layers.iter().map(|l| l.0).sum::<f64>() / p.layers.iter().map(|l| l.0 / l.1).sum::<f64>();
+    let k_eff =
+        p.layers.iter().map(|l| l.0).sum::<f64>() / p.layers.iter().map(|l| l.0 / l.1).sum::<f64>();
     let expected = k_eff / p.viscosity * rho * g * (1.0 + p.ponded_head / length);
     let (mut s_min, mut s_max) = (f64::INFINITY, f64::NEG_INFINITY);
     for i in 0..n {
@@ -804,5 +866,64 @@ pub fn darcy_column(p: &DarcyColumnParams) -> DarcyColumnResult {
         s_min,
         residual: last.residual,
         iterations: last.iterations,
+    }
+}
+
+/// Harmonic-mean K_eff = ΣL_i / Σ(L_i/K_i) of the column and the expected Darcy flux (m/s).
+fn expected_darcy_flux(p: &DarcyColumnParams, length: f64, rho: f64) -> f64 {
+    let k_eff =
+        p.layers.iter().map(|l| l.0).sum::<f64>() / p.layers.iter().map(|l| l.0 / l.1).sum::<f64>();
+    k_eff / p.viscosity * rho * p.gravity * (1.0 + p.ponded_head / length)
+}
+
+/// The Darcy column with the `Paper` model (explicit; no fluid particles).
+fn paper_darcy_column(
+    p: &DarcyColumnParams,
+    scene: &mut PorousScene,
+    sink: &[bool],
+    length: f64,
+    side: f64,
+) -> DarcyColumnResult {
+    let n = scene.pos.len();
+    let rho = scene.fluid_density;
+    let mut no_fluid = vec![0.0; n];
+    let window = (p.paper_steps / 4).max(1);
+    let mut received = 0.0;
+    for step in 0..p.paper_steps {
+        let (ctx, st) = scene.split();
+        let stats = super::paper::step(
+            &ctx,
+            st,
+            super::darcy::FluidArrays {
+                mass: &mut no_fluid,
+                pressure: &[],
+                nominal_mass: 0.0,
+            },
+            p.paper_dt,
+        );
+        if step + window >= p.paper_steps {
+            received += (0..n)
+                .filter(|&i| sink[i])
+                .map(|i| stats.mass_delta[i])
+                .sum::<f64>();
+        }
+    }
+    let flux = received / (window as f64 * p.paper_dt) / (rho * side * side);
+    let expected = expected_darcy_flux(p, length, rho);
+    let (mut s_min, mut s_max) = (f64::INFINITY, f64::NEG_INFINITY);
+    for i in 0..n {
+        if !scene.state.fixed[i] {
+            s_min = s_min.min(scene.state.saturation[i]);
+            s_max = s_max.max(scene.state.saturation[i]);
+        }
+    }
+    DarcyColumnResult {
+        flux,
+        expected,
+        rel_error: (flux - expected).abs() / expected,
+        s_max,
+        s_min,
+        residual: 0.0,
+        iterations: 0,
     }
 }

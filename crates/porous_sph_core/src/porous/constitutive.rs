@@ -1,5 +1,5 @@
 //! The paper's constitutive laws as small pure functions, each with its equation number
-//! ([LAD08] Eq 2, 4, 5, 6, 11, 12, 13), plus the pore-water state law of the `Darcy` model
+//! (\[LAD08\] Eq 2, 4, 5, 6, 11, 12, 13), plus the pore-water state law of the `Darcy` model
 //! (see the module docs of [`crate::porous`]).
 
 /// Smallest porosity a particle may take (Eq 5 is clamped to [`MIN_POROSITY`, 1 − `MIN_POROSITY`]).
@@ -9,7 +9,7 @@ pub const MIN_POROSITY: f64 = 1e-6;
 /// unsaturated branch degenerate (every S < 1 at the same pressure).
 pub const MIN_CAPILLARY_PRESSURE: f64 = 1e-3;
 
-/// [LAD08] Eq 2: S_i = m^p_i / (ρ^fluid φ_i V_i), dimensionless.
+/// \[LAD08\] Eq 2: S_i = m^p_i / (ρ^fluid φ_i V_i), dimensionless.
 #[inline]
 pub fn saturation(absorbed_mass: f64, fluid_density: f64, porosity: f64, volume: f64) -> f64 {
     let pore = fluid_density * porosity * volume;
@@ -20,7 +20,7 @@ pub fn saturation(absorbed_mass: f64, fluid_density: f64, porosity: f64, volume:
     }
 }
 
-/// [LAD08] Eq 4: P^c = k_c (1 − S)^α (Pa), with S clamped to [0, 1]: saturated or overfilled
+/// \[LAD08\] Eq 4: P^c = k_c (1 − S)^α (Pa), with S clamped to [0, 1]: saturated or overfilled
 /// pores have no suction.
 #[inline]
 pub fn capillary_pressure(k_c: f64, alpha: f64, s: f64) -> f64 {
@@ -32,7 +32,7 @@ pub fn capillary_pressure(k_c: f64, alpha: f64, s: f64) -> f64 {
     }
 }
 
-/// [LAD08] Eq 5: φ_i = φ0 ρ^s_0,i / ρ^s_i, clamped to (0, 1).
+/// \[LAD08\] Eq 5: φ_i = φ0 ρ^s_0,i / ρ^s_i, clamped to (0, 1).
 #[inline]
 pub fn porosity(phi0: f64, rest_solid_density: f64, solid_density: f64) -> f64 {
     let phi = if solid_density > 0.0 {
@@ -43,7 +43,7 @@ pub fn porosity(phi0: f64, rest_solid_density: f64, solid_density: f64) -> f64 {
     phi.clamp(MIN_POROSITY, 1.0 - MIN_POROSITY)
 }
 
-/// The compression factor (ρ^s/ρ^s_0)^γ − 1 of [LAD08] Eq 6 (dimensionless).
+/// The compression factor (ρ^s/ρ^s_0)^γ − 1 of \[LAD08\] Eq 6 (dimensionless).
 #[inline]
 pub fn compression(gamma: f64, solid_density: f64, rest_solid_density: f64) -> f64 {
     if rest_solid_density > 0.0 {
@@ -53,9 +53,15 @@ pub fn compression(gamma: f64, solid_density: f64, rest_solid_density: f64) -> f
     }
 }
 
-/// [LAD08] Eq 6: P^p_i = k_p S_i ((ρ^s_i/ρ^s_0)^γ − 1) (Pa).
+/// \[LAD08\] Eq 6: P^p_i = k_p S_i ((ρ^s_i/ρ^s_0)^γ − 1) (Pa).
 #[inline]
-pub fn pore_pressure(k_p: f64, gamma: f64, s: f64, solid_density: f64, rest_solid_density: f64) -> f64 {
+pub fn pore_pressure(
+    k_p: f64,
+    gamma: f64,
+    s: f64,
+    solid_density: f64,
+    rest_solid_density: f64,
+) -> f64 {
     k_p * s * compression(gamma, solid_density, rest_solid_density)
 }
 
@@ -66,7 +72,7 @@ pub fn overfill_pressure(pore_water_modulus: f64, s: f64) -> f64 {
     pore_water_modulus * (s - 1.0).max(0.0)
 }
 
-/// Relative permeability k_r = S^β (the role S^β plays in [LAD08] Eq 9), S clamped to [0, 1].
+/// Relative permeability k_r = S^β (the role S^β plays in \[LAD08\] Eq 9), S clamped to [0, 1].
 #[inline]
 pub fn relative_permeability(s: f64, beta: f64) -> f64 {
     let s = s.clamp(0.0, 1.0);
@@ -77,27 +83,27 @@ pub fn relative_permeability(s: f64, beta: f64) -> f64 {
     }
 }
 
-/// [LAD08] Eq 11: bulk rest density ρ_0,i = ρ_0 + S_i φ_i ρ^fluid_0 (kg/m³), with ρ_0 the dry
+/// \[LAD08\] Eq 11: bulk rest density ρ_0,i = ρ_0 + S_i φ_i ρ^fluid_0 (kg/m³), with ρ_0 the dry
 /// rest density of the particle.
 #[inline]
 pub fn bulk_rest_density(dry_rest_density: f64, s: f64, porosity: f64, fluid_density: f64) -> f64 {
     dry_rest_density + s * porosity * fluid_density
 }
 
-/// [LAD08] Eq 12: the isotropic pore-pressure part η P^p* of the effective stress
+/// \[LAD08\] Eq 12: the isotropic pore-pressure part η P^p* of the effective stress
 /// σ^eff = σ − η P^p* I, with P^p* = k_p S (Pa).
 #[inline]
 pub fn effective_stress_pressure(eta: f64, k_p: f64, s: f64) -> f64 {
     eta * k_p * s
 }
 
-/// [LAD08] Eq 13: wetness S_i φ_i, clamped to [0, 1].
+/// \[LAD08\] Eq 13: wetness S_i φ_i, clamped to [0, 1].
 #[inline]
 pub fn wetness(s: f64, porosity: f64) -> f64 {
     (s * porosity).clamp(0.0, 1.0)
 }
 
-/// [LAD08] Eq 13: f^wet = Sφ (δ f^dry) + (1 − Sφ) f^dry for a dry reflectance `f_dry`.
+/// \[LAD08\] Eq 13: f^wet = Sφ (δ f^dry) + (1 − Sφ) f^dry for a dry reflectance `f_dry`.
 #[inline]
 pub fn wet_reflectance(f_dry: f64, darkening: f64, s: f64, porosity: f64) -> f64 {
     let w = wetness(s, porosity);
@@ -105,7 +111,7 @@ pub fn wet_reflectance(f_dry: f64, darkening: f64, s: f64, porosity: f64) -> f64
 }
 
 /// The `Darcy` model's state law p = P^w − P^p − P^c as a function of S (Pa):
-/// −k_c (1 − S)^α for S ≤ 1 ([LAD08] Eq 4), K_w (S − 1) for S > 1 (incompressible pore water).
+/// −k_c (1 − S)^α for S ≤ 1 (\[LAD08\] Eq 4), K_w (S − 1) for S > 1 (incompressible pore water).
 #[inline]
 pub fn reduced_pressure(k_c: f64, alpha: f64, pore_water_modulus: f64, s: f64) -> f64 {
     overfill_pressure(pore_water_modulus, s) - capillary_pressure(k_c, alpha, s)

@@ -60,7 +60,12 @@ fn add3(a: &mut [f64; 3], v: Vec3A, s: f64) {
 /// Explicit fluid–porous exchange over `dt` (s), every fluid substep. Also delivers pending
 /// seepage mass ([`PorousState::seep_pending`]) to the nearest touching fluid particle.
 /// Refreshes the porous pressures before and after.
-pub fn exchange_fluid(ctx: &PorousContext, st: &mut PorousState, fluid: FluidArrays, dt: f64) -> FluidExchange {
+pub fn exchange_fluid(
+    ctx: &PorousContext,
+    st: &mut PorousState,
+    fluid: FluidArrays,
+    dt: f64,
+) -> FluidExchange {
     update_pressures(ctx, st);
     let n = ctx.len();
     let nl = ctx.neighbors;
@@ -146,7 +151,19 @@ pub fn exchange_fluid(ctx: &PorousContext, st: &mut PorousState, fluid: FluidArr
             };
             let k = &st.permeability[p];
             let mp = &st.second_moment[p];
-            let t = transmissibility(ctx, i, j, k, k, mat.liquid_viscosity, mat.liquid_viscosity, vi, vj, mp, mp);
+            let t = transmissibility(
+                ctx,
+                i,
+                j,
+                k,
+                k,
+                mat.liquid_viscosity,
+                mat.liquid_viscosity,
+                vi,
+                vj,
+                mp,
+                mp,
+            );
             let lam = if psi[i] > psi[j] { kr[i] } else { kr[j] };
             dt * (t * lam) * (psi[i] - psi[j])
         })
@@ -227,7 +244,13 @@ pub fn exchange_fluid(ctx: &PorousContext, st: &mut PorousState, fluid: FluidArr
         .collect();
     out.absorbed = reduce::sum_f64(n, |i| if ctx.is_fluid(i) { per[i].0 } else { 0.0 });
     out.emitted += reduce::sum_f64(n, |i| if ctx.is_fluid(i) { per[i].1 } else { 0.0 });
-    out.boundary_inflow = -reduce::sum_f64(n, |i| if ctx.is_porous(i) && st.fixed[i] { dm[i] } else { 0.0 });
+    out.boundary_inflow = -reduce::sum_f64(n, |i| {
+        if ctx.is_porous(i) && st.fixed[i] {
+            dm[i]
+        } else {
+            0.0
+        }
+    });
     let mut bodies: std::collections::BTreeMap<u32, [f64; 3]> = std::collections::BTreeMap::new();
     for i in 0..n {
         if ctx.is_fluid(i) {

@@ -1,4 +1,4 @@
-//! Emission at a seepage face ([LAD08] §4.2) and the absorption volume floor (§4.1).
+//! Emission at a seepage face (\[LAD08\] §4.2) and the absorption volume floor (§4.1).
 //!
 //! **Seepage face.** A porous surface particle i with no fluid particle in its support emits
 //! when its potential exceeds the exterior's, Ψ_i > Ψ_ext = 0 − ρ_f g·x_ext at the point
@@ -10,7 +10,7 @@
 //! pending mass reaches [`EmissionSettings::min_spawn_fraction`] of the nominal mass, a spawn
 //! request is produced at x_ext, or — when another particle is closer than
 //! `min_distance_ratio`·dx — at the first of `max_tries` random points in a sphere of half the
-//! particle radius around it [AHB07], keyed by `SplitMix64::keyed(seed, id, step)`; never within
+//! particle radius around it \[AHB07\], keyed by `SplitMix64::keyed(seed, id, step)`; never within
 //! `solid_clearance_ratio`·dx of a solid particle.
 //!
 //! **Volume floor.** [`absorption_floor`] places the remainder of fluid particles lighter than
@@ -31,7 +31,7 @@ pub struct EmissionSettings {
     pub nominal_mass: f64,
     /// Pending mass, as a fraction of nominal, that triggers a spawn (default 0.05).
     pub min_spawn_fraction: f64,
-    /// Spawn threshold distance to any existing particle, in dx (default 0.5) [AHB07].
+    /// Spawn threshold distance to any existing particle, in dx (default 0.5) \[AHB07\].
     pub min_distance_ratio: f32,
     /// Smallest distance of a spawn to a solid particle, in dx (default 0.5).
     pub solid_clearance_ratio: f32,
@@ -114,7 +114,12 @@ pub fn seepage_spawns(
             if !ctx.is_porous(i) || st.fixed[i] {
                 return None;
             }
-            if ctx.neighbors.of(i).iter().any(|&j| ctx.is_fluid(j as usize)) {
+            if ctx
+                .neighbors
+                .of(i)
+                .iter()
+                .any(|&j| ctx.is_fluid(j as usize))
+            {
                 return None;
             }
             let (nrm, mag) = surface_normal(ctx, st, i);
@@ -123,7 +128,10 @@ pub fn seepage_spawns(
             }
             let x_ext = ctx.pos[i] + nrm * dx;
             let g = ctx.gravity;
-            let psi_ext = -rho * (g.x as f64 * x_ext.x as f64 + g.y as f64 * x_ext.y as f64 + g.z as f64 * x_ext.z as f64);
+            let psi_ext = -rho
+                * (g.x as f64 * x_ext.x as f64
+                    + g.y as f64 * x_ext.y as f64
+                    + g.z as f64 * x_ext.z as f64);
             let dpsi = st.potential[i] - psi_ext;
             if dpsi <= 0.0 {
                 return None;
@@ -137,17 +145,27 @@ pub fn seepage_spawns(
             let v_f = settings.nominal_mass / rho;
             let q = super::state::moment_along(&st.second_moment[i], nrm);
             let corr = if q > 0.0 {
-                (1.0 / q).clamp(1.0 / super::state::MAX_MOMENT_CORRECTION, super::state::MAX_MOMENT_CORRECTION)
+                (1.0 / q).clamp(
+                    1.0 / super::state::MAX_MOMENT_CORRECTION,
+                    super::state::MAX_MOMENT_CORRECTION,
+                )
             } else {
                 1.0
             };
-            let t = rho * 2.0 * k / mat.liquid_viscosity * st.volume[i] * v_f * (r * dw) / (r * r + super::FLUX_EPS * h * h)
+            let t = rho * 2.0 * k / mat.liquid_viscosity * st.volume[i] * v_f * (r * dw)
+                / (r * r + super::FLUX_EPS * h * h)
                 * corr;
-            let kr = super::constitutive::relative_permeability(st.saturation[i], mat.relative_permeability_exponent);
+            let kr = super::constitutive::relative_permeability(
+                st.saturation[i],
+                mat.relative_permeability_exponent,
+            );
             let rate_mass = dt * t * kr * dpsi;
             // No overshoot: Ψ_i may not drop below Ψ_ext.
             let keep = rho * st.pore_volume(i) * st.saturation_at_potential(ctx, i, psi_ext);
-            let m = (st.absorbed_mass[i] - keep).max(0.0).min(rate_mass).min(st.absorbed_mass[i]);
+            let m = (st.absorbed_mass[i] - keep)
+                .max(0.0)
+                .min(rate_mass)
+                .min(st.absorbed_mass[i]);
             if m > 0.0 {
                 Some((nrm, m))
             } else {
@@ -178,7 +196,8 @@ pub fn seepage_spawns(
             if ctx.periodic.delta(p, ctx.pos[i]).length() < clear.max(min_d) {
                 return false;
             }
-            out.iter().all(|s| ctx.periodic.delta(p, s.position).length() >= min_d)
+            out.iter()
+                .all(|s| ctx.periodic.delta(p, s.position).length() >= min_d)
         };
         let mut pos = None;
         if ok(target, &out) {
@@ -188,7 +207,8 @@ pub fn seepage_spawns(
             for _ in 0..settings.max_tries {
                 // Uniform in the ball of radius r/2 by rejection from the cube.
                 let v = loop {
-                    let v = Vec3A::new(rng.next_f32(), rng.next_f32(), rng.next_f32()) * 2.0 - Vec3A::ONE;
+                    let v = Vec3A::new(rng.next_f32(), rng.next_f32(), rng.next_f32()) * 2.0
+                        - Vec3A::ONE;
                     if v.length_squared() <= 1.0 {
                         break v;
                     }
@@ -236,7 +256,7 @@ pub struct FloorOutcome {
     pub kept: Vec<usize>,
 }
 
-/// Default volume floor: 1 % of nominal ([LAD08] §4.1).
+/// Default volume floor: 1 % of nominal (\[LAD08\] §4.1).
 pub const DEFAULT_VOLUME_FLOOR: f64 = 0.01;
 
 /// Places the remainder of every fluid particle below `floor_fraction`·`nominal_mass`: first
@@ -252,7 +272,9 @@ pub fn absorption_floor(
 ) -> FloorOutcome {
     let n = ctx.len();
     let floor = floor_fraction * nominal_mass;
-    let below: Vec<bool> = (0..n).map(|i| ctx.is_fluid(i) && fluid_mass[i] < floor).collect();
+    let below: Vec<bool> = (0..n)
+        .map(|i| ctx.is_fluid(i) && fluid_mass[i] < floor)
+        .collect();
     let mut out = FloorOutcome::default();
     for i in 0..n {
         if !below[i] || fluid_mass[i] <= 0.0 {
@@ -261,7 +283,12 @@ pub fn absorption_floor(
             }
             continue;
         }
-        let mut nb: Vec<(f32, usize)> = ctx.neighbors.of(i).iter().map(|&j| (ctx.delta(i, j as usize).1, j as usize)).collect();
+        let mut nb: Vec<(f32, usize)> = ctx
+            .neighbors
+            .of(i)
+            .iter()
+            .map(|&j| (ctx.delta(i, j as usize).1, j as usize))
+            .collect();
         nb.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
         let mut left = fluid_mass[i];
         let mut moves = Vec::new();
@@ -294,7 +321,11 @@ pub fn absorption_floor(
             } else {
                 fluid_mass[j] += m;
             }
-            out.placements.push(Placement { from: i, to: j, mass: m });
+            out.placements.push(Placement {
+                from: i,
+                to: j,
+                mass: m,
+            });
         }
         fluid_mass[i] = 0.0;
         out.despawn.push(i);

@@ -1,5 +1,5 @@
 //! Porous–porous exchange of the `Darcy` model: backward Euler on the potential Ψ with
-//! positions frozen, in the mass-conservative mixed form [CBZ90] (module docs of
+//! positions frozen, in the mass-conservative mixed form \[CBZ90\] (module docs of
 //! [`crate::porous`] give the derivation).
 //!
 //! Unknown Ψ_i of every free porous particle; fixed particles are Dirichlet nodes. Residual
@@ -7,11 +7,12 @@
 //! R_i(Ψ) = ρ_f φ_iV_i (S_i(Ψ_i) − S^n_i) + Δt Σ_j T_ij λ_ij (Ψ_i − Ψ_j),
 //!
 //! T_ij the two-point transmissibility ([`super::state::transmissibility`]), λ_ij = S^β of the
-//! upwind particle at the previous iterate (Picard in k_r), S_i(Ψ) the inverse state law
-//! linearised each iteration (Newton in S). Each iteration solves the symmetric positive
-//! definite system (diag(ρ_f φV dS/dΨ) + Δt L_λ) δ = −R by Jacobi-preconditioned CG, with a
-//! backtracking line search on max_i |R_i|/(ρ_f φ_iV_i). The final update applies the limited,
-//! antisymmetric pair fluxes at the last iterate, so mass is exact whatever the residual.
+//! upwind particle, S_i(Ψ) the inverse state law. Each iteration solves J δ = −R with
+//! J = diag(ρ_f φV dS/dΨ) + Δt L_λ (+ the upwind dk_r/dΨ terms in Newton mode), by
+//! Jacobi-preconditioned BiCGStab (Newton in k_r, default) or CG (Picard, k_r lagged,
+//! symmetric positive definite), with a backtracking line search on max_i |R_i|/(ρ_f φ_iV_i).
+//! The final update applies the limited, antisymmetric pair fluxes at the last iterate, so mass
+//! is exact whatever the residual.
 
 use super::constitutive as law;
 use super::limiter;
@@ -26,6 +27,9 @@ pub struct ImplicitSettings {
     pub max_iterations: usize,
     /// Convergence: max_i |R_i| / (ρ_f φ_i V_i), in saturation units, default 1e−7.
     pub tolerance: f64,
+    /// Convergence also needs max_i |R_i| / (ρ_f φ_i V_i dS/dΨ) below this (Pa), default 1:
+    /// the potential error, which in saturated zones is K_w times the saturation residual.
+    pub potential_tolerance: f64,
     /// Largest number of CG iterations per linear solve, default 2000.
     pub max_cg_iterations: usize,
     /// CG stops at ‖r‖₂ ≤ `cg_tolerance` ‖b‖₂, default 1e−9.
@@ -43,6 +47,7 @@ impl Default for ImplicitSettings {
         Self {
             max_iterations: 60,
             tolerance: 1e-7,
+            potential_tolerance: 1.0,
             max_cg_iterations: 2000,
             cg_tolerance: 1e-9,
             line_search_steps: 6,
@@ -60,7 +65,9 @@ pub struct ImplicitStats {
     pub cg_iterations: usize,
     /// Final max_i |R_i| / (ρ_f φ_i V_i) (saturation units).
     pub residual: f64,
-    /// True when `residual` ≤ tolerance.
+    /// Final max_i |R_i| / (ρ_f φ_i V_i dS/dΨ) (Pa).
+    pub potential_residual: f64,
+    /// True when both residuals met their tolerances.
     pub converged: bool,
     /// Net liquid mass given by fixed particles to the body (kg; negative: taken out).
     pub boundary_inflow: f64,
@@ -104,7 +111,8 @@ impl System<'_> {
             .into_par_iter()
             .map(|i| {
                 if self.node[i] {
-                    let beta = ctx.materials[st.material[i] as usize].relative_permeability_exponent;
+                    let beta =
+                        ctx.materials[st.material[i] as usize].relative_permeability_exponent;
                     law::relative_permeability(s[i], beta)
                 } else {
                     0.0
@@ -147,7 +155,13 @@ impl System<'_> {
     fn norm(&self, r: &[f64]) -> f64 {
         let m: Vec<f64> = (0..self.n())
             .into_par_iter()
-            .map(|i| if self.active[i] { (r[i] / self.pore_mass[i]).abs() } else { 0.0 })
+            .map(|i| {
+                if self.active[i] {
+                    (r[i] / self.pore_mass[i]).abs()
+                } else {
+                    0.0
+                }
+            })
             .collect();
         m.iter().copied().fold(0.0, f64::max)
     }
@@ -158,7 +172,15 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 }
 
 /// Jacobi-preconditioned CG for (diag + Δt L) x = b on the active set. Returns iterations.
-fn pcg(sys: &System, diag: &[f64], coef: &[f64], b: &[f64], x: &mut [f64], max_it: usize, tol: f64) -> usize {
+fn pcg(
+    sys: &System,
+    diag: &[f64],
+    coef: &[f64],
+    b: &[f64],
+    x: &mut [f64],
+    max_it: usize,
+    tol: f64,
+) -> usize {
     let nl = sys.ctx.neighbors;
     let n = sys.n();
     let matvec = |v: &[f64], out: &mut Vec<f64>| {
@@ -186,7 +208,15 @@ fn pcg(sys: &System, diag: &[f64], coef: &[f64], b: &[f64], x: &mut [f64], max_i
     if bnorm == 0.0 {
         return 0;
     }
-    let inv: Vec<f64> = (0..n).map(|i| if sys.active[i] && diag[i] > 0.0 { 1.0 / diag[i] } else { 0.0 }).collect();
+    let inv: Vec<f64> = (0..n)
+        .map(|i| {
+            if sys.active[i] && diag[i] > 0.0 {
+                1.0 / diag[i]
+            } else {
+                0.0
+            }
+        })
+        .collect();
     let mut z: Vec<f64> = (0..n).map(|i| inv[i] * r[i]).collect();
     let mut p = z.clone();
     let mut rz = dot(&r, &z);
@@ -198,23 +228,40 @@ fn pcg(sys: &System, diag: &[f64], coef: &[f64], b: &[f64], x: &mut [f64], max_i
             return it;
         }
         let alpha = rz / pap;
-        x.par_iter_mut().zip(p.par_iter()).for_each(|(x, p)| *x += alpha * p);
-        r.par_iter_mut().zip(ap.par_iter()).for_each(|(r, a)| *r -= alpha * a);
+        x.par_iter_mut()
+            .zip(p.par_iter())
+            .for_each(|(x, p)| *x += alpha * p);
+        r.par_iter_mut()
+            .zip(ap.par_iter())
+            .for_each(|(r, a)| *r -= alpha * a);
         if dot(&r, &r).sqrt() <= tol * bnorm {
             return it + 1;
         }
-        z.par_iter_mut().zip(r.par_iter()).zip(inv.par_iter()).for_each(|((z, r), d)| *z = d * r);
+        z.par_iter_mut()
+            .zip(r.par_iter())
+            .zip(inv.par_iter())
+            .for_each(|((z, r), d)| *z = d * r);
         let rz_new = dot(&r, &z);
         let beta = rz_new / rz;
         rz = rz_new;
-        p.par_iter_mut().zip(z.par_iter()).for_each(|(p, z)| *p = z + beta * *p);
+        p.par_iter_mut()
+            .zip(z.par_iter())
+            .for_each(|(p, z)| *p = z + beta * *p);
     }
     max_it
 }
 
 /// Jacobi-preconditioned BiCGStab for the (nonsymmetric) Newton Jacobian
 /// diag − offdiag on the active set. Returns iterations.
-fn bicgstab(sys: &System, diag: &[f64], off: &[f64], b: &[f64], x: &mut [f64], max_it: usize, tol: f64) -> usize {
+fn bicgstab(
+    sys: &System,
+    diag: &[f64],
+    off: &[f64],
+    b: &[f64],
+    x: &mut [f64],
+    max_it: usize,
+    tol: f64,
+) -> usize {
     let nl = sys.ctx.neighbors;
     let n = sys.n();
     let matvec = |v: &[f64], out: &mut Vec<f64>| {
@@ -241,7 +288,15 @@ fn bicgstab(sys: &System, diag: &[f64], off: &[f64], b: &[f64], x: &mut [f64], m
     if bnorm == 0.0 {
         return 0;
     }
-    let inv: Vec<f64> = (0..n).map(|i| if sys.active[i] && diag[i] > 0.0 { 1.0 / diag[i] } else { 0.0 }).collect();
+    let inv: Vec<f64> = (0..n)
+        .map(|i| {
+            if sys.active[i] && diag[i] > 0.0 {
+                1.0 / diag[i]
+            } else {
+                0.0
+            }
+        })
+        .collect();
     let mut r = b.to_vec();
     let r0 = r.clone();
     let (mut rho, mut alpha, mut omega) = (1.0f64, 1.0f64, 1.0f64);
@@ -262,7 +317,10 @@ fn bicgstab(sys: &System, diag: &[f64], off: &[f64], b: &[f64], x: &mut [f64], m
             .zip(r.par_iter())
             .zip(v.par_iter())
             .for_each(|((p, r), v)| *p = r + beta * (*p - omega * v));
-        y.par_iter_mut().zip(p.par_iter()).zip(inv.par_iter()).for_each(|((y, p), d)| *y = d * p);
+        y.par_iter_mut()
+            .zip(p.par_iter())
+            .zip(inv.par_iter())
+            .for_each(|((y, p), d)| *y = d * p);
         matvec(&y, &mut v);
         let r0v = dot(&r0, &v);
         if r0v == 0.0 || !r0v.is_finite() {
@@ -274,10 +332,15 @@ fn bicgstab(sys: &System, diag: &[f64], off: &[f64], b: &[f64], x: &mut [f64], m
             .zip(v.par_iter())
             .for_each(|((s, r), v)| *s = r - alpha * v);
         if dot(&s, &s).sqrt() <= tol * bnorm {
-            x.par_iter_mut().zip(y.par_iter()).for_each(|(x, y)| *x += alpha * y);
+            x.par_iter_mut()
+                .zip(y.par_iter())
+                .for_each(|(x, y)| *x += alpha * y);
             return it + 1;
         }
-        z.par_iter_mut().zip(s.par_iter()).zip(inv.par_iter()).for_each(|((z, s), d)| *z = d * s);
+        z.par_iter_mut()
+            .zip(s.par_iter())
+            .zip(inv.par_iter())
+            .for_each(|((z, s), d)| *z = d * s);
         matvec(&z, &mut t);
         let tt = dot(&t, &t);
         omega = if tt > 0.0 { dot(&t, &s) / tt } else { 0.0 };
@@ -299,18 +362,34 @@ fn bicgstab(sys: &System, diag: &[f64], off: &[f64], b: &[f64], x: &mut [f64], m
 /// One backward-Euler step of porous–porous Darcy exchange over `dt` (s) (multi-rate: the
 /// caller passes k·Δt every k fluid substeps). Refreshes the pressures before and after;
 /// call [`super::state::update_density`] first when positions changed.
-pub fn exchange_porous(ctx: &PorousContext, st: &mut PorousState, dt: f64, settings: &ImplicitSettings) -> ImplicitStats {
+pub fn exchange_porous(
+    ctx: &PorousContext,
+    st: &mut PorousState,
+    dt: f64,
+    settings: &ImplicitSettings,
+) -> ImplicitStats {
     update_pressures(ctx, st);
     let n = ctx.len();
     let rho = ctx.fluid_density;
     let node: Vec<bool> = (0..n).map(|i| ctx.is_porous(i)).collect();
     let active: Vec<bool> = (0..n).map(|i| node[i] && !st.fixed[i]).collect();
-    let pore_mass: Vec<f64> = (0..n).map(|i| if node[i] { rho * st.pore_volume(i) } else { 0.0 }).collect();
+    let pore_mass: Vec<f64> = (0..n)
+        .map(|i| {
+            if node[i] {
+                rho * st.pore_volume(i)
+            } else {
+                0.0
+            }
+        })
+        .collect();
     let t = {
         let st = &*st;
         limiter::per_edge(ctx.neighbors, |i, j| {
             if node[i] && node[j] && (active[i] || active[j]) {
-                let (mi, mj) = (&ctx.materials[st.material[i] as usize], &ctx.materials[st.material[j] as usize]);
+                let (mi, mj) = (
+                    &ctx.materials[st.material[i] as usize],
+                    &ctx.materials[st.material[j] as usize],
+                );
                 transmissibility(
                     ctx,
                     i,
@@ -356,15 +435,6 @@ pub fn exchange_porous(ctx: &PorousContext, st: &mut PorousState, dt: f64, setti
         })
         .collect();
     for it in 0..=settings.max_iterations {
-        stats.residual = norm;
-        stats.iterations = it;
-        if norm <= settings.tolerance {
-            stats.converged = true;
-            break;
-        }
-        if it == settings.max_iterations {
-            break;
-        }
         // dS/dΨ of every active particle at the iterate.
         let slope: Vec<f64> = (0..n)
             .into_par_iter()
@@ -374,14 +444,39 @@ pub fn exchange_porous(ctx: &PorousContext, st: &mut PorousState, dt: f64, setti
                 }
                 let m = &ctx.materials[st.material[i] as usize];
                 let p = psi[i] - ctx.gravity_potential(i) - st.pore_pressure[i];
-                law::saturation_slope(p, m.capillary_pressure, m.capillary_exponent, m.pore_water_modulus)
+                law::saturation_slope(
+                    p,
+                    m.capillary_pressure,
+                    m.capillary_exponent,
+                    m.pore_water_modulus,
+                )
             })
             .collect();
+        // Residual as a potential error |R_i| / (ρ_f φV dS/dΨ) (Pa): in saturated zones a
+        // saturation residual δS is a pressure error K_w δS.
+        let norm_psi = (0..n)
+            .filter(|&i| sys.active[i])
+            .map(|i| (r[i] / (sys.pore_mass[i] * slope[i])).abs())
+            .fold(0.0, f64::max);
+        stats.residual = norm;
+        stats.potential_residual = norm_psi;
+        stats.iterations = it;
+        if norm <= settings.tolerance && norm_psi <= settings.potential_tolerance {
+            stats.converged = true;
+            break;
+        }
+        if it == settings.max_iterations {
+            break;
+        }
         // dk_r/dΨ of the upwind particle (Newton in k_r), 0 in Picard mode.
         let dkr: Vec<f64> = (0..n)
             .into_par_iter()
             .map(|i| {
-                if !sys.active[i] || !settings.newton_relative_permeability || s[i] >= 1.0 || s[i] <= 0.0 {
+                if !sys.active[i]
+                    || !settings.newton_relative_permeability
+                    || s[i] >= 1.0
+                    || s[i] <= 0.0
+                {
                     return 0.0;
                 }
                 beta[i] * s[i].powf(beta[i] - 1.0) * slope[i]
@@ -423,9 +518,25 @@ pub fn exchange_porous(ctx: &PorousContext, st: &mut PorousState, dt: f64, setti
             .collect();
         let rhs: Vec<f64> = r.iter().map(|v| -v).collect();
         stats.cg_iterations += if settings.newton_relative_permeability {
-            bicgstab(&sys, &diag, &offdiag, &rhs, &mut delta, settings.max_cg_iterations, settings.cg_tolerance)
+            bicgstab(
+                &sys,
+                &diag,
+                &offdiag,
+                &rhs,
+                &mut delta,
+                settings.max_cg_iterations,
+                settings.cg_tolerance,
+            )
         } else {
-            pcg(&sys, &diag, &offdiag, &rhs, &mut delta, settings.max_cg_iterations, settings.cg_tolerance)
+            pcg(
+                &sys,
+                &diag,
+                &offdiag,
+                &rhs,
+                &mut delta,
+                settings.max_cg_iterations,
+                settings.cg_tolerance,
+            )
         };
         // Backtracking line search on the residual.
         let mut omega = 1.0;
@@ -433,27 +544,30 @@ pub fn exchange_porous(ctx: &PorousContext, st: &mut PorousState, dt: f64, setti
         let mut accepted = None;
         for k in 0..=settings.line_search_steps {
             for i in 0..n {
-                trial[i] = if sys.active[i] { psi[i] + omega * delta[i] } else { psi[i] };
+                trial[i] = if sys.active[i] {
+                    psi[i] + omega * delta[i]
+                } else {
+                    psi[i]
+                };
             }
             let s_t = sys.saturation(st, &trial);
             let lam_t = sys.lambda(st, &trial, &s_t);
             let r_t = sys.residual(&trial, &s_t, &lam_t);
             let norm_t = sys.norm(&r_t);
-            if norm_t < norm || k == settings.line_search_steps {
+            if norm_t < norm || norm_t <= settings.tolerance || k == settings.line_search_steps {
                 accepted = Some((s_t, lam_t, r_t, norm_t));
                 break;
             }
             omega *= 0.5;
         }
-        let Some((s_t, lam_t, r_t, norm_t)) = accepted else { break };
+        let Some((s_t, lam_t, r_t, norm_t)) = accepted else {
+            break;
+        };
         psi.copy_from_slice(&trial);
         s = s_t;
         lam = lam_t;
         r = r_t;
         norm = norm_t;
-        if std::env::var("PSPH_DEBUG").is_ok() {
-            eprintln!("it {it} norm {norm:.3e}");
-        }
     }
     // Final mass update from the antisymmetric pair fluxes at the last iterate.
     let flow: Vec<f64> = (0..n)
@@ -471,14 +585,34 @@ pub fn exchange_porous(ctx: &PorousContext, st: &mut PorousState, dt: f64, setti
             })
         })
         .collect();
-    let lo: Vec<f64> = (0..n).map(|i| if sys.active[i] { 0.0 } else { f64::NEG_INFINITY }).collect();
+    let lo: Vec<f64> = (0..n)
+        .map(|i| {
+            if sys.active[i] {
+                0.0
+            } else {
+                f64::NEG_INFINITY
+            }
+        })
+        .collect();
     let hi: Vec<f64> = (0..n)
-        .map(|i| if sys.active[i] { st.capacity(i, rho) } else { f64::INFINITY })
+        .map(|i| {
+            if sys.active[i] {
+                st.capacity(i, rho)
+            } else {
+                f64::INFINITY
+            }
+        })
         .collect();
     let lim = limiter::limit(nl, &flow, &st.absorbed_mass, &lo, &hi);
     let dm = limiter::apply(nl, &flow, &lim.factor);
     stats.limited_particles = lim.limited_particles;
-    stats.boundary_inflow = -reduce::sum_f64(n, |i| if sys.node[i] && !sys.active[i] { dm[i] } else { 0.0 });
+    stats.boundary_inflow = -reduce::sum_f64(n, |i| {
+        if sys.node[i] && !sys.active[i] {
+            dm[i]
+        } else {
+            0.0
+        }
+    });
     for i in 0..n {
         if sys.active[i] {
             st.absorbed_mass[i] += dm[i];

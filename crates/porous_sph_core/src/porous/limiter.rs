@@ -204,7 +204,10 @@ pub fn per_edge(nl: &NeighborList, f: impl Fn(usize, usize) -> f64 + Sync) -> Ve
 }
 
 /// Per-edge values f(i, e, j) over the CSR list (e the edge index), in parallel, in CSR order.
-pub fn per_edge_indexed(nl: &NeighborList, f: impl Fn(usize, usize, usize) -> f64 + Sync) -> Vec<f64> {
+pub fn per_edge_indexed(
+    nl: &NeighborList,
+    f: impl Fn(usize, usize, usize) -> f64 + Sync,
+) -> Vec<f64> {
     (0..nl.len())
         .into_par_iter()
         .flat_map_iter(|i| {

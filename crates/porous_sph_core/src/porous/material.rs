@@ -1,4 +1,4 @@
-//! Porous material parameters ([LAD08] §3.1–3.3, §5) and the permeability tensor.
+//! Porous material parameters (\[LAD08\] §3.1–3.3, §5) and the permeability tensor.
 
 use glam::Vec3A;
 use serde::{Deserialize, Serialize};
@@ -6,7 +6,7 @@ use serde::{Deserialize, Serialize};
 /// Bulk modulus of liquid water at 20 °C (Pa): the default [`PorousMaterial::pore_water_modulus`].
 pub const WATER_BULK_MODULUS: f64 = 2.2e9;
 
-/// Symmetric permeability tensor K (m²), [LAD08] §3.1 ("K is a second-order symmetric tensor").
+/// Symmetric permeability tensor K (m²), \[LAD08\] §3.1 ("K is a second-order symmetric tensor").
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Permeability(pub [[f64; 3]; 3]);
 
@@ -77,7 +77,8 @@ impl Permeability {
             && (k[1][2] - k[2][1]).abs() <= sym_tol;
         let d1 = k[0][0];
         let d2 = k[0][0] * k[1][1] - k[0][1] * k[1][0];
-        let d3 = k[0][0] * (k[1][1] * k[2][2] - k[1][2] * k[2][1]) - k[0][1] * (k[1][0] * k[2][2] - k[1][2] * k[2][0])
+        let d3 = k[0][0] * (k[1][1] * k[2][2] - k[1][2] * k[2][1])
+            - k[0][1] * (k[1][0] * k[2][2] - k[1][2] * k[2][0])
             + k[0][2] * (k[1][0] * k[2][1] - k[1][1] * k[2][0]);
         symmetric && d1 > 0.0 && d2 > 0.0 && d3 > 0.0
     }
@@ -86,27 +87,27 @@ impl Permeability {
 /// Parameters of one porous material. Every field gives meaning, SI unit, default and range.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct PorousMaterial {
-    /// Rest porosity φ0 ([LAD08] Eq 5), dimensionless, default 0.7, range (0, 1).
+    /// Rest porosity φ0 (\[LAD08\] Eq 5), dimensionless, default 0.7, range (0, 1).
     pub porosity: f64,
-    /// Default permeability tensor K (m²) of the material ([LAD08] Eq 7); particles may override
+    /// Default permeability tensor K (m²) of the material (\[LAD08\] Eq 7); particles may override
     /// it (regions). Default isotropic 1e−9 m² (open-cell foam), positive definite.
     pub permeability: Permeability,
-    /// Capillary pressure scale k_c (Pa) ([LAD08] Eq 4), default 15 000, range ≥ 0.
+    /// Capillary pressure scale k_c (Pa) (\[LAD08\] Eq 4), default 15 000, range ≥ 0.
     pub capillary_pressure: f64,
-    /// Capillary exponent α ([LAD08] Eq 4), default 0.1, range (0, 1].
+    /// Capillary exponent α (\[LAD08\] Eq 4), default 0.1, range (0, 1].
     pub capillary_exponent: f64,
-    /// Relative-permeability exponent β: k_r = S^β ([LAD08] Eq 9), default 7, range > 0.
+    /// Relative-permeability exponent β: k_r = S^β (\[LAD08\] Eq 9), default 7, range > 0.
     pub relative_permeability_exponent: f64,
-    /// Pore-pressure stiffness k_p (Pa) ([LAD08] Eq 6), default 5e4, range ≥ 0.
+    /// Pore-pressure stiffness k_p (Pa) (\[LAD08\] Eq 6), default 5e4, range ≥ 0.
     pub pore_pressure_stiffness: f64,
-    /// Pore-pressure exponent γ ([LAD08] Eq 6), default 7, range ≥ 1.
+    /// Pore-pressure exponent γ (\[LAD08\] Eq 6), default 7, range ≥ 1.
     pub pore_pressure_exponent: f64,
-    /// Effective-stress factor η ([LAD08] Eq 12), dimensionless, default 1, range ≥ 0.
+    /// Effective-stress factor η (\[LAD08\] Eq 12), dimensionless, default 1, range ≥ 0.
     pub effective_stress_factor: f64,
-    /// Darkening factor δ of wet regions ([LAD08] Eq 13), default 0.5, range (0, 1).
+    /// Darkening factor δ of wet regions (\[LAD08\] Eq 13), default 0.5, range (0, 1).
     pub darkening: f64,
     /// Physical (dynamic) viscosity μ of the absorbed liquid (Pa·s) in Darcy's law
-    /// ([LAD08] Eq 7). Not the SPH artificial viscosity. Default 1e−3 (water), range > 0.
+    /// (\[LAD08\] Eq 7). Not the SPH artificial viscosity. Default 1e−3 (water), range > 0.
     pub liquid_viscosity: f64,
     /// Pore-water modulus K_w (Pa): the stiffness that keeps saturated pore water nearly
     /// incompressible. Overfilling the pores to S > 1 costs the pore-water pressure
@@ -148,19 +149,43 @@ impl PorousMaterial {
     /// Returns the name of the first field out of range and what would be valid.
     pub fn validate(&self) -> Result<(), String> {
         let checks: [(bool, &str); 10] = [
-            (self.porosity > 0.0 && self.porosity < 1.0, "porosity must be in (0, 1)"),
-            (self.permeability.is_positive_definite(), "permeability must be symmetric positive definite"),
-            (self.capillary_pressure >= 0.0, "capillary_pressure must be ≥ 0"),
+            (
+                self.porosity > 0.0 && self.porosity < 1.0,
+                "porosity must be in (0, 1)",
+            ),
+            (
+                self.permeability.is_positive_definite(),
+                "permeability must be symmetric positive definite",
+            ),
+            (
+                self.capillary_pressure >= 0.0,
+                "capillary_pressure must be ≥ 0",
+            ),
             (
                 self.capillary_exponent > 0.0 && self.capillary_exponent <= 1.0,
                 "capillary_exponent must be in (0, 1]",
             ),
-            (self.relative_permeability_exponent > 0.0, "relative_permeability_exponent must be > 0"),
-            (self.pore_pressure_stiffness >= 0.0, "pore_pressure_stiffness must be ≥ 0"),
-            (self.pore_pressure_exponent >= 1.0, "pore_pressure_exponent must be ≥ 1"),
-            (self.darkening > 0.0 && self.darkening < 1.0, "darkening must be in (0, 1)"),
+            (
+                self.relative_permeability_exponent > 0.0,
+                "relative_permeability_exponent must be > 0",
+            ),
+            (
+                self.pore_pressure_stiffness >= 0.0,
+                "pore_pressure_stiffness must be ≥ 0",
+            ),
+            (
+                self.pore_pressure_exponent >= 1.0,
+                "pore_pressure_exponent must be ≥ 1",
+            ),
+            (
+                self.darkening > 0.0 && self.darkening < 1.0,
+                "darkening must be in (0, 1)",
+            ),
             (self.liquid_viscosity > 0.0, "liquid_viscosity must be > 0"),
-            (self.pore_water_modulus > 0.0, "pore_water_modulus must be > 0"),
+            (
+                self.pore_water_modulus > 0.0,
+                "pore_water_modulus must be > 0",
+            ),
         ];
         for (ok, msg) in checks {
             if !ok {
@@ -180,7 +205,10 @@ mod tests {
 
     #[test]
     fn tensor_projection_and_positive_definiteness() {
-        let k = Permeability::from_principal([1e-9, 1e-10, 1e-11], [[1.0, 1.0, 0.0], [-1.0, 1.0, 0.0], [0.0, 0.0, 1.0]]);
+        let k = Permeability::from_principal(
+            [1e-9, 1e-10, 1e-11],
+            [[1.0, 1.0, 0.0], [-1.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+        );
         let d = Vec3A::new(1.0, 1.0, 0.0).normalize();
         assert!((k.along(d) - 1e-9).abs() < 1e-15);
         assert!((k.along(Vec3A::Z) - 1e-11).abs() < 1e-18);

@@ -1,15 +1,15 @@
-//! Porous flow of [LAD08] (Lenaerts, Adams & Dutré 2008, "Porous Flow in Particle-Based Fluid
+//! Porous flow of \[LAD08\] (Lenaerts, Adams & Dutré 2008, "Porous Flow in Particle-Based Fluid
 //! Simulations", §3–4): porous particles holding absorbed liquid, capillary and pore-water
 //! pressure, Darcy flow between porous particles, absorption from and emission into free fluid.
 //!
 //! Pure numerics on packed, cell-sorted slices (no ECS). All masses are f64.
 //!
 //! # Citation keys
-//! - [LAD08] Lenaerts, Adams, Dutré 2008, the paper this module implements.
-//! - [CM99] Cleary & Monaghan 1999, conduction (∇·(k∇T)) with SPH: the two-point flux.
-//! - [CBZ90] Celia, Bouloutas & Zarba 1990, the mass-conservative mixed form of Richards' equation.
-//! - [AHB07] Adams, Keiser, Pauly, Guibas, Gross, Dutré 2007, adaptive sampling: the spawn distance rule.
-//! - [BL01] Bonet & Lok 1999/2001, kernel-gradient correction.
+//! - \[LAD08\] Lenaerts, Adams, Dutré 2008, the paper this module implements.
+//! - \[CM99\] Cleary & Monaghan 1999, conduction (∇·(k∇T)) with SPH: the two-point flux.
+//! - \[CBZ90\] Celia, Bouloutas & Zarba 1990, the mass-conservative mixed form of Richards' equation.
+//! - \[AHB07\] Adams, Keiser, Pauly, Guibas, Gross, Dutré 2007, adaptive sampling: the spawn distance rule.
+//! - \[BL01\] Bonet & Lok 1999/2001, kernel-gradient correction.
 //!
 //! # Map of equations
 //! | where | equation |
@@ -49,24 +49,36 @@
 //!
 //! Free fluid has no suction: a fluid particle has Ψ = P_f − ρ_f g·x (its SPH pressure).
 //!
-//! **Discrete operator [CM99].** For pair (i, j), x_ij = x_i − x_j, r = |x_ij|, ∇_iW_ij the
+//! **Discrete operator \[CM99\].** For pair (i, j), x_ij = x_i − x_j, r = |x_ij|, ∇_iW_ij the
 //! symmetric kernel gradient, the mass rate from i to j is
 //!
-//! F_ij = ρ_f (2 K_ij k_r / μ) V_i V_j (Ψ_i − Ψ_j) |x_ij·∇_iW_ij| / (r² + 0.01 h̄²),
+//! F_ij = ρ_f (2 K_ij k_r / μ) V_i V_j (Ψ_i − Ψ_j) |x_ij·∇_iW_ij| / (r² + 0.01 h̄²) · c_ij,
 //!
 //! K_ij the harmonic mean of nᵀK_i n and nᵀK_j n (n = x_ij/r; a fluid particle takes its porous
 //! neighbour's K), k_r = S^β of the upwind (higher-Ψ) particle, 1 for a fluid donor. Dividing by
-//! V_i gives Σ_j V_j 2K (Ψ_j − Ψ_i) |x·∇W|/r², which is Cleary & Monaghan's SPH ∇·(K∇Ψ) and
-//! reproduces the continuum Laplacian on a lattice (the test `flux_divergence_*`). F_ij is
-//! bit-exactly antisymmetric (every factor is computed symmetrically), so Σ_i dm_i/dt = 0.
+//! V_i gives Σ_j V_j 2K (Ψ_j − Ψ_i) |x·∇W|/r², which is Cleary & Monaghan's SPH ∇·(K∇Ψ).
+//! c_ij = 2/(nᵀM_i n + nᵀM_j n) renormalises with the second moment
+//! M_i = −Σ_j V_j (x_ij·∇_iW_ij)/(r² + 0.01h̄²) x_ij⊗x_ij (= I in the continuum, 0.92 I on a
+//! cubic lattice at h = 1.2 dx), bounded to [1/1.25, 1.25] where M is truncated at a free
+//! surface; with it the operator reproduces the Laplacian of a quadratic to 0.2 % and a Darcy
+//! column's flux to 0.05 % (the test `flux_divergence_*`, `darcy_column_*`). Without it both
+//! are 8 % low. With a rest volume V_0 (state field `rest_volume`), V_i = V_0 ρ^s_0/ρ^s, which
+//! removes the 1.7 % kernel-sum deficit of V = m/ρ^s from fluxes per geometric area.
+//! F_ij is bit-exactly antisymmetric (every factor is formed symmetrically), so
+//! Σ_i dm_i/dt = 0 to round-off.
 //!
-//! **Porous–porous time stepping ([`implicit`]).** Backward Euler in the mixed form [CBZ90] with
-//! Ψ the unknown and positions frozen: ρ_f φV (S(Ψ^{n+1}) − S^n) = −Δt Σ_j F_ij(Ψ^{n+1}), k_r
-//! lagged (Picard) and upwinded, the S(Ψ) law linearised (Newton) each iteration, solved with
-//! Jacobi-preconditioned CG on the neighbour graph, with a backtracking line search. S(Ψ) is
-//! bounded by construction, so every iterate has S ∈ [0, 1 + p/K_w]. The final mass update
-//! uses the antisymmetric pair fluxes at the converged Ψ, limited (see below), so mass is
-//! conserved exactly even when the nonlinear solve stops early. Its own Δt_porous (multi-rate).
+//! **Porous–porous time stepping ([`implicit`]).** Backward Euler in the mixed form \[CBZ90\]
+//! with Ψ the unknown and positions frozen: ρ_f φV (S(Ψ^{n+1}) − S^n) = −Δt Σ_j F_ij(Ψ^{n+1}),
+//! k_r upwinded, the S(Ψ) law linearised each iteration (Newton). By default Newton includes
+//! the derivative of the upwind k_r (nonsymmetric Jacobian, Jacobi-preconditioned BiCGStab):
+//! at a sharp β = 7 front this converges in about 5 iterations a step where Picard with k_r
+//! lagged (symmetric, Jacobi-preconditioned CG, `newton_relative_permeability = false`) needs
+//! about 25. A backtracking line search on max_i |R_i|/(ρ_f φV) guards each step. S(Ψ) is
+//! bounded by construction, so every iterate has S ∈ [0, 1 + p/K_w]. Convergence asks for the
+//! saturation residual and the potential residual |R_i|/(ρ_f φV dS/dΨ) (Pa): in saturated zones
+//! a saturation residual δS is a pressure error K_w δS. The final mass update uses the limited,
+//! antisymmetric pair fluxes at the last iterate, so mass is conserved exactly even when the
+//! nonlinear solve stops early. Its own Δt_porous (multi-rate).
 //!
 //! **Fluid–porous exchange ([`darcy::exchange_fluid`]).** The same flux, explicit each fluid
 //! substep, with the fluid's Ψ frozen. In addition to the bounds, a no-overshoot limit: the
@@ -88,13 +100,33 @@
 //!    [`emission::seepage_spawns`]; then [`state::pore_velocity`].
 //! 3. `Topology`: [`emission::absorption_floor`], then despawn and spawn the requests.
 
+#[expect(
+    clippy::needless_range_loop,
+    reason = "index loops over CSR rows and parallel per-particle arrays are the clearest form here"
+)]
 pub mod cases;
 pub mod constitutive;
+#[expect(
+    clippy::needless_range_loop,
+    reason = "index loops over CSR rows and parallel per-particle arrays are the clearest form here"
+)]
 pub mod darcy;
 pub mod emission;
+#[expect(
+    clippy::needless_range_loop,
+    reason = "index loops over CSR rows and parallel per-particle arrays are the clearest form here"
+)]
 pub mod implicit;
+#[expect(
+    clippy::needless_range_loop,
+    reason = "index loops over CSR rows and parallel per-particle arrays are the clearest form here"
+)]
 pub mod limiter;
 pub mod material;
+#[expect(
+    clippy::needless_range_loop,
+    reason = "index loops over CSR rows and parallel per-particle arrays are the clearest form here"
+)]
 pub mod paper;
 pub mod state;
 
@@ -104,7 +136,7 @@ pub use state::{PorousContext, PorousState};
 /// Largest overfill S − 1 the flux limiter allows (dimensionless).
 pub const MAX_OVERFILL: f64 = 1e-6;
 
-/// Regularisation of the two-point flux denominator r² + ε h̄² ([CM99]), dimensionless ε.
+/// Regularisation of the two-point flux denominator r² + ε h̄² (\[CM99\]), dimensionless ε.
 pub const FLUX_EPS: f64 = 0.01;
 
 /// Which porous-flow model a scene uses.

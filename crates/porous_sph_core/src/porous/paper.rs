@@ -1,4 +1,4 @@
-//! The `Paper` porous-flow model: [LAD08] Eq 3 in its printed sum form, Eq 7 and Eq 8–9 made
+//! The `Paper` porous-flow model: \[LAD08\] Eq 3 in its printed sum form, Eq 7 and Eq 8–9 made
 //! buildable as DESIGN §3 says, explicit (Eq 10) and pair-flux limited.
 //!
 //! - Eq 3 (and the same sum for ∇P^p): ∇A_i = Σ_j V_j A_j ∇_iW_ij over porous neighbours and
@@ -23,8 +23,11 @@ use glam::Vec3A;
 use rayon::prelude::*;
 
 /// What one `Paper` step did.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct PaperStats {
+    /// Mass change of every particle this step (kg), length N; for fixed particles the
+    /// change they would have had (their m^p is not changed).
+    pub mass_delta: Vec<f64>,
     /// Liquid absorbed from fluid particles (kg).
     pub absorbed: f64,
     /// Liquid emitted into fluid particles (kg).
@@ -35,7 +38,7 @@ pub struct PaperStats {
     pub limited_particles: usize,
 }
 
-/// [LAD08] Eq 3 as printed: ∇P^c_i = Σ_j V_j P^c_j ∇_iW_ij over porous neighbours (for the
+/// \[LAD08\] Eq 3 as printed: ∇P^c_i = Σ_j V_j P^c_j ∇_iW_ij over porous neighbours (for the
 /// trap test and the `Paper` model).
 pub fn capillary_gradient_sum_form(ctx: &PorousContext, st: &PorousState) -> Vec<Vec3A> {
     (0..ctx.len())
@@ -71,7 +74,12 @@ pub fn step(ctx: &PorousContext, st: &mut PorousState, fluid: FluidArrays, dt: f
     let fmass: &[f64] = fluid.mass;
     // Fluid participants: fluid particles with a porous neighbour.
     let part: Vec<bool> = (0..n)
-        .map(|i| ctx.is_porous(i) || (ctx.is_fluid(i) && fmass[i] > 0.0 && nl.of(i).iter().any(|&j| ctx.is_porous(j as usize))))
+        .map(|i| {
+            ctx.is_porous(i)
+                || (ctx.is_fluid(i)
+                    && fmass[i] > 0.0
+                    && nl.of(i).iter().any(|&j| ctx.is_porous(j as usize)))
+        })
         .collect();
     // Per-particle (V, m^p, S, P^c, P^p, K scalar, μ) of participants.
     let props: Vec<[f64; 7]> = (0..n)
@@ -123,7 +131,11 @@ pub fn step(ctx: &PorousContext, st: &mut PorousState, fluid: FluidArrays, dt: f
                 gp += gw * (props[j][0] * props[j][4]) as f32;
             }
             let drive = gp - gc - ctx.gravity * rho as f32;
-            let phi = if ctx.is_porous(i) { st.porosity[i] } else { 1.0 };
+            let phi = if ctx.is_porous(i) {
+                st.porosity[i]
+            } else {
+                1.0
+            };
             let scale = -1.0 / (phi * props[i][6]);
             if ctx.is_porous(i) {
                 st.permeability[i].apply(drive) * scale as f32
@@ -189,7 +201,13 @@ pub fn step(ctx: &PorousContext, st: &mut PorousState, fluid: FluidArrays, dt: f
     };
     stats.absorbed = -reduce::sum_f64(n, |i| if ctx.is_fluid(i) { dm[i].min(0.0) } else { 0.0 });
     stats.emitted = reduce::sum_f64(n, |i| if ctx.is_fluid(i) { dm[i].max(0.0) } else { 0.0 });
-    stats.boundary_inflow = -reduce::sum_f64(n, |i| if ctx.is_porous(i) && st.fixed[i] { dm[i] } else { 0.0 });
+    stats.boundary_inflow = -reduce::sum_f64(n, |i| {
+        if ctx.is_porous(i) && st.fixed[i] {
+            dm[i]
+        } else {
+            0.0
+        }
+    });
     for i in 0..n {
         if ctx.is_fluid(i) {
             fluid.mass[i] += dm[i];
@@ -198,5 +216,6 @@ pub fn step(ctx: &PorousContext, st: &mut PorousState, fluid: FluidArrays, dt: f
         }
     }
     update_pressures(ctx, st);
+    stats.mass_delta = dm;
     stats
 }

@@ -1,5 +1,5 @@
 //! Per-particle porous arrays and the stages that fill them: solid density, porosity, volume
-//! ([LAD08] Eq 5), saturation (Eq 2), pressures (Eq 4, 6), potential Ψ, pore velocity (Eq 7),
+//! (\[LAD08\] Eq 5), saturation (Eq 2), pressures (Eq 4, 6), potential Ψ, pore velocity (Eq 7),
 //! bulk rest density (Eq 11) and wetness (Eq 13).
 //!
 //! Layout: structure of arrays, every array of length N (all particles of the packed arrays, in
@@ -75,7 +75,8 @@ impl PorousContext<'_> {
     pub fn gravity_potential(&self, i: usize) -> f64 {
         let p = self.pos[i];
         let g = self.gravity;
-        -self.fluid_density * (g.x as f64 * p.x as f64 + g.y as f64 * p.y as f64 + g.z as f64 * p.z as f64)
+        -self.fluid_density
+            * (g.x as f64 * p.x as f64 + g.y as f64 * p.y as f64 + g.z as f64 * p.z as f64)
     }
 
     /// Minimum-image x_i − x_j and its length.
@@ -94,7 +95,7 @@ pub struct PorousState {
     pub solid_mass: Vec<f64>,
     /// Material index into [`PorousContext::materials`].
     pub material: Vec<u16>,
-    /// Absorbed liquid mass m^p_i (kg), [LAD08] Eq 2.
+    /// Absorbed liquid mass m^p_i (kg), \[LAD08\] Eq 2.
     pub absorbed_mass: Vec<f64>,
     /// Rest solid density ρ^s_0,i (kg/m³), computed once at spawn by [`rest_solid_density`].
     pub rest_solid_density: Vec<f64>,
@@ -195,7 +196,12 @@ impl PorousState {
     pub fn saturation_at_potential(&self, ctx: &PorousContext, i: usize, psi: f64) -> f64 {
         let m = &ctx.materials[self.material[i] as usize];
         let p = psi - ctx.gravity_potential(i) - self.pore_pressure[i];
-        law::saturation_from_pressure(p, m.capillary_pressure, m.capillary_exponent, m.pore_water_modulus)
+        law::saturation_from_pressure(
+            p,
+            m.capillary_pressure,
+            m.capillary_exponent,
+            m.pore_water_modulus,
+        )
     }
 
     /// Σ m^p over non-fixed porous particles plus pending seepage (kg), deterministic.
@@ -225,16 +231,22 @@ fn solid_density_sum(ctx: &PorousContext, solid_mass: &[f64], i: usize) -> f64 {
 }
 
 /// The rest solid density ρ^s_0,i of every porous particle: the same sum as ρ^s_i over the
-/// rest configuration (call once at spawn; 0 for other phases). [LAD08] Eq 5–6, read per
+/// rest configuration (call once at spawn; 0 for other phases). \[LAD08\] Eq 5–6, read per
 /// particle (DESIGN §3 traps).
 pub fn rest_solid_density(ctx: &PorousContext, solid_mass: &[f64]) -> Vec<f64> {
     (0..ctx.len())
         .into_par_iter()
-        .map(|i| if ctx.is_porous(i) { solid_density_sum(ctx, solid_mass, i) } else { 0.0 })
+        .map(|i| {
+            if ctx.is_porous(i) {
+                solid_density_sum(ctx, solid_mass, i)
+            } else {
+                0.0
+            }
+        })
         .collect()
 }
 
-/// `Density` stage: ρ^s_i, φ_i ([LAD08] Eq 5) and V_i = m_i/ρ^s_i of every porous particle.
+/// `Density` stage: ρ^s_i, φ_i (\[LAD08\] Eq 5) and V_i = m_i/ρ^s_i of every porous particle.
 pub fn update_density(ctx: &PorousContext, st: &mut PorousState) {
     let out: Vec<(f64, f64, f64)> = (0..ctx.len())
         .into_par_iter()
@@ -299,7 +311,10 @@ pub const MAX_MOMENT_CORRECTION: f64 = 1.25;
 #[inline]
 pub fn moment_along(m: &[f64; 6], n: Vec3A) -> f64 {
     let (x, y, z) = (n.x as f64, n.y as f64, n.z as f64);
-    m[0] * (x * x) + m[1] * (y * y) + m[2] * (z * z) + 2.0 * (m[3] * (x * y) + m[4] * (x * z) + m[5] * (y * z))
+    m[0] * (x * x)
+        + m[1] * (y * y)
+        + m[2] * (z * z)
+        + 2.0 * (m[3] * (x * y) + m[4] * (x * z) + m[5] * (y * z))
 }
 
 /// `Pressure` stage: S (Eq 2), P^c (Eq 4), P^p (Eq 6), P^w, Ψ, bulk rest density (Eq 11) and
@@ -334,14 +349,15 @@ pub fn update_pressures(ctx: &PorousContext, st: &mut PorousState) {
         st.pore_water_pressure[i] = pw;
         st.potential[i] = pw - pc + ctx.gravity_potential(i);
         // [LAD08] Eq 11 with the particle's own dry rest density ρ^s_0,i.
-        st.bulk_rest_density[i] = law::bulk_rest_density(st.rest_solid_density[i], s, st.porosity[i], rho_f);
+        st.bulk_rest_density[i] =
+            law::bulk_rest_density(st.rest_solid_density[i], s, st.porosity[i], rho_f);
         // [LAD08] Eq 13.
         st.wetness[i] = law::wetness(s, st.porosity[i]);
     }
 }
 
 /// Difference-form SPH gradient over porous neighbours, ∇A_i = L_i Σ_j V_j (A_j − A_i) ∇_iW_ij,
-/// with the kernel-gradient correction L_i = (Σ_j V_j (x_j − x_i) ⊗ ∇_iW_ij)⁻¹ [BL01] where it
+/// with the kernel-gradient correction L_i = (Σ_j V_j (x_j − x_i) ⊗ ∇_iW_ij)⁻¹ \[BL01\] where it
 /// is well conditioned. Exact for constants everywhere and for linear fields wherever L_i is
 /// used (DESIGN §3: never the sum form outside the `Paper` model).
 /// Only particles for which `include` is true take part (as centre or neighbour).
@@ -398,7 +414,8 @@ pub const WET_SATURATION: f64 = 1e-3;
 const MIN_CORRECTION_DET: f64 = 0.05;
 
 fn invert3(m: &[[f64; 3]; 3]) -> Option<[[f64; 3]; 3]> {
-    let det = m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+    let det = m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
+        - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
         + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]);
     if det.abs() < MIN_CORRECTION_DET || !det.is_finite() {
         return None;
@@ -423,7 +440,7 @@ fn invert3(m: &[[f64; 3]; 3]) -> Option<[[f64; 3]; 3]> {
     ])
 }
 
-/// [LAD08] Eq 7 in potential form: v^p_i = −(K_i/(φ_i μ)) (∇P^p − ∇P^c − ρ_f g)
+/// \[LAD08\] Eq 7 in potential form: v^p_i = −(K_i/(φ_i μ)) (∇P^p − ∇P^c − ρ_f g)
 /// = −(K_i/(φ_i μ)) ∇Ψ_i, with the difference-form gradient of Ψ (exactly zero in any
 /// hydrostatic or capillary equilibrium, also at surfaces). Ψ is a pore-water potential and
 /// exists only where there is pore water: particles with S ≤ [`WET_SATURATION`] take no part
@@ -441,14 +458,17 @@ pub fn pore_velocity(ctx: &PorousContext, st: &mut PorousState) {
     }
 }
 
-/// Two-point transmissibility of pair (i, j) ([CM99], module docs):
+/// Two-point transmissibility of pair (i, j) (\[CM99\], module docs):
 /// ρ_f 2 K_ij / μ_ij · V_i V_j |x_ij·∇_iW_ij| / (r² + 0.01 h̄²) (kg/(s·Pa)), without k_r.
 /// `ki`, `kj` are the permeability tensors, `mu_i`, `mu_j` the liquid viscosities and `vi`,
 /// `vj` the volumes, `mi`, `mj` the second moments: the pair is renormalised by
 /// 2 / (nᵀM_i n + nᵀM_j n) (bounded by [`MAX_MOMENT_CORRECTION`]) so that the operator
 /// reproduces the continuum Laplacian exactly for quadratic fields on a lattice.
 /// Bit-exactly symmetric under i ↔ j.
-#[expect(clippy::too_many_arguments, reason = "a pure pair formula; grouping would hide it")]
+#[expect(
+    clippy::too_many_arguments,
+    reason = "a pure pair formula; grouping would hide it"
+)]
 #[inline]
 pub fn transmissibility(
     ctx: &PorousContext,
@@ -475,7 +495,11 @@ pub fn transmissibility(
     let n = xij / r;
     let (a, b) = (ki.along(n), kj.along(n));
     // Products are formed so that swapping i and j gives bit-identical results.
-    let k_hm = if a + b > 0.0 { 2.0 * (a * b) / (a + b) } else { 0.0 };
+    let k_hm = if a + b > 0.0 {
+        2.0 * (a * b) / (a + b)
+    } else {
+        0.0
+    };
     let mu = 0.5 * (mu_i + mu_j);
     let r = r as f64;
     let hbar = 0.5 * (hi as f64 + hj as f64);
@@ -487,5 +511,6 @@ pub fn transmissibility(
     } else {
         1.0
     };
-    ctx.fluid_density * 2.0 * k_hm / mu * vv * (r * dw.abs()) / (r * r + FLUX_EPS * hbar * hbar) * corr
+    ctx.fluid_density * 2.0 * k_hm / mu * vv * (r * dw.abs()) / (r * r + FLUX_EPS * hbar * hbar)
+        * corr
 }

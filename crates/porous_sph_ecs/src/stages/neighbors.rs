@@ -4,6 +4,7 @@ use crate::resources::{NeighborSearch, SphConfig, SphState, SphStats};
 use bevy_ecs::prelude::*;
 use porous_sph_core::kernel::SUPPORT_RATIO;
 use porous_sph_core::neighbors;
+use porous_sph_core::Phase;
 use std::time::Instant;
 
 /// Builds `SphState::neighbors` with the configured search (the k-d tree falls back to the
@@ -15,7 +16,12 @@ pub fn find_neighbors(config: Res<SphConfig>, mut state: ResMut<SphState>, mut s
     state.neighbors = match config.neighbor_search {
         NeighborSearch::KdTree if !config.periodic.any() => neighbors::kd_tree(&p.pos, &p.h, SUPPORT_RATIO),
         NeighborSearch::BruteForce => neighbors::brute_force(&p.pos, &p.h, SUPPORT_RATIO, &config.periodic),
-        _ => state.grid.neighbor_list(&p.pos, &p.h, SUPPORT_RATIO, &config.periodic),
+        _ => {
+            // Walls far from every fluid and porous particle need no list of their own.
+            let needs: Vec<bool> = p.phase.iter().map(|ph| matches!(ph, Phase::Fluid | Phase::Porous)).collect();
+            let active = state.grid.active_mask(&p.pos, &needs);
+            state.grid.neighbor_list_masked(&p.pos, &p.h, SUPPORT_RATIO, &config.periodic, Some(&active))
+        }
     };
     stats.pairs = state.neighbors.pair_count() as u64;
     stats.last.neighbors = t0.elapsed();

@@ -1,0 +1,480 @@
+//! Turning a validated [`Scene`] into particles: sampling every shape on the lattice of
+//! spacing dx, the solver configuration, and spawning it all into a `World`.
+
+use crate::scene::{self, BoundaryShape, Material, Region, Scene, Shape};
+use bevy_ecs::prelude::*;
+use glam::{Vec3, Vec3A};
+use porous_sph_core::fluid::{Eos, FluidParams};
+use porous_sph_core::integrate::TimestepParams;
+use porous_sph_core::sampling::{self, TriMesh};
+use porous_sph_core::{Kernel, KernelKind, Periodicity, Phase};
+use porous_sph_ecs::components::{AbsorbedMass, Emitter, Motion, Porous, Saturation, Sink};
+use porous_sph_ecs::resources::{NeighborSearch, SphConfig};
+use porous_sph_ecs::spawn::{spawn_body, spawn_fluid};
+use std::path::{Path, PathBuf};
+
+/// Ratio of the automatic sound speed to the largest expected speed (weakly compressible
+/// limit: density errors ≈ (v/c)² = 1 %).
+pub const SOUND_SPEED_FACTOR: f64 = 10.0;
+
+/// Bytes of memory per particle used by the memory estimate: packed arrays (~110 B), ECS
+/// components (~90 B), the CSR list at ~60 neighbours (~240 B), porous state (~120 B) and
+/// transient buffers; rounded up from the peak RSS measured by `porous-sph report`.
+pub const BYTES_PER_PARTICLE: u64 = 800;
+
+/// Errors of turning a scene into particles.
+#[derive(Debug, thiserror::Error)]
+pub enum SpawnError {
+    /// A mesh file could not be read.
+    #[error("{path}: cannot load mesh: {message}")]
+    Mesh {
+        /// The mesh path.
+        path: PathBuf,
+        /// What went wrong.
+        message: String,
+    },
+    /// The scene would need more memory than the machine has.
+    #[error("scene needs about {needed_mib} MiB for {particles} particles but only {available_mib} MiB are available")]
+    TooLarge {
+        /// Particle count.
+        particles: u64,
+        /// Estimated need (MiB).
+        needed_mib: u64,
+        /// Available memory (MiB).
+        available_mib: u64,
+    },
+}
+
+/// A porous body after sampling.
+#[derive(Debug, Clone)]
+pub struct PorousBody {
+    /// Body name.
+    pub name: String,
+    /// Index of its material in [`SceneBuild::porous_materials`].
+    pub material: u16,
+    /// Particle positions.
+    pub points: Vec<Vec3A>,
+    /// Per-particle permeability tensor (m²) after regions.
+    pub permeability: Vec<[[f64; 3]; 3]>,
+    /// Initial saturation.
+    pub saturation: f64,
+    /// Fixed-saturation source.
+    pub fixed: bool,
+    /// Scripted motion.
+    pub motion: Option<Motion>,
+    /// Initial velocity (m/s).
+    pub velocity: Vec3,
+}
+
+/// Everything a scene becomes, before it is spawned.
+#[derive(Debug, Clone)]
+pub struct SceneBuild {
+    /// Solver configuration.
+    pub config: SphConfig,
+    /// Fluid blocks: positions and velocity.
+    pub fluid: Vec<(Vec<Vec3A>, Vec3)>,
+    /// Boundary bodies: name, positions, motion.
+    pub boundaries: Vec<(String, Vec<Vec3A>, Option<Motion>)>,
+    /// Porous bodies.
+    pub porous: Vec<PorousBody>,
+    /// Porous materials in index order, with their names.
+    pub porous_materials: Vec<(String, scene::PorousMaterial)>,
+    /// Emitters.
+    pub emitters: Vec<Emitter>,
+    /// Sinks.
+    pub sinks: Vec<Sink>,
+    /// Diffusion model.
+    pub diffusion_model: scene::DiffusionModel,
+    /// Porous implicit time step (s).
+    pub porous_dt: f64,
+    /// Volume floor (fraction of nominal).
+    pub volume_floor: f64,
+    /// Shrinking policy.
+    pub shrink: scene::ShrinkPolicy,
+}
+
+fn v3(a: [f64; 3]) -> Vec3A {
+    Vec3A::new(a[0] as f32, a[1] as f32, a[2] as f32)
+}
+
+fn load_mesh(path: &Path, scale: f64, offset: [f64; 3]) -> Result<TriMesh, SpawnError> {
+    let opts = tobj::LoadOptions {
+        triangulate: true,
+        single_index: true,
+        ..Default::default()
+    };
+    let (models, _) = tobj::load_obj(path, &opts).map_err(|e| SpawnError::Mesh {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    })?;
+    let mut mesh = TriMesh::default();
+    for m in models {
+        let base = mesh.vertices.len() as u32;
+        for v in m.mesh.positions.chunks_exact(3) {
+            mesh.vertices.push(v3([v[0] as f64 * scale + offset[0], v[1] as f64 * scale + offset[1], v[2] as f64 * scale + offset[2]]));
+        }
+        for t in m.mesh.indices.chunks_exact(3) {
+            mesh.triangles.push([base + t[0], base + t[1], base + t[2]]);
+        }
+    }
+    if mesh.triangles.is_empty() {
+        return Err(SpawnError::Mesh {
+            path: path.to_path_buf(),
+            message: "the mesh has no triangles".into(),
+        });
+    }
+    Ok(mesh)
+}
+
+/// Lattice points of a shape (mesh paths relative to `dir`).
+pub fn sample_shape(shape: &Shape, dx: f32, dir: &Path) -> Result<Vec<Vec3A>, SpawnError> {
+    Ok(match shape {
+        Shape::Box { min, max } => sampling::fill_box(v3(*min), v3(*max), dx),
+        Shape::Sphere { center, radius } => sampling::fill_sphere(v3(*center), *radius as f32, dx),
+        Shape::Cylinder { base, axis, radius } => sampling::fill_cylinder(v3(*base), v3(*axis), *radius as f32, dx),
+        Shape::Mesh { path, scale, offset } => {
+            let p = if Path::new(path).is_absolute() { PathBuf::from(path) } else { dir.join(path) };
+            load_mesh(&p, *scale, *offset)?.fill(dx)
+        }
+    })
+}
+
+fn in_region(r: &Region, p: Vec3A) -> bool {
+    match r {
+        Region::Box { min, max } => p.cmpge(v3(*min)).all() && p.cmple(v3(*max)).all(),
+        Region::Sphere { center, radius } => (p - v3(*center)).length() <= *radius as f32,
+        Region::Path { points, radius } => points.windows(2).any(|s| {
+            let (a, b) = (v3(s[0]), v3(s[1]));
+            let ab = b - a;
+            let t = ((p - a).dot(ab) / ab.length_squared().max(1e-30)).clamp(0.0, 1.0);
+            (p - (a + ab * t)).length() <= *radius as f32
+        }),
+    }
+}
+
+fn motion(m: &scene::Motion) -> Motion {
+    match m {
+        scene::Motion::Translate { velocity, start, stop } => Motion::Translate {
+            velocity: Vec3::from(v3(*velocity)),
+            start: *start,
+            stop: stop.unwrap_or(f64::INFINITY),
+        },
+        scene::Motion::Rotate { center, axis, angular_velocity, start, stop } => Motion::Rotate {
+            center: Vec3::from(v3(*center)),
+            axis: Vec3::from(v3(*axis)).normalize(),
+            angular_velocity: *angular_velocity as f32,
+            start: *start,
+            stop: stop.unwrap_or(f64::INFINITY),
+        },
+        scene::Motion::Keyframes { times, positions } => Motion::Keyframes {
+            times: times.clone(),
+            positions: positions.iter().map(|p| Vec3::from(v3(*p))).collect(),
+        },
+    }
+}
+
+/// Wall points of a container, omitting the walls normal to periodic axes (the container then
+/// spans the periodic box along them).
+fn container(min: Vec3A, max: Vec3A, dx: f32, layers: u32, open_top: bool, per: &Periodicity) -> Vec<Vec3A> {
+    let t = layers as f32 * dx;
+    let mut lo = min - Vec3A::splat(t);
+    let mut hi = max + Vec3A::splat(t);
+    if open_top {
+        hi.z = max.z;
+    }
+    for a in 0..3 {
+        if per.active[a] {
+            lo[a] = per.min[a];
+            hi[a] = per.min[a] + per.length[a];
+        }
+    }
+    sampling::fill_box(lo, hi, dx)
+        .into_iter()
+        .filter(|p| {
+            let inside = (0..3).all(|a| per.active[a] || (p[a] > min[a] && p[a] < max[a]));
+            !inside
+        })
+        .collect()
+}
+
+/// Samples the scene and derives the solver configuration. `dir` resolves mesh paths.
+///
+/// # Errors
+/// A mesh that cannot be read.
+pub fn build_scene(scene: &Scene, dir: &Path) -> Result<SceneBuild, SpawnError> {
+    let dx = scene.spacing as f32;
+    let g = v3(scene.gravity);
+    let periodic = match &scene.domain {
+        Some(d) => Periodicity::new(d.periodic, v3(d.min), v3(d.max)),
+        None => Periodicity::none(),
+    };
+    let mut fluid = Vec::new();
+    let mut z_lo = f32::MAX;
+    let mut z_hi = f32::MIN;
+    for b in &scene.fluid_blocks {
+        let pts = sample_shape(&b.shape, dx, dir)?;
+        for p in &pts {
+            z_lo = z_lo.min(p.z);
+            z_hi = z_hi.max(p.z);
+        }
+        fluid.push((pts, Vec3::from(v3(b.velocity))));
+    }
+    let mut boundaries = Vec::new();
+    for (k, b) in scene.boundaries.iter().enumerate() {
+        let pts = match &b.shape {
+            BoundaryShape::Container { min, max, open_top } => container(v3(*min), v3(*max), dx, b.layers, *open_top, &periodic),
+            BoundaryShape::Solid { shape } => sample_shape(shape, dx, dir)?,
+            BoundaryShape::Plane { point, normal, half_extent } => sampling::plane(v3(*point), v3(*normal), *half_extent as f32, dx, b.layers),
+            BoundaryShape::Funnel { top_center, top_radius, bottom_radius, height } => {
+                sampling::funnel(v3(*top_center), *top_radius as f32, *bottom_radius as f32, *height as f32, dx, b.layers)
+            }
+        };
+        for p in &pts {
+            z_lo = z_lo.min(p.z);
+        }
+        boundaries.push((format!("boundary_{k}"), pts, b.motion.as_ref().map(motion)));
+    }
+    let porous_materials: Vec<(String, scene::PorousMaterial)> = scene
+        .materials
+        .iter()
+        .map(|(name, m)| match m {
+            Material::Porous(p) => (name.clone(), p.clone()),
+        })
+        .collect();
+    let mut porous = Vec::new();
+    for b in &scene.bodies {
+        let material = porous_materials.iter().position(|(n, _)| *n == b.material).unwrap_or(0);
+        let mat = &porous_materials[material].1;
+        let points = sample_shape(&b.shape, dx, dir)?;
+        for p in &points {
+            z_lo = z_lo.min(p.z);
+        }
+        let permeability = points
+            .iter()
+            .map(|p| {
+                let mut k = mat.permeability.matrix();
+                for r in &b.permeability_regions {
+                    if in_region(&r.region, *p) {
+                        k = r.permeability.matrix();
+                    }
+                }
+                k
+            })
+            .collect();
+        porous.push(PorousBody {
+            name: b.name.clone(),
+            material: material as u16,
+            points,
+            permeability,
+            saturation: b.saturation,
+            fixed: b.fixed_saturation,
+            motion: b.motion.as_ref().map(motion),
+            velocity: Vec3::from(v3(b.velocity)),
+        });
+    }
+    let emitters: Vec<Emitter> = scene
+        .emitters
+        .iter()
+        .map(|e| Emitter {
+            position: Vec3::from(v3(e.position)),
+            direction: Vec3::from(v3(e.direction)).normalize(),
+            speed: e.speed as f32,
+            radius: e.radius as f32,
+            start: e.start,
+            stop: e.stop.unwrap_or(f64::INFINITY),
+            travelled: 0.0,
+        })
+        .collect();
+    // Largest expected speed: free fall over the liquid's height, emitter jets falling to the
+    // lowest solid.
+    let gmag = g.length() as f64;
+    let mut v_ref = if z_hi > z_lo { (2.0 * gmag * (z_hi - z_lo) as f64).sqrt() } else { 0.0 };
+    for e in &scene.emitters {
+        let drop = (e.position[2] - z_lo.min(e.position[2] as f32) as f64).max(0.0);
+        v_ref = v_ref.max((e.speed * e.speed + 2.0 * gmag * drop).sqrt());
+    }
+    for (pts, v) in &fluid {
+        if !pts.is_empty() {
+            v_ref = v_ref.max(v.length() as f64);
+        }
+    }
+    let sound_speed = if scene.solver.sound_speed > 0.0 {
+        scene.solver.sound_speed
+    } else {
+        (SOUND_SPEED_FACTOR * v_ref).max(1.0)
+    };
+    let kernel = Kernel::new(match scene.solver.kernel {
+        scene::KernelChoice::CubicSpline => KernelKind::CubicSpline,
+        scene::KernelChoice::WendlandC2 => KernelKind::WendlandC2,
+    });
+    let config = SphConfig {
+        kernel,
+        fluid: FluidParams {
+            rest_density: scene.fluid.density as f32,
+            sound_speed: sound_speed as f32,
+            eos: match scene.solver.eos {
+                scene::Eos::Tait { gamma } => Eos::Tait { gamma: gamma as f32 },
+                scene::Eos::Linear => Eos::Linear,
+            },
+            artificial_viscosity: scene.fluid.artificial_viscosity as f32,
+            kinematic_viscosity: scene.fluid.kinematic_viscosity as f32,
+            cohesion: scene.fluid.cohesion as f32,
+            boundary_friction: scene.fluid.boundary_friction as f32,
+            no_slip: scene.fluid.no_slip,
+            clamp_negative_pressure: scene.solver.clamp_negative_pressure,
+            gravity: g,
+        },
+        timestep: TimestepParams {
+            cfl: scene.solver.cfl as f32,
+            max_dt: scene.solver.max_dt as f32,
+            ..Default::default()
+        },
+        neighbor_search: match scene.solver.neighbor_search {
+            scene::NeighborSearch::Grid => NeighborSearch::Grid,
+            scene::NeighborSearch::KdTree => NeighborSearch::KdTree,
+            scene::NeighborSearch::BruteForce => NeighborSearch::BruteForce,
+        },
+        periodic,
+        domain: scene.domain.as_ref().map(|d| (v3(d.min), v3(d.max))),
+        spacing: dx,
+        smoothing_ratio: scene.solver.smoothing_ratio as f32,
+        seed: scene.solver.seed,
+        ..Default::default()
+    };
+    Ok(SceneBuild {
+        config,
+        fluid,
+        boundaries,
+        porous,
+        porous_materials,
+        emitters,
+        sinks: scene
+            .sinks
+            .iter()
+            .map(|s| Sink {
+                min: Vec3::from(v3(s.min)),
+                max: Vec3::from(v3(s.max)),
+            })
+            .collect(),
+        diffusion_model: scene.solver.diffusion_model,
+        porous_dt: scene.solver.porous_dt,
+        volume_floor: scene.solver.volume_floor,
+        shrink: scene.solver.shrink.clone(),
+    })
+}
+
+/// Particle counts by kind.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Counts {
+    /// Fluid particles at the start (emitters add more).
+    pub fluid: u64,
+    /// Boundary particles.
+    pub boundary: u64,
+    /// Porous particles.
+    pub porous: u64,
+}
+
+impl Counts {
+    /// Total.
+    pub fn total(&self) -> u64 {
+        self.fluid + self.boundary + self.porous
+    }
+}
+
+impl SceneBuild {
+    /// Particle counts by kind at the start.
+    pub fn counts(&self) -> Counts {
+        Counts {
+            fluid: self.fluid.iter().map(|f| f.0.len() as u64).sum(),
+            boundary: self.boundaries.iter().map(|b| b.1.len() as u64).sum(),
+            porous: self.porous.iter().map(|b| b.points.len() as u64).sum(),
+        }
+    }
+
+    /// Estimated peak memory (bytes), including fluid that emitters will add over `duration`.
+    pub fn memory_estimate(&self, duration: f64) -> u64 {
+        let dx = self.config.spacing as f64;
+        let emitted: f64 = self
+            .emitters
+            .iter()
+            .map(|e| {
+                let active = (e.stop.min(duration) - e.start).max(0.0);
+                std::f64::consts::PI * (e.radius as f64).powi(2) * e.speed as f64 * active / dx.powi(3)
+            })
+            .sum();
+        (self.counts().total() + emitted as u64) * BYTES_PER_PARTICLE
+    }
+
+    /// The first Δt (s): CFL on the nominal h at rest.
+    pub fn first_dt(&self) -> f64 {
+        let c = &self.config;
+        (c.timestep.max_dt as f64).min(c.timestep.cfl as f64 * c.nominal_h() as f64 / c.fluid.sound_speed as f64)
+    }
+
+    /// Refuses the scene when its memory estimate exceeds `available` bytes.
+    ///
+    /// # Errors
+    /// [`SpawnError::TooLarge`].
+    pub fn check_memory(&self, duration: f64, available: u64) -> Result<(), SpawnError> {
+        let need = self.memory_estimate(duration);
+        if need > available {
+            return Err(SpawnError::TooLarge {
+                particles: self.counts().total(),
+                needed_mib: need >> 20,
+                available_mib: available >> 20,
+            });
+        }
+        Ok(())
+    }
+
+    /// Spawns everything into a world that has the plugin installed (replaces its config).
+    pub fn spawn_into(&self, world: &mut World) {
+        *world.resource_mut::<SphConfig>() = self.config.clone();
+        for (pts, v) in &self.fluid {
+            spawn_fluid(world, pts, *v);
+        }
+        let wall_mass = self.config.nominal_fluid_mass();
+        for (name, pts, m) in &self.boundaries {
+            let body = spawn_body(world, name, Phase::Boundary, pts, wall_mass, |_, _| {});
+            if let Some(m) = m {
+                world.entity_mut(body).insert(m.clone());
+            }
+        }
+        let v0 = self.config.nominal_volume();
+        let rho_f = self.config.fluid.rest_density as f64;
+        for b in &self.porous {
+            let mat = &self.porous_materials[b.material as usize].1;
+            let m_solid = mat.solid_density * v0;
+            let m_p = b.saturation * rho_f * mat.porosity * v0;
+            let body = spawn_body(world, &b.name, Phase::Porous, &b.points, m_solid, |e, k| {
+                e.insert((
+                    Porous {
+                        material: b.material,
+                        fixed: b.fixed,
+                        rest_solid_density: 0.0,
+                        permeability: b.permeability[k],
+                    },
+                    AbsorbedMass(m_p),
+                    Saturation(b.saturation as f32),
+                ));
+            });
+            if let Some(m) = &b.motion {
+                world.entity_mut(body).insert(m.clone());
+            }
+        }
+        for e in &self.emitters {
+            world.spawn(e.clone());
+        }
+        for s in &self.sinks {
+            world.spawn(*s);
+        }
+    }
+}
+
+/// Available memory (bytes) from `/proc/meminfo` (`MemAvailable`), or `None` elsewhere.
+pub fn available_memory() -> Option<u64> {
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib * 1024)
+}
