@@ -307,6 +307,22 @@ impl CellGrid {
         periodic: &Periodicity,
         active: Option<&[bool]>,
     ) -> NeighborList {
+        self.verlet_list(sorted_pos, h, support_ratio, 0.0, periodic, active)
+    }
+
+    /// Verlet list: pairs closer than 2·max(h_i, h_j) + `skin` (m), so the list stays a superset
+    /// of the true neighbours while no particle has moved more than skin/2 (the kernels vanish
+    /// beyond the support, so extra pairs cost time, never accuracy). The grid's cells must be
+    /// at least one support radius plus the skin wide.
+    pub fn verlet_list(
+        &self,
+        sorted_pos: &[Vec3A],
+        h: &[f32],
+        support_ratio: f32,
+        skin: f32,
+        periodic: &Periodicity,
+        active: Option<&[bool]>,
+    ) -> NeighborList {
         let n = sorted_pos.len();
         let chunks: Vec<(Vec<u32>, Vec<u32>)> = (0..n.div_ceil(CHUNK))
             .into_par_iter()
@@ -326,7 +342,8 @@ impl CellGrid {
                     self.neighbor_ranges(pi, &mut cells);
                     for &(a, b) in &cells {
                         for j in a as usize..b as usize {
-                            if j != i && within(periodic.delta(pi, sorted_pos[j]), h[i], h[j], support_ratio) {
+                            let s = support_ratio * h[i].max(h[j]) + skin;
+                            if j != i && periodic.delta(pi, sorted_pos[j]).length_squared() < s * s {
                                 idx.push(j as u32);
                             }
                         }

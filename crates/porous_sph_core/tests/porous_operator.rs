@@ -182,3 +182,35 @@ fn implicit_solve_is_bit_identical_for_one_and_two_threads() {
     };
     assert_eq!(run(1), run(2));
 }
+
+#[test]
+fn picard_cg_and_newton_bicgstab_reach_the_same_state_within_1e_6() {
+    let run = |newton: bool| {
+        let mut sc = cube(9);
+        let rho = sc.fluid_density;
+        for i in 0..sc.pos.len() {
+            let s = if sc.pos[i].x < DX { 1.0 } else { 0.05 };
+            sc.state.fixed[i] = sc.pos[i].x < DX;
+            sc.state.set_saturation(i, s, rho);
+        }
+        let settings = ImplicitSettings {
+            newton_relative_permeability: newton,
+            max_iterations: 200,
+            ..Default::default()
+        };
+        let (ctx, st) = sc.split();
+        let mut converged = true;
+        for _ in 0..3 {
+            converged &= exchange_porous(&ctx, st, 1e-4, &settings).converged;
+        }
+        assert!(converged, "newton = {newton} did not converge");
+        st.saturation.clone()
+    };
+    let (a, b) = (run(true), run(false));
+    let d = a
+        .iter()
+        .zip(&b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max);
+    assert!(d < 1e-6, "Newton and Picard differ by {d}");
+}

@@ -44,6 +44,10 @@ pub struct SphConfig {
     pub seed: u64,
     /// Most substeps one call of [`crate::advance`] may take before it reports an error.
     pub max_substeps_per_advance: u32,
+    /// Verlet skin as a fraction of the nominal h (dimensionless, default 0.2, 0 disables):
+    /// the grid neighbour list is built with radius 2h + skin and kept over substeps until a
+    /// particle has moved skin/2, or particles were spawned or despawned.
+    pub verlet_skin_ratio: f32,
 }
 
 impl Default for SphConfig {
@@ -59,6 +63,7 @@ impl Default for SphConfig {
             smoothing_ratio: 1.2,
             seed: 0,
             max_substeps_per_advance: 1_000_000,
+            verlet_skin_ratio: 0.2,
         }
     }
 }
@@ -100,6 +105,16 @@ pub struct SphState {
     pub(crate) grid: CellGrid,
     /// Slot of each particle id (`u32::MAX` if absent), valid after `Gather`.
     pub(crate) slot_by_id: Vec<u32>,
+    /// Entities in query order at the last list build (reuse needs the same set and order).
+    pub(crate) query_entities: Vec<Entity>,
+    /// Query order → sorted order of the last list build.
+    pub(crate) perm: Vec<u32>,
+    /// Positions (sorted order) at the last list build.
+    pub(crate) ref_pos: Vec<Vec3A>,
+    /// The neighbour list must be rebuilt in this substep.
+    pub(crate) rebuild: bool,
+    /// Neighbour lists built so far (diagnostics).
+    pub list_builds: u64,
     /// Δt of the current substep (s), valid after `Timestep`.
     pub dt: f32,
     /// Simulated time at the start of the current substep (s).
@@ -113,6 +128,21 @@ pub struct SphState {
 }
 
 impl SphState {
+    /// Forces a full re-sort and neighbour list build in the next substep (call after changing
+    /// positions or smoothing lengths outside the pipeline).
+    pub fn invalidate_neighbors(&mut self) {
+        self.query_entities.clear();
+    }
+
+    fn rebuild_forced_impl(&self) -> bool {
+        self.query_entities.is_empty()
+    }
+
+    /// True when the next substep must rebuild the list regardless of motion.
+    pub(crate) fn rebuild_forced(&self) -> bool {
+        self.rebuild_forced_impl()
+    }
+
     /// Slot of the particle with stable id `id` in the packed arrays, if it is there.
     pub fn slot_of(&self, id: u64) -> Option<usize> {
         self.slot_by_id

@@ -12,6 +12,12 @@ use std::time::Instant;
 pub fn find_neighbors(config: Res<SphConfig>, mut state: ResMut<SphState>, mut stats: ResMut<SphStats>) {
     let t0 = Instant::now();
     let state = &mut *state;
+    if !state.rebuild && config.neighbor_search == NeighborSearch::Grid {
+        stats.last.neighbors = t0.elapsed();
+        return;
+    }
+    state.list_builds += 1;
+    let skin = config.verlet_skin_ratio * config.nominal_h();
     let p = &state.particles;
     state.neighbors = match config.neighbor_search {
         NeighborSearch::KdTree if !config.periodic.any() => neighbors::kd_tree(&p.pos, &p.h, SUPPORT_RATIO),
@@ -20,7 +26,7 @@ pub fn find_neighbors(config: Res<SphConfig>, mut state: ResMut<SphState>, mut s
             // Walls far from every fluid and porous particle need no list of their own.
             let needs: Vec<bool> = p.phase.iter().map(|ph| matches!(ph, Phase::Fluid | Phase::Porous)).collect();
             let active = state.grid.active_mask(&p.pos, &needs);
-            state.grid.neighbor_list_masked(&p.pos, &p.h, SUPPORT_RATIO, &config.periodic, Some(&active))
+            state.grid.verlet_list(&p.pos, &p.h, SUPPORT_RATIO, skin, &config.periodic, Some(&active))
         }
     };
     stats.pairs = state.neighbors.pair_count() as u64;
