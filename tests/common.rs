@@ -53,3 +53,24 @@ pub fn fluid_state(w: &mut World) -> Vec<(Vec3, Vec3, f64)> {
     let mut q = w.query_filtered::<(&Position, &Velocity, &Mass), With<Fluid>>();
     q.iter(w).map(|(p, v, m)| (p.0, v.0, m.0)).collect()
 }
+
+/// Loads `assets/scenes/validation/<name>.ron` and spawns it into a fresh world.
+pub fn load_validation(name: &str) -> (porous_sph::io::scene::Scene, porous_sph::io::spawn::SceneBuild, World) {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/scenes/validation");
+    let path = dir.join(format!("{name}.ron"));
+    let scene = porous_sph::io::scene::load_scene(&path).unwrap_or_else(|e| panic!("{e}"));
+    let build = porous_sph::io::spawn::build_scene(&scene, &dir).unwrap_or_else(|e| panic!("{e}"));
+    let mut w = World::new();
+    install(&mut w);
+    build.spawn_into(&mut w);
+    (scene, build, w)
+}
+
+/// Total mechanical energy of the fluid, KE + PE (J).
+pub fn fluid_energy(w: &mut World) -> f64 {
+    let g = w.resource::<SphConfig>().fluid.gravity;
+    fluid_state(w)
+        .iter()
+        .map(|(x, v, m)| 0.5 * m * v.length_squared() as f64 - m * g.dot((*x).into()) as f64)
+        .sum()
+}

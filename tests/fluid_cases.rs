@@ -1,6 +1,11 @@
-//! Fluid acceptance cases (VALIDATION.md T1, T2, T3, T4, T10 and hard cases) at CI rungs.
+//! Fluid acceptance cases (VALIDATION.md T1, T2, T3, T4, T10 and hard cases 1, 4, 5, 6, 8) at
+//! their CI rungs, each loading its scene from `assets/scenes/validation/`.
 
 use crate::common::*;
+use bevy_ecs::prelude::*;
+use glam::Vec3;
+use porous_sph::prelude::*;
+use std::f64::consts::PI;
 
 /// Koshizuka & Oka 1996 dam-break front data (T, Z), digitised in PySPH `db_exp_data.py`.
 const KO96: [(f64, f64); 9] = [
@@ -15,73 +20,267 @@ const KO96: [(f64, f64); 9] = [
     (3.096, 3.624),
 ];
 
+fn front_x(w: &mut World, dx: f32) -> f64 {
+    (fluid_state(w).iter().map(|s| s.0.x).fold(f32::MIN, f32::max) + 0.5 * dx) as f64
+}
+
+/// T2 at L/40. VALIDATION asks < 8 % mean error at L/80; this CI rung is held to 2× that
+/// (16 %). The front never more than 5 % behind the data; energy non-increasing; mass exact.
 #[test]
-fn dam_break_front_within_8_percent_of_koshizuka_oka_at_l_over_40() {
-    let l = 0.146f32;
-    let g = 9.81f64;
-    let dx = l / 40.0;
-    let c = 10.0 * (2.0 * 9.81 * 2.0 * l).sqrt();
-    let mut w = dam_break(l, dx, c, 0.4);
-    let t_of = |tt: f64| tt / (2.0 * g / l as f64).sqrt();
+fn t2_dam_break_front_mean_error_below_16_percent_at_l_over_40() {
+    let (_, build, mut w) = load_validation("t2_dam_break");
+    let l = 0.146f64;
+    let dx = build.config.spacing;
+    let t_of = |tt: f64| tt / (2.0 * 9.81 / l).sqrt();
+    let mass0: f64 = fluid_state(&mut w).iter().map(|s| s.2).sum();
+    let mut e_prev = fluid_energy(&mut w);
     let mut errs = Vec::new();
     for &(tt, z_ref) in &KO96[1..] {
-        let now = w.resource::<porous_sph::prelude::SphState>().time;
-        porous_sph::prelude::advance(&mut w, t_of(tt) - now).expect("stable run");
-        let front = fluid_state(&mut w).iter().map(|s| s.0.x).fold(0.0f32, f32::max) as f64;
-        let z = (front + 0.5 * dx as f64) / l as f64;
+        let now = w.resource::<SphState>().time;
+        advance(&mut w, t_of(tt) - now).expect("stable run");
+        let z = front_x(&mut w, dx) / l;
         errs.push((z - z_ref) / z_ref);
-        println!("T = {tt:.3}: Z = {z:.3} (data {z_ref:.3})");
+        let e = fluid_energy(&mut w);
+        assert!(e <= e_prev * (1.0 + 1e-9), "total energy rose from {e_prev} to {e} by T = {tt}");
+        e_prev = e;
+        println!("T2: T = {tt:.3}: Z = {z:.3} (data {z_ref:.3})");
     }
     let mean = errs.iter().map(|e| e.abs()).sum::<f64>() / errs.len() as f64;
-    println!("mean |rel err| = {mean:.4}");
-    assert!(mean < 0.08, "mean relative error of the front {mean:.3} ≥ 8 %");
+    println!("T2: mean |relative error| of the front = {mean:.4}");
+    assert!(mean < 0.16, "mean relative error of the front {mean:.3} ≥ 16 %");
     assert!(errs.iter().all(|e| *e > -0.05), "front behind the data by more than 5 %: {errs:?}");
+    let mass: f64 = fluid_state(&mut w).iter().map(|s| s.2).sum();
+    assert_eq!(mass, mass0, "fluid mass is exact");
 }
 
-#[test]
-#[ignore = "diagnostic"]
-fn dam_break_diagnostic() {
-    let l = 0.146f32;
-    let dx = l / 20.0;
-    let c = 10.0 * (2.0 * 9.81 * 2.0 * l).sqrt();
-    let mut w = dam_break(l, dx, c, 0.4);
-    for k in 0..10 {
-        let t0 = std::time::Instant::now();
-        let n = porous_sph::prelude::advance(&mut w, 0.01).unwrap();
-        let st = w.resource::<porous_sph::prelude::SphStats>().clone();
-        let mut xs: Vec<f32> = fluid_state(&mut w).iter().map(|s| s.0.x).collect();
-        xs.sort_by(|a, b| a.partial_cmp(b).unwrap());
-        println!(
-            "t={:.2} substeps {n} wall {:?} dt_min {:e} vmax {:.2} front max {:.4} p99 {:.4} pairs {}",
-            (k + 1) as f64 * 0.01,
-            t0.elapsed(),
-            st.dt_min,
-            st.max_speed,
-            xs[xs.len() - 1],
-            xs[xs.len() * 99 / 100],
-            st.pairs
-        );
-        let fs = fluid_state(&mut w);
-        let k = (0..fs.len()).max_by(|&a, &b| fs[a].1.length().partial_cmp(&fs[b].1.length()).unwrap()).unwrap();
-        println!("fastest at {:?} v {:?}", fs[k].0, fs[k].1);
-    }
+#[derive(Resource)]
+struct GravityRamp {
+    g: Vec3,
+    ramp: f64,
 }
 
+/// Gravity ramp ½(sin((t/T − ½)π) + 1) of T1, as a user system in `First`.
+fn ramp_gravity(ramp: Res<GravityRamp>, state: Res<SphState>, mut config: ResMut<SphConfig>) {
+    let t = state.time;
+    let f = if t >= ramp.ramp { 1.0 } else { 0.5 * (((t / ramp.ramp) - 0.5) * PI).sin() + 0.5 };
+    config.fluid.gravity = (ramp.g * f as f32).into();
+}
+
+/// T1 hydrostatic tank (CI rung H = 0.3 m, dx = 1 cm, 2 s, 0.5 s ramp): L2 error of p on the
+/// centre line < 2 % of ρgH; max speed < 1 % of √(gH) (2× the 0.5 % of the full case);
+/// density error within 2× of gH/c²; fluid energy after the ramp does not grow (hard case 6).
 #[test]
-#[ignore = "diagnostic"]
-fn dam_break_first_step_diagnostic() {
-    let l = 0.146f32;
-    let dx = l / 20.0;
-    let c = 10.0 * (2.0 * 9.81 * 2.0 * l).sqrt();
-    let mut w = dam_break(l, dx, c, 0.4);
-    for s in 0..3 {
-        porous_sph::prelude::step(&mut w).unwrap();
-        let st = w.resource::<porous_sph::prelude::SphState>();
-        let p = &st.particles;
-        let mut idx: Vec<usize> = (0..p.len()).filter(|&i| p.phase[i] == porous_sph::core::Phase::Fluid).collect();
-        idx.sort_by(|&a, &b| p.acc[b].length().partial_cmp(&p.acc[a].length()).unwrap());
-        for &i in idx.iter().take(4) {
-            println!("step {s} pos {:?} acc {:?} rho {} p {} nb {}", p.pos[i], p.acc[i], p.density[i], p.pressure[i], st.neighbors.of(i).len());
+fn t1_hydrostatic_pressure_l2_error_below_2_percent_of_rho_g_h() {
+    let (scene, build, mut w) = load_validation("t1_hydrostatic");
+    let g = build.config.fluid.gravity;
+    w.insert_resource(GravityRamp { g: g.into(), ramp: 0.5 });
+    w.schedule_scope(SphSchedule, |_, s| {
+        s.add_systems(ramp_gravity.in_set(SphStepSystems::First));
+    });
+    let (h_fill, rho0, c) = (0.3f64, 1000.0f64, build.config.fluid.sound_speed as f64);
+    let gm = 9.81f64;
+    advance(&mut w, 1.0).expect("stable");
+    let ke_mid: f64 = fluid_state(&mut w).iter().map(|(_, v, m)| 0.5 * m * v.length_squared() as f64).sum();
+    advance(&mut w, scene.duration - 1.0).expect("stable");
+    let ke_end: f64 = fluid_state(&mut w).iter().map(|(_, v, m)| 0.5 * m * v.length_squared() as f64).sum();
+    let st = w.resource::<SphState>();
+    let p = &st.particles;
+    let (mut se, mut n, mut rho_err) = (0.0f64, 0usize, 0.0f64);
+    let mut vmax = 0.0f64;
+    for i in 0..p.len() {
+        if p.phase[i] != Phase::Fluid {
+            continue;
+        }
+        vmax = vmax.max(p.vel[i].length() as f64);
+        rho_err = rho_err.max(p.density[i] as f64 / rho0 - 1.0);
+        if (p.pos[i].x - 0.15).abs() < 0.02 {
+            let exact = rho0 * gm * (h_fill - p.pos[i].z as f64);
+            se += (p.pressure[i] as f64 - exact).powi(2);
+            n += 1;
         }
     }
+    let l2 = (se / n as f64).sqrt() / (rho0 * gm * h_fill);
+    let v_ref = (gm * h_fill).sqrt();
+    let rho_ref = gm * h_fill / (c * c);
+    println!("T1: L2(p) = {l2:.4} ρgH over {n} particles; vmax = {vmax:.2e} m/s ({:.3} % of √(gH)); density error {rho_err:.2e} (gH/c² = {rho_ref:.2e}); KE {ke_mid:.2e} → {ke_end:.2e} J", 100.0 * vmax / v_ref);
+    assert!(l2 < 0.02, "L2 error of p = {l2:.4} of ρgH ≥ 2 %");
+    assert!(vmax < 0.01 * v_ref, "max speed {vmax} ≥ 1 % of √(gH)");
+    assert!(rho_err > 0.5 * rho_ref && rho_err < 2.0 * rho_ref, "density error {rho_err} not within 2× of gH/c² = {rho_ref}");
+    assert!(ke_end <= ke_mid.max(1e-9), "still water gained kinetic energy: {ke_mid} → {ke_end}");
+}
+
+/// Morris et al. 1997 series solutions.
+fn poiseuille(y: f64, t: f64, f: f64, nu: f64, l: f64) -> f64 {
+    let mut v = f / (2.0 * nu) * y * (l - y);
+    for n in 0..200 {
+        let k = (2 * n + 1) as f64;
+        v -= 4.0 * f * l * l / (nu * PI.powi(3) * k.powi(3)) * (PI * y * k / l).sin() * (-(k * k) * PI * PI * nu * t / (l * l)).exp();
+    }
+    v
+}
+
+fn couette(y: f64, t: f64, v0: f64, nu: f64, l: f64) -> f64 {
+    let mut v = v0 * y / l;
+    for n in 1..200 {
+        let k = n as f64;
+        v += 2.0 * v0 / (k * PI) * (-1f64).powi(n) * (k * PI * y / l).sin() * (-nu * k * k * PI * PI * t / (l * l)).exp();
+    }
+    v
+}
+
+/// Max |v_x − v_exact| over fluid particles, as a fraction of v0.
+fn channel_error(w: &mut World, exact: impl Fn(f64) -> f64, v0: f64) -> f64 {
+    fluid_state(w).iter().map(|(x, v, _)| (v.x as f64 - exact(x.z as f64)).abs() / v0).fold(0.0, f64::max)
+}
+
+fn run_channel(name: &str, exact: impl Fn(f64, f64) -> f64, v0: f64, checks: &[(f64, f64)]) -> Vec<f64> {
+    let (_, _, mut w) = load_validation(name);
+    let mut errors = Vec::new();
+    for &(t, centre) in checks {
+        let now = w.resource::<SphState>().time;
+        advance(&mut w, t - now).expect("stable");
+        let e = channel_error(&mut w, |y| exact(y, t), v0);
+        let mid = fluid_state(&mut w).iter().filter(|(x, _, _)| (x.z as f64 - 5e-4).abs() < 2e-5).map(|(_, v, _)| v.x as f64).sum::<f64>()
+            / fluid_state(&mut w).iter().filter(|(x, _, _)| (x.z as f64 - 5e-4).abs() < 2e-5).count().max(1) as f64;
+        println!("{name}: t = {t}: max error {:.3} % of v0, centre v/v0 = {:.3} (reference {centre})", 100.0 * e, mid / v0);
+        errors.push(e);
+    }
+    errors
+}
+
+/// T3 Poiseuille (CI rung, 40 across): max error < 4 % of v0 at every check time (2× the 2 %
+/// of the case) and < 2 % at steady state (2× 1 %).
+#[test]
+fn t3_poiseuille_max_error_below_4_percent_of_v0() {
+    let (f, nu, l) = (1e-4, 1e-6, 1e-3);
+    let v0 = f * l * l / (8.0 * nu);
+    let e = run_channel("t3_poiseuille", |y, t| poiseuille(y, t, f, nu, l), v0, &[(0.0225, 0.179), (0.045, 0.339), (0.1125, 0.660), (1.0, 1.0)]);
+    assert!(e.iter().all(|e| *e < 0.04), "errors {e:?} (fraction of v0)");
+    assert!(e[3] < 0.02, "steady error {}", e[3]);
+}
+
+/// T3 Couette (CI rung): as Poiseuille.
+#[test]
+fn t3_couette_max_error_below_4_percent_of_v0() {
+    let (v0, nu, l) = (1.25e-5, 1e-6, 1e-3);
+    let e = run_channel("t3_couette", |y, t| couette(y, t, v0, nu, l), v0, &[(0.0225, 0.018), (0.045, 0.096), (0.1125, 0.290), (1.0, 0.5)]);
+    assert!(e.iter().all(|e| *e < 0.04), "errors {e:?} (fraction of v0)");
+    assert!(e[3] < 0.02, "steady error {}", e[3]);
+}
+
+/// T4 Taylor–Green at nx = 50: fitted decay rate of the max speed within 10 % of b = −8π²/Re.
+#[test]
+fn t4_taylor_green_decay_rate_within_10_percent_at_nx_50() {
+    let (_, _, mut w) = load_validation("t4_taylor_green");
+    let u = 1.0f32;
+    let tau = 2.0 * std::f32::consts::PI;
+    let mut q = w.query_filtered::<(&Position, &mut Velocity), With<Fluid>>();
+    for (x, mut v) in q.iter_mut(&mut w) {
+        let (px, py) = (x.0.x, x.0.y);
+        v.0 = Vec3::new(-u * (tau * px).cos() * (tau * py).sin(), u * (tau * px).sin() * (tau * py).cos(), 0.0);
+    }
+    let b = -8.0 * PI * PI / 100.0;
+    let mut samples = Vec::new();
+    for k in 1..=8 {
+        let now = w.resource::<SphState>().time;
+        advance(&mut w, 0.25 * k as f64 - now).expect("stable");
+        let vmax = fluid_state(&mut w).iter().map(|s| s.1.length() as f64).fold(0.0, f64::max);
+        samples.push((0.25 * k as f64, vmax.ln()));
+        println!("T4: t = {:.2}: |u|max = {vmax:.4} (exact {:.4})", 0.25 * k as f64, (b * 0.25 * k as f64).exp());
+    }
+    let n = samples.len() as f64;
+    let (sx, sy) = samples.iter().fold((0.0, 0.0), |a, s| (a.0 + s.0, a.1 + s.1));
+    let (mx, my) = (sx / n, sy / n);
+    let slope = samples.iter().map(|s| (s.0 - mx) * (s.1 - my)).sum::<f64>() / samples.iter().map(|s| (s.0 - mx).powi(2)).sum::<f64>();
+    println!("T4: fitted decay rate {slope:.4} vs b = {b:.4} ({:.1} %)", 100.0 * (slope / b - 1.0));
+    assert!((slope / b - 1.0).abs() < 0.10, "decay rate {slope} vs {b}");
+}
+
+/// T10 viscous gravity current (CI rung dx = 5 mm, to 10 s): log–log slope of the front over
+/// t ∈ [2, 10] s within 0.20 ± 0.04 and x_N(10 s) within 10 % of Huppert's 0.449 m (2× the
+/// case's tolerances).
+#[test]
+fn t10_gravity_current_front_follows_huppert_within_10_percent() {
+    let (_, build, mut w) = load_validation("t10_gravity_current");
+    let (g, q, nu) = (9.81f64, 0.01f64, 0.01f64);
+    let huppert = |t: f64| 1.411 * (g * q.powi(3) * t / (3.0 * nu)).powf(0.2);
+    let mut pts = Vec::new();
+    for t in [2.0, 3.0, 4.0, 6.0, 8.0, 10.0] {
+        let now = w.resource::<SphState>().time;
+        advance(&mut w, t - now).expect("stable");
+        let x = front_x(&mut w, build.config.spacing);
+        println!("T10: t = {t}: x_N = {x:.4} m (Huppert {:.4})", huppert(t));
+        pts.push((t.ln(), x.ln()));
+    }
+    let n = pts.len() as f64;
+    let (sx, sy) = pts.iter().fold((0.0, 0.0), |a, s| (a.0 + s.0, a.1 + s.1));
+    let slope = pts.iter().map(|s| (s.0 - sx / n) * (s.1 - sy / n)).sum::<f64>() / pts.iter().map(|s| (s.0 - sx / n).powi(2)).sum::<f64>();
+    let x10 = pts.last().map(|p| p.1.exp()).unwrap_or(0.0);
+    println!("T10: slope {slope:.3}, x_N(10) = {x10:.4} vs {:.4}", huppert(10.0));
+    assert!((slope - 0.2).abs() < 0.04, "slope {slope}");
+    assert!((x10 / huppert(10.0) - 1.0).abs() < 0.10, "x_N(10 s) = {x10}");
+}
+
+/// Hard case 4: a 5 m/s jet against a 2-layer wall leaves 0 particles inside or behind it.
+#[test]
+fn hard_jet_against_thin_wall_leaves_no_particle_inside_the_solid() {
+    let (scene, _, mut w) = load_validation("hard_jet_thin_wall");
+    let mut worst = f32::MIN;
+    let frames = (scene.duration * scene.frame_rate) as usize;
+    for _ in 0..frames {
+        advance(&mut w, 1.0 / scene.frame_rate).expect("stable");
+        let xs = fluid_state(&mut w);
+        worst = worst.max(xs.iter().filter(|s| s.0.y.abs() < 0.06 && (s.0.z - 0.1).abs() < 0.06).map(|s| s.0.x).fold(f32::MIN, f32::max));
+        let inside = xs.iter().filter(|s| s.0.x > 0.1 && s.0.y.abs() < 0.06 && (s.0.z - 0.1).abs() < 0.06).count();
+        assert_eq!(inside, 0, "fluid particles inside or behind the wall");
+    }
+    assert!(fluid_state(&mut w).len() > 500, "the jet ran");
+    println!("hard 4: closest approach x = {worst:.4} m (wall surface at 0.1 m)");
+}
+
+/// Hard case 8: emitter + sink: inflow = outflow + held, to round-off (1e-12 relative).
+#[test]
+fn hard_inflow_outflow_mass_in_equals_out_plus_held() {
+    let (scene, _, mut w) = load_validation("hard_inflow_outflow");
+    advance(&mut w, scene.duration).expect("stable");
+    let held: f64 = fluid_state(&mut w).iter().map(|s| s.2).sum();
+    let l = w.resource::<SphLedger>().clone();
+    println!("hard 8: in {:.6} kg, out {:.6} kg, held {held:.6} kg", l.inflow_mass, l.outflow_mass);
+    assert!(l.outflow_mass > 0.0, "the sink removed liquid");
+    assert!((l.inflow_mass - l.outflow_mass - held).abs() < 1e-12 * l.inflow_mass);
+}
+
+/// Hard case 1 (CI part): T2 at L/16 to T = 1.5 with c = 10 and 40 × v_max and CFL 0.4 and
+/// 1.0: no NaN and bounded energy at CFL 0.4; the CFL 1.0 outcome is printed (the report
+/// gives the largest stable factor).
+#[test]
+fn hard_stiffness_and_cfl_sweep_on_dam_break_is_stable_at_cfl_0_4() {
+    let l = 0.146f32;
+    let v = (2.0 * 9.81 * 2.0 * l).sqrt();
+    for factor in [10.0f32, 40.0] {
+        for cfl in [0.4f32, 1.0] {
+            let mut w = dam_break(l, l / 16.0, factor * v, cfl);
+            let e0 = fluid_energy(&mut w);
+            let t = 1.5 / (2.0 * 9.81 / l as f64).sqrt();
+            let r = advance(&mut w, t);
+            let e = if r.is_ok() { fluid_energy(&mut w) } else { f64::NAN };
+            let stable = r.is_ok() && e <= e0 * 1.001;
+            println!("hard 1: c = {factor} v, CFL {cfl}: {}", if stable { "stable" } else { "unstable" });
+            if cfl <= 0.4 {
+                assert!(stable, "c = {factor} v_max at CFL {cfl} must be stable: {r:?}, E {e0} → {e}");
+            }
+        }
+    }
+}
+
+/// Hard case 5: T10 at ν = 0.1 m²/s (explicit Δt ≤ 0.125 h²/ν): 0.25 s without NaN and with
+/// energy non-increasing.
+#[test]
+fn hard_high_viscosity_gravity_current_is_stable() {
+    let (_, _, mut w) = load_validation("t10_gravity_current");
+    w.resource_mut::<SphConfig>().fluid.kinematic_viscosity = 0.1;
+    let e0 = fluid_energy(&mut w);
+    advance(&mut w, 0.25).expect("no NaN at ν = 0.1");
+    let e = fluid_energy(&mut w);
+    assert!(e <= e0, "energy rose: {e0} → {e}");
 }

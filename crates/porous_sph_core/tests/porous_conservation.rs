@@ -84,6 +84,7 @@ fn darcy_model_conserves_liquid_within_1e_12_over_200_steps_and_keeps_s_in_bound
     let total0 = liquid(&mut sc, &fm);
     let ids: Vec<u64> = (0..sc.pos.len() as u64).collect();
     let (mut inflow, mut spawned) = (0.0, 0.0);
+    let mut worst = 0.0f64;
     let dt = 1e-3;
     for step in 0..200u64 {
         let (ctx, st) = sc.split();
@@ -114,11 +115,12 @@ fn darcy_model_conserves_liquid_within_1e_12_over_200_steps_and_keeps_s_in_bound
         state::update_pressures(&ctx, st);
         let now = liquid(&mut sc, &fm) + spawned - inflow;
         let rel = (now - total0).abs() / total0;
+        worst = worst.max(rel);
         assert!(rel < 1e-12, "step {step}: relative change {rel}");
         check_bounds(&sc);
         assert!(fm.iter().all(|&m| m >= 0.0));
     }
-    println!("Darcy: liquid conserved, boundary inflow {inflow:.3e} kg, spawned {spawned:.3e} kg");
+    println!("Darcy: max relative change {worst:.1e}, boundary inflow {inflow:.3e} kg, spawned {spawned:.3e} kg");
 }
 
 #[test]
@@ -129,6 +131,7 @@ fn paper_model_conserves_liquid_within_1e_12_over_200_steps_and_keeps_s_in_bound
     let total0 = liquid(&mut sc, &fm);
     let mut inflow = 0.0;
     let mut absorbed = 0.0;
+    let mut worst = 0.0f64;
     for step in 0..200 {
         let (ctx, st) = sc.split();
         let stats = paper::step(
@@ -145,11 +148,12 @@ fn paper_model_conserves_liquid_within_1e_12_over_200_steps_and_keeps_s_in_bound
         absorbed += stats.absorbed;
         let now = liquid(&mut sc, &fm) - inflow;
         let rel = (now - total0).abs() / total0;
+        worst = worst.max(rel);
         assert!(rel < 1e-12, "step {step}: relative change {rel}");
         check_bounds(&sc);
         assert!(fm.iter().all(|&m| m >= 0.0));
     }
-    println!("Paper: absorbed {absorbed:.3e} kg, boundary inflow {inflow:.3e} kg");
+    println!("Paper: max relative change {worst:.1e}, absorbed {absorbed:.3e} kg, boundary inflow {inflow:.3e} kg");
     assert!(absorbed > 0.0, "the Paper model must absorb touching fluid");
 }
 

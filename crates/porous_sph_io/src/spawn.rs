@@ -322,6 +322,7 @@ pub fn build_scene(scene: &Scene, dir: &Path) -> Result<SceneBuild, SpawnError> 
             boundary_friction: scene.fluid.boundary_friction as f32,
             no_slip: scene.fluid.no_slip,
             clamp_negative_pressure: scene.solver.clamp_negative_pressure,
+            background_pressure: scene.fluid.background_pressure as f32,
             gravity: g,
         },
         timestep: TimestepParams {

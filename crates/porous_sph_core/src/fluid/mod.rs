@@ -36,6 +36,9 @@ pub struct FluidParams {
     pub no_slip: bool,
     /// Clamp negative pressures to zero (free-surface flows; avoids tensile clumping).
     pub clamp_negative_pressure: bool,
+    /// Background pressure p_b (Pa) added to the EOS pressure, for confined flows without a
+    /// free surface (e.g. Taylor–Green; Adami, Hu & Adams 2013). Default 0.
+    pub background_pressure: f32,
     /// Gravity (m/s²).
     pub gravity: Vec3A,
 }
@@ -52,6 +55,7 @@ impl Default for FluidParams {
             boundary_friction: 0.0,
             no_slip: false,
             clamp_negative_pressure: true,
+            background_pressure: 0.0,
             gravity: Vec3A::new(0.0, 0.0, -9.81),
         }
     }

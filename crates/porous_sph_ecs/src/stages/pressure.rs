@@ -17,7 +17,7 @@ pub fn compute_pressure(config: Res<SphConfig>, mut state: ResMut<SphState>, mut
     s.particles.pressure.par_iter_mut().enumerate().for_each(|(i, p)| {
         if phase[i] == Phase::Fluid {
             let v = fp.eos.pressure(rho[i], fp.rest_density, fp.sound_speed);
-            *p = if fp.clamp_negative_pressure { v.max(0.0) } else { v };
+            *p = if fp.clamp_negative_pressure { v.max(0.0) } else { v } + fp.background_pressure;
         }
     });
     extrapolate_walls(&mut s.particles, &s.neighbors, config.kernel, &config.periodic, &fp);

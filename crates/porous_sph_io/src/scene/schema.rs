@@ -221,6 +221,10 @@ pub struct FluidMaterial {
     pub boundary_friction: f64,
     /// Apply the laminar viscosity against walls too (no-slip walls). Default `false`.
     pub no_slip: bool,
+    /// Background pressure p_b added to the equation of state (Pa), for confined flows without
+    /// a free surface (Taylor–Green). Default 0; range [0, 1e9].
+    #[serde(default)]
+    pub background_pressure: f64,
 }
 
 impl Default for FluidMaterial {
@@ -232,6 +236,7 @@ impl Default for FluidMaterial {
             cohesion: 0.0,
             boundary_friction: 0.0,
             no_slip: false,
+            background_pressure: 0.0,
         }
     }
 }

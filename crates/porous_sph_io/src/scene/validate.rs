@@ -224,6 +224,13 @@ fn fluid(path: &str, f: &FluidMaterial) -> Check {
         Incl(1.0),
         "",
     )?;
+    range(
+        &field(path, "background_pressure"),
+        f.background_pressure,
+        Incl(0.0),
+        Incl(1e9),
+        "Pa",
+    )?;
     Ok(())
 }
 
