@@ -35,7 +35,11 @@ pub struct TimestepParams {
     pub cfl: f32,
     /// Force factor in Δt ≤ f √(h_min / |a|max) (Monaghan 1992). Default 0.25.
     pub force_factor: f32,
-    /// Viscous factor in Δt ≤ f h_min² / ν (Morris et al. 1997). Default 0.125.
+    /// Viscous factor in Δt ≤ f h_min² / ν. Default 0.1: the Gershgorin bound of the Morris
+    /// operator on a lattice at h = 1.2 dx is 0.189 h²/ν in the interior, and no-slip walls
+    /// (Adami ghost velocities, which feed a particle's own velocity back through the wall)
+    /// lower it near walls: Morris et al.'s 0.125 was measured unstable next to a moving wall
+    /// (transient Couette), 0.1 stable.
     pub viscous_factor: f32,
     /// Upper bound (s). Default 1e-3.
     pub max_dt: f32,
@@ -46,7 +50,7 @@ impl Default for TimestepParams {
         Self {
             cfl: 0.4,
             force_factor: 0.25,
-            viscous_factor: 0.125,
+            viscous_factor: 0.1,
             max_dt: 1e-3,
         }
     }

@@ -130,6 +130,27 @@ impl Kernel {
         sum as f32
     }
 
+    /// κ = (1/3) Σ_k V r_k |W'(r_k)| over an infinite cubic lattice of spacing `dx` with
+    /// particle volume V = 1/[`Kernel::lattice_sum`]: the factor by which the Brookshaw /
+    /// Morris SPH Laplacian 2 Σ_j V_j (A_i − A_j)(x_ij·∇W_ij)/r² underestimates ∇²A on that
+    /// lattice (exactly 1 for the continuous integral). 0.968 for Wendland C2 at h = 1.2 dx,
+    /// which made a steady Poiseuille profile 4 % too fast; viscous terms divide by it.
+    pub fn laplacian_lattice_factor(&self, h: f32, dx: f32) -> f32 {
+        let n = (SUPPORT_RATIO * h / dx).ceil() as i32;
+        let mut sum = 0.0f64;
+        for i in -n..=n {
+            for j in -n..=n {
+                for k in -n..=n {
+                    let r = dx * ((i * i + j * j + k * k) as f32).sqrt();
+                    if r > 0.0 {
+                        sum += (r * self.dw_dr(r, h).abs()) as f64;
+                    }
+                }
+            }
+        }
+        (sum / (3.0 * self.lattice_sum(h, dx) as f64)) as f32
+    }
+
     /// Symmetric W_ij = ½(W(r,h_i) + W(r,h_j)).
     #[inline]
     pub fn w_sym(&self, r: f32, hi: f32, hj: f32) -> f32 {
@@ -214,6 +235,15 @@ mod tests {
             let s = k.lattice_sum(1.2 * 0.01, 0.01) * 1e-6;
             assert!((s - 1.0).abs() < 0.03, "{kind:?}: Σ W dx³ = {s}");
         }
+    }
+
+    #[test]
+    fn laplacian_lattice_factor_tends_to_one_for_wide_kernels() {
+        let k = Kernel::default();
+        let f12 = k.laplacian_lattice_factor(1.2, 1.0);
+        let f20 = k.laplacian_lattice_factor(2.0, 1.0);
+        assert!((f12 - 0.968).abs() < 2e-3, "κ(1.2) = {f12}");
+        assert!((f20 - 1.0).abs() < 2e-3, "κ(2.0) = {f20}");
     }
 
     #[test]

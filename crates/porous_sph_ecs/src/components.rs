@@ -58,6 +58,9 @@ pub struct Porous {
     pub rest_solid_density: f64,
     /// Permeability tensor K (m²) of this particle, symmetric, row-major 3×3.
     pub permeability: [[f64; 3]; 3],
+    /// Liquid already debited at a seepage face, waiting to be emitted as a droplet (kg); part
+    /// of the liquid total.
+    pub seep_pending: f64,
 }
 
 /// Absorbed liquid mass m^p_i (kg) of a porous particle ([LAD08] Eq. 2).

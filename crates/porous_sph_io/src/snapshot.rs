@@ -120,8 +120,11 @@ pub fn frame_metrics(world: &mut World, frame: u64, wall_s: f64, baseline: Optio
         });
     }
     let liquid0 = baseline.map_or(m.liquid_mass, |b| b.liquid_mass0);
-    m.liquid_mass_rel_change = if liquid0 > 0.0 {
-        (m.liquid_mass - liquid0 - m.inflow_mass + m.outflow_mass) / liquid0
+    // Relative to all liquid that has been in the scene (frame 0 plus inflow), so that a scene
+    // starting dry (all liquid from an emitter) is measured too.
+    let scale = liquid0 + m.inflow_mass;
+    m.liquid_mass_rel_change = if scale > 0.0 {
+        (m.liquid_mass - liquid0 - m.inflow_mass + m.outflow_mass) / scale
     } else {
         0.0
     };

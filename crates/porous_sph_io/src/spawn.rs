@@ -8,7 +8,9 @@ use porous_sph_core::fluid::{Eos, FluidParams};
 use porous_sph_core::integrate::TimestepParams;
 use porous_sph_core::sampling::{self, TriMesh};
 use porous_sph_core::{Kernel, KernelKind, Periodicity, Phase};
+use porous_sph_core::porous::{DiffusionModel, Permeability, PorousMaterial};
 use porous_sph_ecs::components::{AbsorbedMass, Emitter, Motion, Porous, Saturation, Sink};
+use porous_sph_ecs::porous_stage::PorousFlow;
 use porous_sph_ecs::resources::{NeighborSearch, SphConfig};
 use porous_sph_ecs::spawn::{spawn_body, spawn_fluid};
 use std::path::{Path, PathBuf};
@@ -323,6 +325,7 @@ pub fn build_scene(scene: &Scene, dir: &Path) -> Result<SceneBuild, SpawnError> 
             no_slip: scene.fluid.no_slip,
             clamp_negative_pressure: scene.solver.clamp_negative_pressure,
             background_pressure: scene.fluid.background_pressure as f32,
+            lattice_factor: 1.0,
             gravity: g,
         },
         timestep: TimestepParams {
@@ -453,6 +456,7 @@ impl SceneBuild {
                         material: b.material,
                         fixed: b.fixed,
                         rest_solid_density: 0.0,
+                        seep_pending: 0.0,
                         permeability: b.permeability[k],
                     },
                     AbsorbedMass(m_p),
@@ -463,12 +467,39 @@ impl SceneBuild {
                 world.entity_mut(body).insert(m.clone());
             }
         }
+        if !self.porous.is_empty() {
+            let mut pf = world.resource_mut::<PorousFlow>();
+            pf.materials = self.porous_materials.iter().map(|(_, m)| core_material(m)).collect();
+            pf.model = match self.diffusion_model {
+                scene::DiffusionModel::Darcy => DiffusionModel::Darcy,
+                scene::DiffusionModel::Paper => DiffusionModel::Paper,
+            };
+            pf.porous_dt = self.porous_dt;
+            pf.volume_floor = self.volume_floor;
+        }
         for e in &self.emitters {
             world.spawn(e.clone());
         }
         for s in &self.sinks {
             world.spawn(*s);
         }
+    }
+}
+
+/// The numeric material of a scene's porous material.
+pub fn core_material(m: &scene::PorousMaterial) -> PorousMaterial {
+    PorousMaterial {
+        porosity: m.porosity,
+        permeability: Permeability(m.permeability.matrix()),
+        capillary_pressure: m.capillary_pressure,
+        capillary_exponent: m.capillary_alpha,
+        relative_permeability_exponent: m.beta,
+        pore_pressure_stiffness: m.pore_pressure,
+        pore_pressure_exponent: m.pore_gamma,
+        effective_stress_factor: m.eta,
+        darkening: m.darkening,
+        liquid_viscosity: m.liquid_viscosity,
+        ..PorousMaterial::default()
     }
 }
 

@@ -9,12 +9,14 @@ use glam::Vec3A;
 use rayon::prelude::*;
 
 /// Computes `acc` of every fluid particle (solids get zero):
-/// - pressure, symmetric form a_i −= Σ_j m_j (p_i/ρ_i² + p_j/ρ_j²) ∇_iW_ij (momentum-conserving),
+/// - pressure, symmetric form a_i −= (1/κ) Σ_j m_j (p_i/ρ_i² + p_j/ρ_j²) ∇_iW_ij
+///   (momentum-conserving; κ the lattice factor of [`FluidParams::lattice_factor`]),
 ///   walls with m_b = ρ0 V_b and their extrapolated pressure ([AIS12], [AHA12]);
 /// - Monaghan artificial viscosity Π_ij = −α c̄ h̄ (v_ij·x_ij)/(ρ̄ (r² + 0.01 h̄²)) for
 ///   approaching pairs [Mon92];
 /// - Morris laminar viscosity a_i += Σ_j m_j ν (1/ρ_i + 1/ρ_j) (x_ij·∇_iW_ij)/(r² + 0.01 h̄²) v_ij
-///   [MFZ97] Eq. 8, against walls with the ghost velocity when `no_slip`;
+///   [MFZ97] Eq. 8 (ν divided by the lattice factor κ of the operator), against walls with the
+///   ghost velocity when `no_slip`;
 /// - cohesion a_i −= κ Σ_j V_j x_ij W_ij [BT07] Eq. 13 (with V_j = m_j/ρ_j);
 /// - gravity.
 pub fn fluid_accelerations(p: &mut ParticleArrays, nl: &NeighborList, kernel: Kernel, per: &Periodicity, fp: &FluidParams) {
@@ -24,7 +26,8 @@ pub fn fluid_accelerations(p: &mut ParticleArrays, nl: &NeighborList, kernel: Ke
     let c = fp.sound_speed;
     let alpha = fp.artificial_viscosity;
     let alpha_b = fp.boundary_friction;
-    let nu = fp.kinematic_viscosity;
+    let nu = fp.kinematic_viscosity / fp.lattice_factor;
+    let inv_kappa = 1.0 / fp.lattice_factor;
     let kappa = fp.cohesion;
     let rho0_wall_inv2 = 1.0 / (rho0 * rho0);
     p.acc.par_iter_mut().enumerate().for_each(|(i, acc)| {
@@ -46,7 +49,7 @@ pub fn fluid_accelerations(p: &mut ParticleArrays, nl: &NeighborList, kernel: Ke
             let soft = r2 + R2_SOFTENING * hbar * hbar;
             if phase[j].is_solid() {
                 let mb = rho0 * vol[j];
-                a -= grad * (mb * (pi_r + pres[j] * rho0_wall_inv2));
+                a -= grad * (inv_kappa * mb * (pi_r + pres[j] * rho0_wall_inv2));
                 let vib = vi - vel[j];
                 let vr = vib.dot(d);
                 if alpha_b > 0.0 && vr < 0.0 {
@@ -61,7 +64,7 @@ pub fn fluid_accelerations(p: &mut ParticleArrays, nl: &NeighborList, kernel: Ke
             } else {
                 let mj = mass[j] as f32;
                 let rhoj = rho[j];
-                a -= grad * (mj * (pi_r + pres[j] / (rhoj * rhoj)));
+                a -= grad * (inv_kappa * mj * (pi_r + pres[j] / (rhoj * rhoj)));
                 let vij = vi - vel[j];
                 let vr = vij.dot(d);
                 if alpha > 0.0 && vr < 0.0 {

@@ -41,6 +41,12 @@ pub struct FluidParams {
     pub background_pressure: f32,
     /// Gravity (m/s²).
     pub gravity: Vec3A,
+    /// The lattice factor κ ([`crate::Kernel::laplacian_lattice_factor`]): on a cubic lattice
+    /// at h = 1.2 dx both the SPH gradient (Σ_j V_j x_ij ⊗ ∇_iW_ij = −κ I) and the Brookshaw /
+    /// Morris Laplacian are κ = 0.968 of the exact operators, so a still column carried a
+    /// pressure 3–5 % above ρ g (H − z) and a Poiseuille profile ran 4 % fast. Pressure and
+    /// laminar viscous accelerations are divided by κ; 1 disables the correction.
+    pub lattice_factor: f32,
 }
 
 impl Default for FluidParams {
@@ -57,6 +63,7 @@ impl Default for FluidParams {
             clamp_negative_pressure: true,
             background_pressure: 0.0,
             gravity: Vec3A::new(0.0, 0.0, -9.81),
+            lattice_factor: 1.0,
         }
     }
 }

@@ -12,7 +12,19 @@ pub fn choose_timestep(mut state: ResMut<SphState>, config: Res<SphConfig>, mut 
     let t0 = Instant::now();
     let tp = &config.timestep;
     let mut dt = if state.particles.is_empty() {
-        tp.max_dt.min(tp.cfl * config.nominal_h() / config.fluid.sound_speed)
+        // First substep (no state yet): the same bounds at the nominal h, fluid at rest under
+        // gravity.
+        let h = config.nominal_h();
+        let fp = &config.fluid;
+        let mut dt = tp.max_dt.min(tp.cfl * h / fp.sound_speed);
+        if fp.kinematic_viscosity > 0.0 {
+            dt = dt.min(tp.viscous_factor * h * h / fp.kinematic_viscosity);
+        }
+        let g = fp.gravity.length();
+        if g > 0.0 {
+            dt = dt.min(tp.force_factor * (h / g).sqrt());
+        }
+        dt
     } else {
         choose_dt(&state.particles, &config.fluid, tp).dt
     } as f64;
