@@ -2,5 +2,7 @@
 //! VALIDATION.md at their CI-scale rungs. One binary, modules inside.
 
 mod common;
+mod determinism;
 mod fluid_cases;
+mod porous_cases;
 mod schedule;

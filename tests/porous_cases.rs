@@ -1,0 +1,72 @@
+//! Porous acceptance cases through the whole pipeline (scene → schedule → metrics): T8's pour
+//! half on a fixed cube, a 5 m/s jet into a sponge, and "a scene pays only for what it uses".
+//! The porous-only cases T6, T7 and the Darcy column run on the core solver in
+//! `crates/porous_sph_core/tests/porous_cases.rs`.
+
+use crate::common::*;
+use porous_sph::ecs::porous_stage::PorousFlow;
+use porous_sph::io::snapshot::frame_metrics;
+use porous_sph::prelude::*;
+
+/// Runs a porous scene frame by frame, checking every frame: no NaN, S ∈ [0, 1 + 1e-6],
+/// absorbed ≤ ρφV (capacity), and total liquid (free + absorbed − inflow + outflow) conserved
+/// to `tol` relative. Returns the last frame's metrics.
+fn run_checked(name: &str, tol: f64) -> porous_sph::io::output::FrameMetrics {
+    let (scene, _, mut w) = load_validation(name);
+    let (_, mut base) = frame_metrics(&mut w, 0, 0.0, None);
+    let frames = (scene.duration * scene.frame_rate).round() as u64;
+    let mut last = None;
+    for f in 1..=frames {
+        advance(&mut w, 1.0 / scene.frame_rate).unwrap_or_else(|e| panic!("{name}: {e}"));
+        let (m, b) = frame_metrics(&mut w, f, 0.0, Some(&base));
+        base = b;
+        assert_eq!(m.nan_count, 0, "{name}: NaN at frame {f}");
+        assert!(m.liquid_mass_rel_change.abs() < tol, "{name}: liquid changed by {:e} (frame {f})", m.liquid_mass_rel_change);
+        let pf = w.resource::<PorousFlow>();
+        let st = &pf.state;
+        for i in 0..st.saturation.len() {
+            if st.rest_solid_density[i] > 0.0 {
+                let s = st.saturation[i];
+                assert!((0.0..=1.0 + 1e-6).contains(&s), "{name}: S = {s} at slot {i}");
+                assert!(st.absorbed_mass[i] <= st.capacity(i, 1000.0) * (1.0 + 1e-6), "{name}: over capacity");
+            }
+        }
+        last = Some(m);
+    }
+    last.expect("frames")
+}
+
+/// T8 pour half on a fixed cube (CI rung dx = 5 mm): liquid conserved < 1e-9 relative over
+/// absorption and emission, S ∈ [0, 1 + 1e-6], absorbed ≤ ρφV, no NaN; the sponge absorbs.
+#[test]
+fn t8_pour_on_fixed_cube_conserves_liquid_to_1e_9() {
+    let m = run_checked("t8_pour_fixed_cube", 1e-9);
+    println!(
+        "T8 pour: inflow {:.4e} kg, absorbed {:.4e} kg, free {:.4e} kg, outflow {:.4e} kg, Δ {:.2e}, S̄ {:.4}, absorbed particles {}",
+        m.inflow_mass, m.absorbed_mass, m.fluid_mass, m.outflow_mass, m.liquid_mass_rel_change, m.bodies[0].saturation_mean, m.absorbed_particles
+    );
+    assert!(m.absorbed_mass > 0.2 * m.inflow_mass, "the sponge absorbed only {} of {}", m.absorbed_mass, m.inflow_mass);
+    assert!(m.absorbed_particles > 0, "fluid particles were absorbed (despawned)");
+}
+
+/// A 5 m/s jet into a sponge: no NaN, bounds and liquid conserved to 1e-9.
+#[test]
+fn fast_jet_into_sponge_is_stable_and_conservative() {
+    let m = run_checked("hard_jet_into_sponge", 1e-9);
+    println!("jet into sponge: absorbed {:.3e} of {:.3e} kg", m.absorbed_mass, m.inflow_mass);
+    assert!(m.absorbed_mass > 0.0);
+}
+
+/// A scene without porous bodies runs none of the porous code: zero porous stage time, no
+/// porous state, no implicit solve.
+#[test]
+fn fluid_only_scene_runs_no_porous_stage() {
+    let mut w = dam_break(0.05, 0.005, 20.0, 0.4);
+    advance(&mut w, 0.02).unwrap();
+    let stats = w.resource::<SphStats>().clone();
+    assert!(stats.substeps > 10);
+    assert_eq!(stats.total.porous_flow, std::time::Duration::ZERO, "porous stage time must be zero");
+    let pf = w.resource::<PorousFlow>();
+    assert_eq!(pf.implicit_solves, 0);
+    assert!(pf.state.saturation.is_empty(), "no porous state was gathered");
+}
