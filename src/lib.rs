@@ -31,3 +31,8 @@ pub mod prelude {
         SphStats, SphStepSystems, SphSystems, Velocity,
     };
 }
+
+/// The README's code blocks, compiled and run as doctests so the documentation cannot drift.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+pub struct ReadmeDoctests;

@@ -70,3 +70,23 @@ fn fluid_only_scene_runs_no_porous_stage() {
     assert_eq!(pf.implicit_solves, 0);
     assert!(pf.state.saturation.is_empty(), "no porous state was gathered");
 }
+
+/// Every scene under `assets/scenes/` (and its validation folder) loads, builds and fits the
+/// memory limit; `check` reports its counts.
+#[test]
+fn every_shipped_scene_loads_and_builds() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/scenes");
+    let mut n = 0;
+    for dir in [root.clone(), root.join("validation")] {
+        for e in std::fs::read_dir(&dir).expect("scene dir") {
+            let path = e.expect("entry").path();
+            if path.extension().is_some_and(|x| x == "ron") {
+                let scene = porous_sph::io::scene::load_scene(&path).unwrap_or_else(|e| panic!("{e}"));
+                let summary = porous_sph_cli::check::check_summary(&scene, &dir).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+                assert!(summary.contains("valid"));
+                n += 1;
+            }
+        }
+    }
+    assert!(n >= 15, "{n} scenes");
+}
