@@ -1,1 +1,131 @@
-fn main(){}
+//! Criterion benches (one binary): neighbour search (grid, kiddo, brute force, the bare
+//! cell-list enumeration floor), the CSR build, the density and force passes, whole fluid
+//! substeps at 10 k and 100 k particles, and the porous stages. Run with
+//! `cargo bench --bench sph` (one group: `cargo bench --bench sph -- substep`).
+
+use bevy_ecs::prelude::*;
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
+use glam::{Vec3, Vec3A};
+use porous_sph::core::fluid::{density, forces, FluidParams};
+use porous_sph::core::kernel::SUPPORT_RATIO;
+use porous_sph::core::neighbors::{brute_force, kd_tree, CellGrid};
+use porous_sph::core::rng::SplitMix64;
+use porous_sph::core::state::{ParticleArrays, NO_BODY};
+use porous_sph::core::{Kernel, Periodicity, Phase};
+use porous_sph::ecs::spawn::spawn_fluid;
+use porous_sph::prelude::*;
+
+const DX: f32 = 0.01;
+
+/// A jittered cubic lattice of n³ points (±10 % of dx), h = 1.2 dx: about 58 neighbours.
+fn lattice(n: usize) -> Vec<Vec3A> {
+    let mut r = SplitMix64::new(1);
+    let mut out = Vec::with_capacity(n * n * n);
+    for k in 0..n {
+        for j in 0..n {
+            for i in 0..n {
+                let jitter = Vec3A::new(r.next_f32() - 0.5, r.next_f32() - 0.5, r.next_f32() - 0.5)
+                    * (0.2 * DX);
+                out.push(Vec3A::new(i as f32, j as f32, k as f32) * DX + jitter);
+            }
+        }
+    }
+    out
+}
+
+fn sorted(pos: &[Vec3A]) -> (CellGrid, Vec<Vec3A>, Vec<f32>) {
+    let h = 1.2 * DX;
+    let (grid, perm) = CellGrid::build(pos, SUPPORT_RATIO * h, &Periodicity::none());
+    let sp: Vec<Vec3A> = perm.iter().map(|&k| pos[k as usize]).collect();
+    (grid, sp, vec![h; pos.len()])
+}
+
+fn neighbor_search(c: &mut Criterion) {
+    let mut g = c.benchmark_group("neighbors");
+    g.sample_size(10);
+    for n in [22usize, 46] {
+        let pos = lattice(n);
+        let (grid, sp, h) = sorted(&pos);
+        let per = Periodicity::none();
+        let count = n * n * n;
+        g.bench_with_input(
+            BenchmarkId::new("bare_enumeration", count),
+            &count,
+            |b, _| b.iter(|| grid.for_each_pair_count(&sp, &h, SUPPORT_RATIO, &per)),
+        );
+        g.bench_with_input(BenchmarkId::new("grid_csr", count), &count, |b, _| {
+            b.iter(|| grid.neighbor_list(&sp, &h, SUPPORT_RATIO, &per))
+        });
+        g.bench_with_input(
+            BenchmarkId::new("grid_sort_and_csr", count),
+            &count,
+            |b, _| {
+                b.iter(|| {
+                    let (grid, sp, h) = sorted(&pos);
+                    grid.neighbor_list(&sp, &h, SUPPORT_RATIO, &per)
+                })
+            },
+        );
+        g.bench_with_input(BenchmarkId::new("kiddo", count), &count, |b, _| {
+            b.iter(|| kd_tree(&sp, &h, SUPPORT_RATIO))
+        });
+    }
+    let small = lattice(12);
+    let (_, sp, h) = sorted(&small);
+    g.bench_function("brute_force/1728", |b| {
+        b.iter(|| brute_force(&sp, &h, SUPPORT_RATIO, &Periodicity::none()))
+    });
+    g.finish();
+}
+
+fn passes(c: &mut Criterion) {
+    let mut g = c.benchmark_group("passes");
+    g.sample_size(10);
+    let n = 46;
+    let pos = lattice(n);
+    let (grid, sp, h) = sorted(&pos);
+    let per = Periodicity::none();
+    let nl = grid.neighbor_list(&sp, &h, SUPPORT_RATIO, &per);
+    let kernel = Kernel::default();
+    let mut p = ParticleArrays::default();
+    let m = 1000.0 / kernel.lattice_sum(h[0], DX) as f64;
+    for (i, x) in sp.iter().enumerate() {
+        p.push(i as u64, Phase::Fluid, NO_BODY, *x, Vec3A::ZERO, m, h[0]);
+    }
+    let fp = FluidParams::default();
+    density::fluid_density(&mut p, &nl, kernel, &per, 1000.0);
+    g.bench_function("density/97336", |b| {
+        b.iter(|| density::fluid_density(&mut p, &nl, kernel, &per, 1000.0))
+    });
+    g.bench_function("forces/97336", |b| {
+        b.iter(|| forces::fluid_accelerations(&mut p, &nl, kernel, &per, &fp))
+    });
+    g.finish();
+}
+
+fn substep_world(n: usize) -> World {
+    let mut w = World::new();
+    install(&mut w);
+    w.resource_mut::<SphConfig>().spacing = DX;
+    w.resource_mut::<SphConfig>().fluid.gravity = Vec3A::ZERO;
+    spawn_fluid(&mut w, &lattice(n), Vec3::ZERO);
+    for _ in 0..3 {
+        step(&mut w).expect("substep");
+    }
+    w
+}
+
+fn substeps(c: &mut Criterion) {
+    let mut g = c.benchmark_group("substep");
+    g.sample_size(10);
+    for n in [22usize, 46] {
+        let mut w = substep_world(n);
+        g.bench_with_input(BenchmarkId::new("fluid_only", n * n * n), &n, |b, _| {
+            b.iter(|| step(&mut w).expect("substep"))
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, neighbor_search, passes, substeps);
+criterion_main!(benches);

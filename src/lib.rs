@@ -26,9 +26,10 @@ pub use porous_sph_ecs::{PorousSphPlugin, SphSchedule, SphStepSystems, SphSystem
 pub mod prelude {
     pub use porous_sph_core::{Kernel, KernelKind, Phase};
     pub use porous_sph_ecs::{
-        advance, install, step, AbsorbedMass, Body, BodyParticles, Boundary, Fluid, Mass, Particle, ParticleOf, Porous,
-        PorousSphPlugin, Position, Saturation, SmoothingLength, SphConfig, SphLedger, SphRequests, SphSchedule, SphState,
-        SphStats, SphStepSystems, SphSystems, Velocity,
+        advance, install, step, AbsorbedMass, Body, BodyParticles, Boundary, Fluid, Mass, Particle,
+        ParticleOf, Porous, PorousSphPlugin, Position, Saturation, SmoothingLength, SphConfig,
+        SphLedger, SphRequests, SphSchedule, SphState, SphStats, SphStepSystems, SphSystems,
+        Velocity,
     };
 }
 

@@ -32,7 +32,11 @@ pub fn dam_break(l: f32, dx: f32, c: f32, cfl: f32) -> World {
     let ly = 5.0 * dx;
     let mut config = SphConfig {
         spacing: dx,
-        periodic: Periodicity::new([false, true, false], Vec3A::ZERO, Vec3A::new(4.0 * l, ly, 10.0)),
+        periodic: Periodicity::new(
+            [false, true, false],
+            Vec3A::ZERO,
+            Vec3A::new(4.0 * l, ly, 10.0),
+        ),
         fluid: FluidParams {
             sound_speed: c,
             artificial_viscosity: 0.02,
@@ -44,7 +48,11 @@ pub fn dam_break(l: f32, dx: f32, c: f32, cfl: f32) -> World {
     let mut w = world_with(config);
     let fluid = fill_box(Vec3A::ZERO, Vec3A::new(l, ly, 2.0 * l), dx);
     spawn_fluid(&mut w, &fluid, Vec3::ZERO);
-    spawn_boundary(&mut w, "tank", &slab_tank_walls(4.0 * l, ly, 2.5 * l, dx, 3));
+    spawn_boundary(
+        &mut w,
+        "tank",
+        &slab_tank_walls(4.0 * l, ly, 2.5 * l, dx, 3),
+    );
     w
 }
 
@@ -55,7 +63,13 @@ pub fn fluid_state(w: &mut World) -> Vec<(Vec3, Vec3, f64)> {
 }
 
 /// Loads `assets/scenes/validation/<name>.ron` and spawns it into a fresh world.
-pub fn load_validation(name: &str) -> (porous_sph::io::scene::Scene, porous_sph::io::spawn::SceneBuild, World) {
+pub fn load_validation(
+    name: &str,
+) -> (
+    porous_sph::io::scene::Scene,
+    porous_sph::io::spawn::SceneBuild,
+    World,
+) {
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/scenes/validation");
     let path = dir.join(format!("{name}.ron"));
     let scene = porous_sph::io::scene::load_scene(&path).unwrap_or_else(|e| panic!("{e}"));

@@ -15,7 +15,8 @@ fn strip_timing(line: &str) -> String {
 #[test]
 fn metrics_and_ply_frames_are_bit_identical_for_one_and_two_threads() {
     let dir = tempfile::tempdir().expect("temp dir");
-    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/scenes/validation/t8_pour_fixed_cube.ron");
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("assets/scenes/validation/t8_pour_fixed_cube.ron");
     let mut outs = Vec::new();
     for threads in [1usize, 2] {
         let out = dir.path().join(format!("t{threads}"));
@@ -32,9 +33,18 @@ fn metrics_and_ply_frames_are_bit_identical_for_one_and_two_threads() {
     }
     let metrics: Vec<Vec<String>> = outs
         .iter()
-        .map(|o| std::fs::read_to_string(o.join("metrics.jsonl")).expect("metrics").lines().map(strip_timing).collect())
+        .map(|o| {
+            std::fs::read_to_string(o.join("metrics.jsonl"))
+                .expect("metrics")
+                .lines()
+                .map(strip_timing)
+                .collect()
+        })
         .collect();
-    assert_eq!(metrics[0], metrics[1], "metrics differ between 1 and 2 threads");
+    assert_eq!(
+        metrics[0], metrics[1],
+        "metrics differ between 1 and 2 threads"
+    );
     for f in 0..=3 {
         let name = format!("frames/frame_{f:05}.ply");
         let a = std::fs::read(outs[0].join(&name)).expect("ply");

@@ -21,7 +21,11 @@ const KO96: [(f64, f64); 9] = [
 ];
 
 fn front_x(w: &mut World, dx: f32) -> f64 {
-    (fluid_state(w).iter().map(|s| s.0.x).fold(f32::MIN, f32::max) + 0.5 * dx) as f64
+    (fluid_state(w)
+        .iter()
+        .map(|s| s.0.x)
+        .fold(f32::MIN, f32::max)
+        + 0.5 * dx) as f64
 }
 
 /// T2 at L/40. VALIDATION asks < 8 % mean error at L/80; this CI rung is held to 2× that
@@ -41,14 +45,23 @@ fn t2_dam_break_front_mean_error_below_16_percent_at_l_over_40() {
         let z = front_x(&mut w, dx) / l;
         errs.push((z - z_ref) / z_ref);
         let e = fluid_energy(&mut w);
-        assert!(e <= e_prev * (1.0 + 1e-9), "total energy rose from {e_prev} to {e} by T = {tt}");
+        assert!(
+            e <= e_prev * (1.0 + 1e-9),
+            "total energy rose from {e_prev} to {e} by T = {tt}"
+        );
         e_prev = e;
         println!("T2: T = {tt:.3}: Z = {z:.3} (data {z_ref:.3})");
     }
     let mean = errs.iter().map(|e| e.abs()).sum::<f64>() / errs.len() as f64;
     println!("T2: mean |relative error| of the front = {mean:.4}");
-    assert!(mean < 0.16, "mean relative error of the front {mean:.3} ≥ 16 %");
-    assert!(errs.iter().all(|e| *e > -0.05), "front behind the data by more than 5 %: {errs:?}");
+    assert!(
+        mean < 0.16,
+        "mean relative error of the front {mean:.3} ≥ 16 %"
+    );
+    assert!(
+        errs.iter().all(|e| *e > -0.05),
+        "front behind the data by more than 5 %: {errs:?}"
+    );
     let mass: f64 = fluid_state(&mut w).iter().map(|s| s.2).sum();
     assert_eq!(mass, mass0, "fluid mass is exact");
 }
@@ -62,7 +75,11 @@ struct GravityRamp {
 /// Gravity ramp ½(sin((t/T − ½)π) + 1) of T1, as a user system in `First`.
 fn ramp_gravity(ramp: Res<GravityRamp>, state: Res<SphState>, mut config: ResMut<SphConfig>) {
     let t = state.time;
-    let f = if t >= ramp.ramp { 1.0 } else { 0.5 * (((t / ramp.ramp) - 0.5) * PI).sin() + 0.5 };
+    let f = if t >= ramp.ramp {
+        1.0
+    } else {
+        0.5 * (((t / ramp.ramp) - 0.5) * PI).sin() + 0.5
+    };
     config.fluid.gravity = (ramp.g * f as f32).into();
 }
 
@@ -75,14 +92,22 @@ fn ramp_gravity(ramp: Res<GravityRamp>, state: Res<SphState>, mut config: ResMut
 fn t1_hydrostatic_pressure_l2_error_below_2_percent_of_rho_g_h() {
     let (scene, build, mut w) = load_validation("t1_hydrostatic");
     let g = build.config.fluid.gravity;
-    w.insert_resource(GravityRamp { g: g.into(), ramp: 0.5 });
+    w.insert_resource(GravityRamp {
+        g: g.into(),
+        ramp: 0.5,
+    });
     w.schedule_scope(SphSchedule, |_, s| {
         s.add_systems(ramp_gravity.in_set(SphStepSystems::First));
     });
     let (h_fill, rho0, c) = (0.3f64, 1000.0f64, build.config.fluid.sound_speed as f64);
     let gm = 9.81f64;
     advance(&mut w, 1.0).expect("stable");
-    let ke = |w: &mut World| fluid_state(w).iter().map(|(_, v, m)| 0.5 * m * v.length_squared() as f64).sum::<f64>();
+    let ke = |w: &mut World| {
+        fluid_state(w)
+            .iter()
+            .map(|(_, v, m)| 0.5 * m * v.length_squared() as f64)
+            .sum::<f64>()
+    };
     let ke_mid = ke(&mut w);
     advance(&mut w, scene.duration - 1.25).expect("stable");
     // Pressure probes on the centre line (x = 0.15 m, mid-slab), interpolated from the fluid
@@ -134,8 +159,14 @@ fn t1_hydrostatic_pressure_l2_error_below_2_percent_of_rho_g_h() {
     println!("T1: L2(p) = {l2:.4} ρgH over {n} probes; vmax = {vmax:.2e} m/s ({:.3} % of √(gH)); density error {rho_err:.2e} (gH/c² = {rho_ref:.2e}); KE {ke_mid:.2e} → {ke_end:.2e} J", 100.0 * vmax / v_ref);
     assert!(l2 < 0.02, "L2 error of p = {l2:.4} of ρgH ≥ 2 %");
     assert!(vmax < 0.01 * v_ref, "max speed {vmax} ≥ 1 % of √(gH)");
-    assert!(rho_err > 0.5 * rho_ref && rho_err < 2.0 * rho_ref, "density error {rho_err} not within 2× of gH/c² = {rho_ref}");
-    assert!(ke_end <= ke_mid.max(1e-9), "still water gained kinetic energy: {ke_mid} → {ke_end}");
+    assert!(
+        rho_err > 0.5 * rho_ref && rho_err < 2.0 * rho_ref,
+        "density error {rho_err} not within 2× of gH/c² = {rho_ref}"
+    );
+    assert!(
+        ke_end <= ke_mid.max(1e-9),
+        "still water gained kinetic energy: {ke_mid} → {ke_end}"
+    );
 }
 
 /// Morris et al. 1997 series solutions.
@@ -143,7 +174,9 @@ fn poiseuille(y: f64, t: f64, f: f64, nu: f64, l: f64) -> f64 {
     let mut v = f / (2.0 * nu) * y * (l - y);
     for n in 0..200 {
         let k = (2 * n + 1) as f64;
-        v -= 4.0 * f * l * l / (nu * PI.powi(3) * k.powi(3)) * (PI * y * k / l).sin() * (-(k * k) * PI * PI * nu * t / (l * l)).exp();
+        v -= 4.0 * f * l * l / (nu * PI.powi(3) * k.powi(3))
+            * (PI * y * k / l).sin()
+            * (-(k * k) * PI * PI * nu * t / (l * l)).exp();
     }
     v
 }
@@ -152,7 +185,10 @@ fn couette(y: f64, t: f64, v0: f64, nu: f64, l: f64) -> f64 {
     let mut v = v0 * y / l;
     for n in 1..200 {
         let k = n as f64;
-        v += 2.0 * v0 / (k * PI) * (-1f64).powi(n) * (k * PI * y / l).sin() * (-nu * k * k * PI * PI * t / (l * l)).exp();
+        v += 2.0 * v0 / (k * PI)
+            * (-1f64).powi(n)
+            * (k * PI * y / l).sin()
+            * (-nu * k * k * PI * PI * t / (l * l)).exp();
     }
     v
 }
@@ -169,16 +205,33 @@ fn channel_error(w: &mut World, exact: impl Fn(f64) -> f64, v0: f64) -> f64 {
     e
 }
 
-fn run_channel(name: &str, exact: impl Fn(f64, f64) -> f64, v0: f64, checks: &[(f64, f64)]) -> Vec<f64> {
+fn run_channel(
+    name: &str,
+    exact: impl Fn(f64, f64) -> f64,
+    v0: f64,
+    checks: &[(f64, f64)],
+) -> Vec<f64> {
     let (_, _, mut w) = load_validation(name);
     let mut errors = Vec::new();
     for &(t, centre) in checks {
         let now = w.resource::<SphState>().time;
         advance(&mut w, t - now).expect("stable");
         let e = channel_error(&mut w, |y| exact(y, t), v0);
-        let mid = fluid_state(&mut w).iter().filter(|(x, _, _)| (x.z as f64 - 5e-4).abs() < 2e-5).map(|(_, v, _)| v.x as f64).sum::<f64>()
-            / fluid_state(&mut w).iter().filter(|(x, _, _)| (x.z as f64 - 5e-4).abs() < 2e-5).count().max(1) as f64;
-        println!("{name}: t = {t}: max error {:.3} % of v0, centre v/v0 = {:.3} (reference {centre})", 100.0 * e, mid / v0);
+        let mid = fluid_state(&mut w)
+            .iter()
+            .filter(|(x, _, _)| (x.z as f64 - 5e-4).abs() < 2e-5)
+            .map(|(_, v, _)| v.x as f64)
+            .sum::<f64>()
+            / fluid_state(&mut w)
+                .iter()
+                .filter(|(x, _, _)| (x.z as f64 - 5e-4).abs() < 2e-5)
+                .count()
+                .max(1) as f64;
+        println!(
+            "{name}: t = {t}: max error {:.3} % of v0, centre v/v0 = {:.3} (reference {centre})",
+            100.0 * e,
+            mid / v0
+        );
         errors.push(e);
     }
     errors
@@ -190,7 +243,12 @@ fn run_channel(name: &str, exact: impl Fn(f64, f64) -> f64, v0: f64, checks: &[(
 fn t3_poiseuille_max_error_below_2_percent_of_v0() {
     let (f, nu, l) = (1e-4, 1e-6, 1e-3);
     let v0 = f * l * l / (8.0 * nu);
-    let e = run_channel("t3_poiseuille", |y, t| poiseuille(y, t, f, nu, l), v0, &[(0.0225, 0.179), (0.045, 0.339), (0.1125, 0.660), (1.0, 1.0)]);
+    let e = run_channel(
+        "t3_poiseuille",
+        |y, t| poiseuille(y, t, f, nu, l),
+        v0,
+        &[(0.0225, 0.179), (0.045, 0.339), (0.1125, 0.660), (1.0, 1.0)],
+    );
     assert!(e.iter().all(|e| *e < 0.02), "errors {e:?} (fraction of v0)");
 }
 
@@ -198,7 +256,12 @@ fn t3_poiseuille_max_error_below_2_percent_of_v0() {
 #[test]
 fn t3_couette_max_error_below_2_percent_and_steady_below_1_percent() {
     let (v0, nu, l) = (1.25e-5, 1e-6, 1e-3);
-    let e = run_channel("t3_couette", |y, t| couette(y, t, v0, nu, l), v0, &[(0.0225, 0.018), (0.045, 0.096), (0.1125, 0.290), (1.0, 0.5)]);
+    let e = run_channel(
+        "t3_couette",
+        |y, t| couette(y, t, v0, nu, l),
+        v0,
+        &[(0.0225, 0.018), (0.045, 0.096), (0.1125, 0.290), (1.0, 0.5)],
+    );
     assert!(e.iter().all(|e| *e < 0.02), "errors {e:?} (fraction of v0)");
     assert!(e[3] < 0.01, "steady error {}", e[3]);
 }
@@ -212,22 +275,39 @@ fn t4_taylor_green_decay_rate_within_10_percent_at_nx_50() {
     let mut q = w.query_filtered::<(&Position, &mut Velocity), With<Fluid>>();
     for (x, mut v) in q.iter_mut(&mut w) {
         let (px, py) = (x.0.x, x.0.y);
-        v.0 = Vec3::new(-u * (tau * px).cos() * (tau * py).sin(), u * (tau * px).sin() * (tau * py).cos(), 0.0);
+        v.0 = Vec3::new(
+            -u * (tau * px).cos() * (tau * py).sin(),
+            u * (tau * px).sin() * (tau * py).cos(),
+            0.0,
+        );
     }
     let b = -8.0 * PI * PI / 100.0;
     let mut samples = Vec::new();
     for k in 1..=8 {
         let now = w.resource::<SphState>().time;
         advance(&mut w, 0.25 * k as f64 - now).expect("stable");
-        let vmax = fluid_state(&mut w).iter().map(|s| s.1.length() as f64).fold(0.0, f64::max);
+        let vmax = fluid_state(&mut w)
+            .iter()
+            .map(|s| s.1.length() as f64)
+            .fold(0.0, f64::max);
         samples.push((0.25 * k as f64, vmax.ln()));
-        println!("T4: t = {:.2}: |u|max = {vmax:.4} (exact {:.4})", 0.25 * k as f64, (b * 0.25 * k as f64).exp());
+        println!(
+            "T4: t = {:.2}: |u|max = {vmax:.4} (exact {:.4})",
+            0.25 * k as f64,
+            (b * 0.25 * k as f64).exp()
+        );
     }
     let n = samples.len() as f64;
-    let (sx, sy) = samples.iter().fold((0.0, 0.0), |a, s| (a.0 + s.0, a.1 + s.1));
+    let (sx, sy) = samples
+        .iter()
+        .fold((0.0, 0.0), |a, s| (a.0 + s.0, a.1 + s.1));
     let (mx, my) = (sx / n, sy / n);
-    let slope = samples.iter().map(|s| (s.0 - mx) * (s.1 - my)).sum::<f64>() / samples.iter().map(|s| (s.0 - mx).powi(2)).sum::<f64>();
-    println!("T4: fitted decay rate {slope:.4} vs b = {b:.4} ({:.1} %)", 100.0 * (slope / b - 1.0));
+    let slope = samples.iter().map(|s| (s.0 - mx) * (s.1 - my)).sum::<f64>()
+        / samples.iter().map(|s| (s.0 - mx).powi(2)).sum::<f64>();
+    println!(
+        "T4: fitted decay rate {slope:.4} vs b = {b:.4} ({:.1} %)",
+        100.0 * (slope / b - 1.0)
+    );
     assert!((slope / b - 1.0).abs() < 0.10, "decay rate {slope} vs {b}");
 }
 
@@ -249,11 +329,21 @@ fn t10_gravity_current_front_follows_huppert_within_10_percent() {
     }
     let n = pts.len() as f64;
     let (sx, sy) = pts.iter().fold((0.0, 0.0), |a, s| (a.0 + s.0, a.1 + s.1));
-    let slope = pts.iter().map(|s| (s.0 - sx / n) * (s.1 - sy / n)).sum::<f64>() / pts.iter().map(|s| (s.0 - sx / n).powi(2)).sum::<f64>();
+    let slope = pts
+        .iter()
+        .map(|s| (s.0 - sx / n) * (s.1 - sy / n))
+        .sum::<f64>()
+        / pts.iter().map(|s| (s.0 - sx / n).powi(2)).sum::<f64>();
     let x10 = pts.last().map(|p| p.1.exp()).unwrap_or(0.0);
-    println!("T10: slope {slope:.3}, x_N(10) = {x10:.4} vs {:.4}", huppert(10.0));
+    println!(
+        "T10: slope {slope:.3}, x_N(10) = {x10:.4} vs {:.4}",
+        huppert(10.0)
+    );
     assert!((slope - 0.2).abs() < 0.04, "slope {slope}");
-    assert!((x10 / huppert(10.0) - 1.0).abs() < 0.10, "x_N(10 s) = {x10}");
+    assert!(
+        (x10 / huppert(10.0) - 1.0).abs() < 0.10,
+        "x_N(10 s) = {x10}"
+    );
 }
 
 /// Hard case 4: a 5 m/s jet against a 2-layer wall leaves 0 particles inside or behind it.
@@ -265,16 +355,26 @@ fn hard_jet_against_thin_wall_leaves_no_particle_inside_the_solid() {
     for _ in 0..frames {
         advance(&mut w, 1.0 / scene.frame_rate).expect("stable");
         let xs = fluid_state(&mut w);
-        worst = worst.max(xs.iter().filter(|s| s.0.y.abs() < 0.06 && (s.0.z - 0.1).abs() < 0.06).map(|s| s.0.x).fold(f32::MIN, f32::max));
+        worst = worst.max(
+            xs.iter()
+                .filter(|s| s.0.y.abs() < 0.06 && (s.0.z - 0.1).abs() < 0.06)
+                .map(|s| s.0.x)
+                .fold(f32::MIN, f32::max),
+        );
         // Inside the solid: within the 2-layer slab (x ∈ [0.1, 0.108]) away from its edges (fluid
         // may flow around the edges of the 12 cm patch and land behind it; that is not tunnelling).
         let edge = 0.06 - 0.01;
         let inside: Vec<Vec3> = xs
             .iter()
-            .filter(|s| s.0.x > 0.1 && s.0.x < 0.108 && s.0.y.abs() < edge && (s.0.z - 0.1).abs() < edge)
+            .filter(|s| {
+                s.0.x > 0.1 && s.0.x < 0.108 && s.0.y.abs() < edge && (s.0.z - 0.1).abs() < edge
+            })
             .map(|s| s.0)
             .collect();
-        assert!(inside.is_empty(), "fluid particles inside the wall: {inside:?}");
+        assert!(
+            inside.is_empty(),
+            "fluid particles inside the wall: {inside:?}"
+        );
     }
     assert!(fluid_state(&mut w).len() > 500, "the jet ran");
     println!("hard 4: closest approach x = {worst:.4} m (wall surface at 0.1 m)");
@@ -287,7 +387,10 @@ fn hard_inflow_outflow_mass_in_equals_out_plus_held() {
     advance(&mut w, scene.duration).expect("stable");
     let held: f64 = fluid_state(&mut w).iter().map(|s| s.2).sum();
     let l = w.resource::<SphLedger>().clone();
-    println!("hard 8: in {:.6} kg, out {:.6} kg, held {held:.6} kg", l.inflow_mass, l.outflow_mass);
+    println!(
+        "hard 8: in {:.6} kg, out {:.6} kg, held {held:.6} kg",
+        l.inflow_mass, l.outflow_mass
+    );
     assert!(l.outflow_mass > 0.0, "the sink removed liquid");
     assert!((l.inflow_mass - l.outflow_mass - held).abs() < 1e-12 * l.inflow_mass);
 }
@@ -305,11 +408,21 @@ fn hard_stiffness_and_cfl_sweep_on_dam_break_is_stable_at_cfl_0_4() {
             let e0 = fluid_energy(&mut w);
             let t = 1.5 / (2.0 * 9.81 / l as f64).sqrt();
             let r = advance(&mut w, t);
-            let e = if r.is_ok() { fluid_energy(&mut w) } else { f64::NAN };
+            let e = if r.is_ok() {
+                fluid_energy(&mut w)
+            } else {
+                f64::NAN
+            };
             let stable = r.is_ok() && e <= e0 * 1.001;
-            println!("hard 1: c = {factor} v, CFL {cfl}: {}", if stable { "stable" } else { "unstable" });
+            println!(
+                "hard 1: c = {factor} v, CFL {cfl}: {}",
+                if stable { "stable" } else { "unstable" }
+            );
             if cfl <= 0.4 {
-                assert!(stable, "c = {factor} v_max at CFL {cfl} must be stable: {r:?}, E {e0} → {e}");
+                assert!(
+                    stable,
+                    "c = {factor} v_max at CFL {cfl} must be stable: {r:?}, E {e0} → {e}"
+                );
             }
         }
     }

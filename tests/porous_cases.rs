@@ -21,14 +21,24 @@ fn run_checked(name: &str, tol: f64) -> porous_sph::io::output::FrameMetrics {
         let (m, b) = frame_metrics(&mut w, f, 0.0, Some(&base));
         base = b;
         assert_eq!(m.nan_count, 0, "{name}: NaN at frame {f}");
-        assert!(m.liquid_mass_rel_change.abs() < tol, "{name}: liquid changed by {:e} (frame {f})", m.liquid_mass_rel_change);
+        assert!(
+            m.liquid_mass_rel_change.abs() < tol,
+            "{name}: liquid changed by {:e} (frame {f})",
+            m.liquid_mass_rel_change
+        );
         let pf = w.resource::<PorousFlow>();
         let st = &pf.state;
         for i in 0..st.saturation.len() {
             if st.rest_solid_density[i] > 0.0 {
                 let s = st.saturation[i];
-                assert!((0.0..=1.0 + 1e-6).contains(&s), "{name}: S = {s} at slot {i}");
-                assert!(st.absorbed_mass[i] <= st.capacity(i, 1000.0) * (1.0 + 1e-6), "{name}: over capacity");
+                assert!(
+                    (0.0..=1.0 + 1e-6).contains(&s),
+                    "{name}: S = {s} at slot {i}"
+                );
+                assert!(
+                    st.absorbed_mass[i] <= st.capacity(i, 1000.0) * (1.0 + 1e-6),
+                    "{name}: over capacity"
+                );
             }
         }
         last = Some(m);
@@ -45,15 +55,26 @@ fn t8_pour_on_fixed_cube_conserves_liquid_to_1e_9() {
         "T8 pour: inflow {:.4e} kg, absorbed {:.4e} kg, free {:.4e} kg, outflow {:.4e} kg, Δ {:.2e}, S̄ {:.4}, absorbed particles {}",
         m.inflow_mass, m.absorbed_mass, m.fluid_mass, m.outflow_mass, m.liquid_mass_rel_change, m.bodies[0].saturation_mean, m.absorbed_particles
     );
-    assert!(m.absorbed_mass > 0.2 * m.inflow_mass, "the sponge absorbed only {} of {}", m.absorbed_mass, m.inflow_mass);
-    assert!(m.absorbed_particles > 0, "fluid particles were absorbed (despawned)");
+    assert!(
+        m.absorbed_mass > 0.2 * m.inflow_mass,
+        "the sponge absorbed only {} of {}",
+        m.absorbed_mass,
+        m.inflow_mass
+    );
+    assert!(
+        m.absorbed_particles > 0,
+        "fluid particles were absorbed (despawned)"
+    );
 }
 
 /// A 5 m/s jet into a sponge: no NaN, bounds and liquid conserved to 1e-9.
 #[test]
 fn fast_jet_into_sponge_is_stable_and_conservative() {
     let m = run_checked("hard_jet_into_sponge", 1e-9);
-    println!("jet into sponge: absorbed {:.3e} of {:.3e} kg", m.absorbed_mass, m.inflow_mass);
+    println!(
+        "jet into sponge: absorbed {:.3e} of {:.3e} kg",
+        m.absorbed_mass, m.inflow_mass
+    );
     assert!(m.absorbed_mass > 0.0);
 }
 
@@ -65,10 +86,17 @@ fn fluid_only_scene_runs_no_porous_stage() {
     advance(&mut w, 0.02).unwrap();
     let stats = w.resource::<SphStats>().clone();
     assert!(stats.substeps > 10);
-    assert_eq!(stats.total.porous_flow, std::time::Duration::ZERO, "porous stage time must be zero");
+    assert_eq!(
+        stats.total.porous_flow,
+        std::time::Duration::ZERO,
+        "porous stage time must be zero"
+    );
     let pf = w.resource::<PorousFlow>();
     assert_eq!(pf.implicit_solves, 0);
-    assert!(pf.state.saturation.is_empty(), "no porous state was gathered");
+    assert!(
+        pf.state.saturation.is_empty(),
+        "no porous state was gathered"
+    );
 }
 
 /// Every scene under `assets/scenes/` (and its validation folder) loads, builds and fits the
@@ -81,8 +109,10 @@ fn every_shipped_scene_loads_and_builds() {
         for e in std::fs::read_dir(&dir).expect("scene dir") {
             let path = e.expect("entry").path();
             if path.extension().is_some_and(|x| x == "ron") {
-                let scene = porous_sph::io::scene::load_scene(&path).unwrap_or_else(|e| panic!("{e}"));
-                let summary = porous_sph_cli::check::check_summary(&scene, &dir).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+                let scene =
+                    porous_sph::io::scene::load_scene(&path).unwrap_or_else(|e| panic!("{e}"));
+                let summary = porous_sph_cli::check::check_summary(&scene, &dir)
+                    .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
                 assert!(summary.contains("valid"));
                 n += 1;
             }

@@ -33,7 +33,11 @@ fn no_ambiguity_errors() {
     porous_sph::ecs::install(&mut world);
     let mut schedule = build_schedule(LogLevel::Error);
     let result = schedule.initialize(&mut world);
-    assert!(result.is_ok(), "the crate's systems must be ambiguity-free: {:?}", result.err().map(|e| format!("{e:?}")));
+    assert!(
+        result.is_ok(),
+        "the crate's systems must be ambiguity-free: {:?}",
+        result.err().map(|e| format!("{e:?}"))
+    );
 }
 
 #[test]
@@ -42,17 +46,26 @@ fn bare_world_free_fall_lands_on_target_time_and_matches_half_g_t_squared_within
     let t = 0.2;
     let n = advance(&mut w, t).expect("free fall");
     assert!(n > 10, "adaptive substeps: {n}");
-    assert_eq!(w.resource::<SphState>().time, t, "the driver lands exactly on the target time");
+    assert_eq!(
+        w.resource::<SphState>().time,
+        t,
+        "the driver lands exactly on the target time"
+    );
     let drop = 1.0 - only_position(&mut w).z;
     let exact = 0.5 * G * (t as f32).powi(2);
-    assert!((drop - exact).abs() < 0.01 * exact, "drop {drop} vs ½gt² = {exact}");
+    assert!(
+        (drop - exact).abs() < 0.01 * exact,
+        "drop {drop} vs ½gt² = {exact}"
+    );
 }
 
 #[test]
 fn headless_app_with_manual_time_advances_one_fixed_step_per_tick() {
     let mut app = App::new();
     app.add_plugins((bevy_time::TimePlugin, PorousSphPlugin::default()));
-    app.insert_resource(bevy_time::TimeUpdateStrategy::ManualDuration(Duration::from_millis(20)));
+    app.insert_resource(bevy_time::TimeUpdateStrategy::ManualDuration(
+        Duration::from_millis(20),
+    ));
     *app.world_mut().resource_mut::<SphConfig>() = SphConfig {
         spacing: 0.01,
         ..Default::default()
@@ -61,14 +74,24 @@ fn headless_app_with_manual_time_advances_one_fixed_step_per_tick() {
     for _ in 0..20 {
         app.update();
     }
-    let fixed = app.world().resource::<bevy_time::Time<bevy_time::Fixed>>().timestep().as_secs_f64();
+    let fixed = app
+        .world()
+        .resource::<bevy_time::Time<bevy_time::Fixed>>()
+        .timestep()
+        .as_secs_f64();
     let sim = app.world().resource::<SphState>().time;
     let ticks = (sim / fixed).round();
     assert!(ticks >= 5.0, "the plugin drove the simulation: t = {sim}");
-    assert!((sim - ticks * fixed).abs() < 1e-9, "simulated time {sim} is a whole number of fixed steps of {fixed}");
+    assert!(
+        (sim - ticks * fixed).abs() < 1e-9,
+        "simulated time {sim} is a whole number of fixed steps of {fixed}"
+    );
     let drop = 1.0 - only_position(app.world_mut()).z;
     let exact = 0.5 * G * (sim as f32).powi(2);
-    assert!((drop - exact).abs() < 0.02 * exact, "drop {drop} vs {exact}");
+    assert!(
+        (drop - exact).abs() < 0.02 * exact,
+        "drop {drop} vs {exact}"
+    );
 }
 
 #[derive(Resource)]
@@ -89,7 +112,11 @@ fn wind_force_inserted_after_forces_moves_a_particle_half_a_t_squared_within_1_p
     let wind = 3.0f32;
     w.insert_resource(Wind(Vec3A::new(wind, 0.0, 0.0)));
     w.schedule_scope(SphSchedule, |_, s| {
-        s.add_systems(add_wind.after(SphStepSystems::Forces).before(SphStepSystems::Integrate));
+        s.add_systems(
+            add_wind
+                .after(SphStepSystems::Forces)
+                .before(SphStepSystems::Integrate),
+        );
     });
     let t = 0.2;
     advance(&mut w, t).unwrap();
@@ -113,7 +140,11 @@ fn drain_region_despawns_particles_and_ledger_counts_outflow_exactly() {
     let dx = 0.005;
     let mut w = dam_break(l, dx, 20.0, 0.4);
     w.schedule_scope(SphSchedule, |_, s| {
-        s.add_systems(drain_below.after(SphStepSystems::Integrate).before(SphStepSystems::Scatter));
+        s.add_systems(
+            drain_below
+                .after(SphStepSystems::Integrate)
+                .before(SphStepSystems::Scatter),
+        );
     });
     let total = |w: &mut World| fluid_state(w).iter().map(|s| s.2).sum::<f64>();
     let count0 = fluid_state(&mut w).len();
@@ -125,6 +156,12 @@ fn drain_region_despawns_particles_and_ledger_counts_outflow_exactly() {
     let m_nominal = w.resource::<SphConfig>().nominal_fluid_mass();
     let rel = |a: f64, b: f64| (a - b).abs() / b.abs();
     // Exact up to the round-off of summing in a different order (f64).
-    assert!(rel(ledger.outflow_mass, removed as f64 * m_nominal) < 1e-13, "outflow = removed × particle mass");
-    assert!(rel(total(&mut w) + ledger.outflow_mass, m0) < 1e-13, "mass held + outflow = initial mass");
+    assert!(
+        rel(ledger.outflow_mass, removed as f64 * m_nominal) < 1e-13,
+        "outflow = removed × particle mass"
+    );
+    assert!(
+        rel(total(&mut w) + ledger.outflow_mass, m0) < 1e-13,
+        "mass held + outflow = initial mass"
+    );
 }

@@ -16,8 +16,20 @@ pub fn check_summary(scene: &Scene, dir: &Path) -> Result<String> {
     let mem = build.memory_estimate(scene.duration);
     let mut s = String::new();
     writeln!(s, "scene `{}`: valid", scene.name)?;
-    writeln!(s, "particles: fluid {}, boundary {}, porous {} (total {})", c.fluid, c.boundary, c.porous, c.total())?;
-    writeln!(s, "emitters: {}, sinks: {}", build.emitters.len(), build.sinks.len())?;
+    writeln!(
+        s,
+        "particles: fluid {}, boundary {}, porous {} (total {})",
+        c.fluid,
+        c.boundary,
+        c.porous,
+        c.total()
+    )?;
+    writeln!(
+        s,
+        "emitters: {}, sinks: {}",
+        build.emitters.len(),
+        build.sinks.len()
+    )?;
     writeln!(
         s,
         "kernel {:?}, h/dx = {}, h = {:.4e} m, sound speed {:.2} m/s",
@@ -26,7 +38,11 @@ pub fn check_summary(scene: &Scene, dir: &Path) -> Result<String> {
         build.config.nominal_h(),
         build.config.fluid.sound_speed
     )?;
-    writeln!(s, "memory estimate: {:.1} MiB", mem as f64 / (1u64 << 20) as f64)?;
+    writeln!(
+        s,
+        "memory estimate: {:.1} MiB",
+        mem as f64 / (1u64 << 20) as f64
+    )?;
     writeln!(s, "first dt: {:.3e} s", build.first_dt())?;
     if let Some(avail) = available_memory() {
         build.check_memory(scene.duration, avail)?;

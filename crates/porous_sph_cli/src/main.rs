@@ -6,7 +6,11 @@ use porous_sph_cli::run::{run, ExportChoice, RunOptions};
 use std::path::PathBuf;
 
 #[derive(Parser)]
-#[command(name = "porous-sph", version, about = "Porous flow in particle-based fluid simulations (Lenaerts et al. 2008)")]
+#[command(
+    name = "porous-sph",
+    version,
+    about = "Porous flow in particle-based fluid simulations (Lenaerts et al. 2008)"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -41,8 +45,21 @@ enum Command {
 fn main() -> Result<()> {
     let cli = Cli::parse();
     match cli.command {
-        Command::Run { scene, out, frames, threads, export } => {
-            let summary = run(&RunOptions { scene, out, frames, threads, export, quiet: false })?;
+        Command::Run {
+            scene,
+            out,
+            frames,
+            threads,
+            export,
+        } => {
+            let summary = run(&RunOptions {
+                scene,
+                out,
+                frames,
+                threads,
+                export,
+                quiet: false,
+            })?;
             eprintln!("{summary}");
         }
         Command::Check { scene } => {

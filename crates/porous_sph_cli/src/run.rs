@@ -5,8 +5,8 @@ use bevy_ecs::world::World;
 use indicatif::{ProgressBar, ProgressStyle};
 use porous_sph_ecs::{advance, install};
 use porous_sph_io::output::{
-    frame_file_name, render_preview, write_ply, write_png, write_vtk, MetricsWriter, PreviewColor, PreviewSettings, FRAMES_DIR,
-    METRICS_FILE, PREVIEWS_DIR,
+    frame_file_name, render_preview, write_ply, write_png, write_vtk, MetricsWriter, PreviewColor,
+    PreviewSettings, FRAMES_DIR, METRICS_FILE, PREVIEWS_DIR,
 };
 use porous_sph_io::scene::{self, parse_scene, ColorBy, ExportFormat, Scene};
 use porous_sph_io::snapshot::{frame_metrics, particle_frame};
@@ -53,7 +53,10 @@ pub fn load(opts: &RunOptions) -> Result<(Scene, PathBuf)> {
             let s = scene::load_scene(p)?;
             Ok((s, p.parent().map(PathBuf::from).unwrap_or_default()))
         }
-        None => Ok((parse_scene(crate::DEFAULT_SCENE, Path::new(crate::DEFAULT_SCENE_NAME))?, PathBuf::from("."))),
+        None => Ok((
+            parse_scene(crate::DEFAULT_SCENE, Path::new(crate::DEFAULT_SCENE_NAME))?,
+            PathBuf::from("."),
+        )),
     }
 }
 
@@ -86,14 +89,17 @@ pub fn run(opts: &RunOptions) -> Result<String> {
 }
 
 fn simulate(scene: &Scene, build: &SceneBuild, opts: &RunOptions) -> Result<String> {
-    let frames = opts.frames.unwrap_or((scene.duration * scene.frame_rate).round() as u64);
+    let frames = opts
+        .frames
+        .unwrap_or((scene.duration * scene.frame_rate).round() as u64);
     let export = match opts.export {
         Some(ExportChoice::Ply) => ExportFormat::Ply,
         Some(ExportChoice::Vtk) => ExportFormat::Vtk,
         Some(ExportChoice::None) => ExportFormat::None,
         None => scene.output.export,
     };
-    std::fs::create_dir_all(&opts.out).with_context(|| format!("creating {}", opts.out.display()))?;
+    std::fs::create_dir_all(&opts.out)
+        .with_context(|| format!("creating {}", opts.out.display()))?;
     if export != ExportFormat::None {
         std::fs::create_dir_all(opts.out.join(FRAMES_DIR))?;
     }
@@ -101,7 +107,11 @@ fn simulate(scene: &Scene, build: &SceneBuild, opts: &RunOptions) -> Result<Stri
         std::fs::create_dir_all(opts.out.join(PREVIEWS_DIR))?;
     }
     let mut world = world_for(build);
-    let porosity: Vec<f32> = build.porous_materials.iter().map(|(_, m)| m.porosity as f32).collect();
+    let porosity: Vec<f32> = build
+        .porous_materials
+        .iter()
+        .map(|(_, m)| m.porosity as f32)
+        .collect();
     let porosity_of = |k: u16| porosity.get(k as usize).copied().unwrap_or(0.0);
     let mut metrics = MetricsWriter::create(&opts.out.join(METRICS_FILE))?;
     let color = match scene.output.color_by {
@@ -118,7 +128,12 @@ fn simulate(scene: &Scene, build: &SceneBuild, opts: &RunOptions) -> Result<Stri
     };
     let bar = if !opts.quiet && std::io::stderr().is_terminal() {
         let b = ProgressBar::new(frames);
-        b.set_style(ProgressStyle::with_template("{bar:40} {pos}/{len} frames  {elapsed} / eta {eta}  {msg}").unwrap_or_else(|_| ProgressStyle::default_bar()));
+        b.set_style(
+            ProgressStyle::with_template(
+                "{bar:40} {pos}/{len} frames  {elapsed} / eta {eta}  {msg}",
+            )
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        );
         Some(b)
     } else {
         None
@@ -133,23 +148,50 @@ fn simulate(scene: &Scene, build: &SceneBuild, opts: &RunOptions) -> Result<Stri
                 if let Some(b) = &bar {
                     b.abandon();
                 }
-                return Err(anyhow!("simulation stopped at frame {frame}: {e}; frames 0..{} are in {}", frame - 1, opts.out.display()));
+                return Err(anyhow!(
+                    "simulation stopped at frame {frame}: {e}; frames 0..{} are in {}",
+                    frame - 1,
+                    opts.out.display()
+                ));
             }
         }
-        let (m, b) = frame_metrics(&mut world, frame, start.elapsed().as_secs_f64(), baseline.as_ref());
+        let (m, b) = frame_metrics(
+            &mut world,
+            frame,
+            start.elapsed().as_secs_f64(),
+            baseline.as_ref(),
+        );
         metrics.write(&m)?;
         baseline = Some(b);
         let every = scene.output.every.max(1) as u64;
         if frame % every == 0 && (export != ExportFormat::None || scene.output.preview) {
             let pf = particle_frame(&mut world, porosity_of);
             match export {
-                ExportFormat::Ply => write_ply(&opts.out.join(FRAMES_DIR).join(frame_file_name(frame, "ply")), &pf.view())?,
-                ExportFormat::Vtk => write_vtk(&opts.out.join(FRAMES_DIR).join(frame_file_name(frame, "vtk")), &pf.view())?,
+                ExportFormat::Ply => write_ply(
+                    &opts
+                        .out
+                        .join(FRAMES_DIR)
+                        .join(frame_file_name(frame, "ply")),
+                    &pf.view(),
+                )?,
+                ExportFormat::Vtk => write_vtk(
+                    &opts
+                        .out
+                        .join(FRAMES_DIR)
+                        .join(frame_file_name(frame, "vtk")),
+                    &pf.view(),
+                )?,
                 ExportFormat::None => {}
             }
             if scene.output.preview {
                 let img = render_preview(&pf.view(), &preview);
-                write_png(&opts.out.join(PREVIEWS_DIR).join(frame_file_name(frame, "png")), &img)?;
+                write_png(
+                    &opts
+                        .out
+                        .join(PREVIEWS_DIR)
+                        .join(frame_file_name(frame, "png")),
+                    &img,
+                )?;
             }
         }
         if let Some(b) = &bar {

@@ -72,8 +72,16 @@ pub struct TimestepInfo {
 pub fn choose_dt(p: &ParticleArrays, fp: &FluidParams, tp: &TimestepParams) -> TimestepInfo {
     let n = p.len();
     let is_fluid = |i: usize| p.phase[i] == Phase::Fluid;
-    let vmax = reduce::max_f32(n, 0.0, |i| if is_fluid(i) { p.vel[i].length() } else { 0.0 });
-    let amax = reduce::max_f32(n, 0.0, |i| if is_fluid(i) { p.acc[i].length() } else { 0.0 });
+    let vmax = reduce::max_f32(
+        n,
+        0.0,
+        |i| if is_fluid(i) { p.vel[i].length() } else { 0.0 },
+    );
+    let amax = reduce::max_f32(
+        n,
+        0.0,
+        |i| if is_fluid(i) { p.acc[i].length() } else { 0.0 },
+    );
     let Some(hmin) = p.min_fluid_h() else {
         return TimestepInfo {
             dt: tp.max_dt,

@@ -343,7 +343,8 @@ impl CellGrid {
                     for &(a, b) in &cells {
                         for j in a as usize..b as usize {
                             let s = support_ratio * h[i].max(h[j]) + skin;
-                            if j != i && periodic.delta(pi, sorted_pos[j]).length_squared() < s * s {
+                            if j != i && periodic.delta(pi, sorted_pos[j]).length_squared() < s * s
+                            {
                                 idx.push(j as u32);
                             }
                         }
@@ -379,7 +380,14 @@ impl CellGrid {
                     self.neighbor_ranges(pi, &mut cells);
                     for &(a, b) in &cells {
                         for j in a as usize..b as usize {
-                            if j != i && within(periodic.delta(pi, sorted_pos[j]), h[i], h[j], support_ratio) {
+                            if j != i
+                                && within(
+                                    periodic.delta(pi, sorted_pos[j]),
+                                    h[i],
+                                    h[j],
+                                    support_ratio,
+                                )
+                            {
                                 count += 1;
                             }
                         }
@@ -399,7 +407,12 @@ fn cell_of(cell_start: &[u32], k: usize) -> usize {
 }
 
 /// Brute-force O(N²) neighbour list: the oracle the fast searches are tested against.
-pub fn brute_force(pos: &[Vec3A], h: &[f32], support_ratio: f32, periodic: &Periodicity) -> NeighborList {
+pub fn brute_force(
+    pos: &[Vec3A],
+    h: &[f32],
+    support_ratio: f32,
+    periodic: &Periodicity,
+) -> NeighborList {
     let n = pos.len();
     let chunks: Vec<(Vec<u32>, Vec<u32>)> = (0..n.div_ceil(CHUNK))
         .into_par_iter()
@@ -468,7 +481,13 @@ mod tests {
     fn cloud(n: usize, seed: u64, extent: f32) -> Vec<Vec3A> {
         let mut r = SplitMix64::new(seed);
         (0..n)
-            .map(|_| Vec3A::new(r.next_f32() * extent, r.next_f32() * extent, r.next_f32() * extent))
+            .map(|_| {
+                Vec3A::new(
+                    r.next_f32() * extent,
+                    r.next_f32() * extent,
+                    r.next_f32() * extent,
+                )
+            })
             .collect()
     }
 
@@ -485,8 +504,12 @@ mod tests {
         }
         let mut offsets = vec![0u32];
         let mut indices = Vec::new();
-        for i in 0..pos.len() {
-            let mut nb: Vec<u32> = list.of(inv[i] as usize).iter().map(|&k| perm[k as usize]).collect();
+        for &slot in &inv {
+            let mut nb: Vec<u32> = list
+                .of(slot as usize)
+                .iter()
+                .map(|&k| perm[k as usize])
+                .collect();
             nb.sort_unstable();
             indices.extend(nb);
             offsets.push(indices.len() as u32);
@@ -501,7 +524,10 @@ mod tests {
         let h: Vec<f32> = (0..pos.len()).map(|_| 0.04 + 0.05 * r.next_f32()).collect();
         let none = Periodicity::none();
         let brute = brute_force(&pos, &h, 2.0, &none).sorted();
-        assert!(brute.pair_count() > 10 * pos.len(), "test needs real neighbourhoods");
+        assert!(
+            brute.pair_count() > 10 * pos.len(),
+            "test needs real neighbourhoods"
+        );
         assert_eq!(grid_list(&pos, &h, &none), brute);
         assert_eq!(kd_tree(&pos, &h, 2.0).sorted(), brute);
     }
@@ -546,7 +572,10 @@ mod tests {
             if needs[i] {
                 assert_eq!(masked.of(i), full.of(i));
                 for &j in full.of(i) {
-                    assert!(active[j as usize], "neighbour of a needed particle is inactive");
+                    assert!(
+                        active[j as usize],
+                        "neighbour of a needed particle is inactive"
+                    );
                     assert_eq!(masked.of(j as usize), full.of(j as usize));
                 }
             }
@@ -554,7 +583,10 @@ mod tests {
                 skipped += 1;
             }
         }
-        assert!(skipped > 1000, "the mask should skip far particles: {skipped}");
+        assert!(
+            skipped > 1000,
+            "the mask should skip far particles: {skipped}"
+        );
     }
 
     #[test]
@@ -562,8 +594,14 @@ mod tests {
         let pos = cloud(5000, 11, 1.0);
         let h = vec![0.03f32; pos.len()];
         let none = Periodicity::none();
-        let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
-        let two = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
+        let one = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap();
+        let two = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .unwrap();
         let a = one.install(|| grid_list(&pos, &h, &none));
         let b = two.install(|| grid_list(&pos, &h, &none));
         assert_eq!(a, b);

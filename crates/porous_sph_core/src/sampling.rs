@@ -24,10 +24,14 @@ pub fn fill_box(min: Vec3A, max: Vec3A, dx: f32) -> Vec<Vec3A> {
 
 /// Lattice points inside the sphere.
 pub fn fill_sphere(center: Vec3A, radius: f32, dx: f32) -> Vec<Vec3A> {
-    fill_box(center - Vec3A::splat(radius), center + Vec3A::splat(radius), dx)
-        .into_iter()
-        .filter(|p| (*p - center).length() <= radius)
-        .collect()
+    fill_box(
+        center - Vec3A::splat(radius),
+        center + Vec3A::splat(radius),
+        dx,
+    )
+    .into_iter()
+    .filter(|p| (*p - center).length() <= radius)
+    .collect()
 }
 
 /// Lattice points inside the cylinder from `base` along `axis` (vector whose length is the
@@ -57,7 +61,12 @@ pub fn container(min: Vec3A, max: Vec3A, dx: f32, layers: u32, open_top: bool) -
     fill_box(lo, hi, dx)
         .into_iter()
         .filter(|p| {
-            let inside = p.x > min.x && p.x < max.x && p.y > min.y && p.y < max.y && p.z > min.z && p.z < max.z;
+            let inside = p.x > min.x
+                && p.x < max.x
+                && p.y > min.y
+                && p.y < max.y
+                && p.z > min.z
+                && p.z < max.z;
             !inside
         })
         .collect()
@@ -75,7 +84,10 @@ pub fn plane(point: Vec3A, normal: Vec3A, half_extent: f32, dx: f32, layers: u32
     for l in 0..layers {
         for a in -m..m {
             for b in -m..m {
-                out.push(point + u * ((a as f32 + 0.5) * dx) + v * ((b as f32 + 0.5) * dx) - n * ((l as f32 + 0.5) * dx));
+                out.push(
+                    point + u * ((a as f32 + 0.5) * dx) + v * ((b as f32 + 0.5) * dx)
+                        - n * ((l as f32 + 0.5) * dx),
+                );
             }
         }
     }
@@ -84,7 +96,14 @@ pub fn plane(point: Vec3A, normal: Vec3A, half_extent: f32, dx: f32, layers: u32
 
 /// A funnel: a conical shell with its axis along −z, from `top_radius` at `top_center` down to
 /// `bottom_radius` at `height` below, `layers` thick outside the cone surface.
-pub fn funnel(top_center: Vec3A, top_radius: f32, bottom_radius: f32, height: f32, dx: f32, layers: u32) -> Vec<Vec3A> {
+pub fn funnel(
+    top_center: Vec3A,
+    top_radius: f32,
+    bottom_radius: f32,
+    height: f32,
+    dx: f32,
+    layers: u32,
+) -> Vec<Vec3A> {
     let t = layers as f32 * dx;
     let rmax = top_radius.max(bottom_radius) + t;
     let lo = top_center - Vec3A::new(rmax, rmax, height);
@@ -143,7 +162,10 @@ impl TriMesh {
     /// Lattice points inside the mesh.
     pub fn fill(&self, dx: f32) -> Vec<Vec3A> {
         let (lo, hi) = self.bounds();
-        fill_box(lo, hi, dx).into_iter().filter(|p| self.winding_number(*p) > 0.5).collect()
+        fill_box(lo, hi, dx)
+            .into_iter()
+            .filter(|p| self.winding_number(*p) > 0.5)
+            .collect()
     }
 }
 
@@ -170,7 +192,11 @@ mod tests {
     #[test]
     fn container_leaves_interior_free() {
         let pts = container(Vec3A::ZERO, Vec3A::splat(0.1), 0.01, 2, true);
-        assert!(pts.iter().all(|p| !(p.x > 0.0 && p.x < 0.1 && p.y > 0.0 && p.y < 0.1 && p.z > 0.0)));
+        assert!(pts.iter().all(|p| !(p.x > 0.0
+            && p.x < 0.1
+            && p.y > 0.0
+            && p.y < 0.1
+            && p.z > 0.0)));
         assert!(pts.iter().any(|p| p.z < 0.0));
     }
 
@@ -178,14 +204,33 @@ mod tests {
     fn cube_mesh_fill_matches_box_fill() {
         let v = |x: f32, y: f32, z: f32| Vec3A::new(x, y, z);
         let vertices = vec![
-            v(0.0, 0.0, 0.0), v(0.1, 0.0, 0.0), v(0.1, 0.1, 0.0), v(0.0, 0.1, 0.0),
-            v(0.0, 0.0, 0.1), v(0.1, 0.0, 0.1), v(0.1, 0.1, 0.1), v(0.0, 0.1, 0.1),
+            v(0.0, 0.0, 0.0),
+            v(0.1, 0.0, 0.0),
+            v(0.1, 0.1, 0.0),
+            v(0.0, 0.1, 0.0),
+            v(0.0, 0.0, 0.1),
+            v(0.1, 0.0, 0.1),
+            v(0.1, 0.1, 0.1),
+            v(0.0, 0.1, 0.1),
         ];
         let triangles = vec![
-            [0, 2, 1], [0, 3, 2], [4, 5, 6], [4, 6, 7], [0, 1, 5], [0, 5, 4],
-            [1, 2, 6], [1, 6, 5], [2, 3, 7], [2, 7, 6], [3, 0, 4], [3, 4, 7],
+            [0, 2, 1],
+            [0, 3, 2],
+            [4, 5, 6],
+            [4, 6, 7],
+            [0, 1, 5],
+            [0, 5, 4],
+            [1, 2, 6],
+            [1, 6, 5],
+            [2, 3, 7],
+            [2, 7, 6],
+            [3, 0, 4],
+            [3, 4, 7],
         ];
-        let mesh = TriMesh { vertices, triangles };
+        let mesh = TriMesh {
+            vertices,
+            triangles,
+        };
         assert!((mesh.winding_number(v(0.05, 0.05, 0.05)).abs() - 1.0).abs() < 1e-4);
         assert!(mesh.winding_number(v(0.5, 0.05, 0.05)).abs() < 1e-4);
         assert_eq!(mesh.fill(0.01).len(), 1000);

@@ -69,7 +69,17 @@ impl ParticleArrays {
     }
 
     /// Appends one particle with zeroed derived quantities.
-    pub fn push(&mut self, id: u64, phase: Phase, body: u32, pos: Vec3A, vel: Vec3A, mass: f64, h: f32) {
+    #[expect(clippy::too_many_arguments, reason = "one argument per stored field")]
+    pub fn push(
+        &mut self,
+        id: u64,
+        phase: Phase,
+        body: u32,
+        pos: Vec3A,
+        vel: Vec3A,
+        mass: f64,
+        h: f32,
+    ) {
         self.id.push(id);
         self.phase.push(phase);
         self.body.push(body);

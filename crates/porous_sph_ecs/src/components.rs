@@ -147,14 +147,24 @@ impl Motion {
     /// Velocity (m/s) of a point `x` of the body at time `t`.
     pub fn velocity_at(&self, x: Vec3, t: f64) -> Vec3 {
         match self {
-            Motion::Translate { velocity, start, stop } => {
+            Motion::Translate {
+                velocity,
+                start,
+                stop,
+            } => {
                 if t >= *start && t < *stop {
                     *velocity
                 } else {
                     Vec3::ZERO
                 }
             }
-            Motion::Rotate { center, axis, angular_velocity, start, stop } => {
+            Motion::Rotate {
+                center,
+                axis,
+                angular_velocity,
+                start,
+                stop,
+            } => {
                 if t >= *start && t < *stop {
                     (*axis * *angular_velocity).cross(x - *center)
                 } else {
@@ -164,7 +174,8 @@ impl Motion {
             Motion::Keyframes { times, positions } => {
                 for k in 1..times.len() {
                     if t >= times[k - 1] && t < times[k] {
-                        return (positions[k] - positions[k - 1]) / (times[k] - times[k - 1]) as f32;
+                        return (positions[k] - positions[k - 1])
+                            / (times[k] - times[k - 1]) as f32;
                     }
                 }
                 Vec3::ZERO

@@ -17,4 +17,6 @@ pub mod stages;
 pub use components::*;
 pub use plugin::PorousSphPlugin;
 pub use resources::*;
-pub use schedule::{advance, build_schedule, install, install_with, step, SphSchedule, SphStepSystems, SphSystems};
+pub use schedule::{
+    advance, build_schedule, install, install_with, step, SphSchedule, SphStepSystems, SphSystems,
+};

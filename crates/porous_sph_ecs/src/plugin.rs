@@ -51,7 +51,14 @@ impl Plugin for PorousSphPlugin {
         install_with(app.world_mut(), self.ambiguity);
         app.configure_sets(
             self.schedule,
-            (SphSystems::First, SphSystems::Prepare, SphSystems::Step, SphSystems::Writeback, SphSystems::Last).chain(),
+            (
+                SphSystems::First,
+                SphSystems::Prepare,
+                SphSystems::Step,
+                SphSystems::Writeback,
+                SphSystems::Last,
+            )
+                .chain(),
         );
         app.add_systems(self.schedule, drive_substeps.in_set(SphSystems::Step));
     }
@@ -63,7 +70,9 @@ pub fn drive_substeps(world: &mut World) {
     if world.resource::<SphFault>().0.is_some() {
         return;
     }
-    let dt = world.get_resource::<Time>().map_or(0.0, |t| t.delta_secs_f64());
+    let dt = world
+        .get_resource::<Time>()
+        .map_or(0.0, |t| t.delta_secs_f64());
     if dt <= 0.0 {
         return;
     }

@@ -18,7 +18,9 @@ use glam::Vec3A;
 use porous_sph_core::porous::darcy::{exchange_fluid, FluidArrays};
 use porous_sph_core::porous::emission::{absorption_floor, seepage_spawns, EmissionSettings};
 use porous_sph_core::porous::implicit::{exchange_porous, ImplicitSettings, ImplicitStats};
-use porous_sph_core::porous::state::{pore_velocity, rest_solid_density, update_density, update_pressures, PorousContext};
+use porous_sph_core::porous::state::{
+    pore_velocity, rest_solid_density, update_density, update_pressures, PorousContext,
+};
 use porous_sph_core::porous::{paper, DiffusionModel, Permeability, PorousMaterial, PorousState};
 use porous_sph_core::Phase;
 use std::time::Instant;
@@ -64,7 +66,11 @@ impl Default for PorousFlow {
     }
 }
 
-fn context<'a>(s: &'a SphState, config: &'a SphConfig, materials: &'a [PorousMaterial]) -> PorousContext<'a> {
+fn context<'a>(
+    s: &'a SphState,
+    config: &'a SphConfig,
+    materials: &'a [PorousMaterial],
+) -> PorousContext<'a> {
     PorousContext {
         pos: &s.particles.pos,
         vel: &s.particles.vel,
@@ -81,7 +87,13 @@ fn context<'a>(s: &'a SphState, config: &'a SphConfig, materials: &'a [PorousMat
 }
 
 /// `Gather`: packs porous components into [`PorousFlow::state`] in cell order.
-pub fn gather_porous(q: Query<(&Porous, &AbsorbedMass)>, state: Res<SphState>, config: Res<SphConfig>, mut pf: ResMut<PorousFlow>, mut stats: ResMut<SphStats>) {
+pub fn gather_porous(
+    q: Query<(&Porous, &AbsorbedMass)>,
+    state: Res<SphState>,
+    config: Res<SphConfig>,
+    mut pf: ResMut<PorousFlow>,
+    mut stats: ResMut<SphStats>,
+) {
     let t0 = Instant::now();
     let n = state.particles.len();
     let v0 = (config.spacing as f64).powi(3);
@@ -107,7 +119,12 @@ pub fn gather_porous(q: Query<(&Porous, &AbsorbedMass)>, state: Res<SphState>, c
 
 /// `Density`: rest solid density on first sight, then ρ^s, φ (Eq 5), V, S (Eq 2) and the
 /// pressures P^c (Eq 4), P^p (Eq 6), P^w and Ψ.
-pub fn porous_density(state: Res<SphState>, config: Res<SphConfig>, mut pf: ResMut<PorousFlow>, mut stats: ResMut<SphStats>) {
+pub fn porous_density(
+    state: Res<SphState>,
+    config: Res<SphConfig>,
+    mut pf: ResMut<PorousFlow>,
+    mut stats: ResMut<SphStats>,
+) {
     let t0 = Instant::now();
     let pf = &mut *pf;
     let ctx = context(&state, &config, &pf.materials);
@@ -147,7 +164,8 @@ pub fn exchange_pore_mass(
                 pf.pending_dt += dt;
                 let mut inflow = 0.0;
                 if pf.pending_dt >= pf.porous_dt {
-                    pf.last_implicit = exchange_porous(&ctx, &mut pf.state, pf.pending_dt, &pf.implicit);
+                    pf.last_implicit =
+                        exchange_porous(&ctx, &mut pf.state, pf.pending_dt, &pf.implicit);
                     inflow += pf.last_implicit.boundary_inflow;
                     pf.implicit_solves += 1;
                     pf.pending_dt = 0.0;
@@ -182,8 +200,8 @@ pub fn exchange_pore_mass(
     };
     ledger.inflow_mass += inflow;
     for (_, p) in body_momentum {
-        for k in 0..3 {
-            ledger.absorbed_momentum[k] += p[k];
+        for (acc, dp) in ledger.absorbed_momentum.iter_mut().zip(p) {
+            *acc += dp;
         }
     }
     // Fluid velocities conserve momentum, m' v' = m v + Δp, written as
@@ -195,8 +213,16 @@ pub fn exchange_pore_mass(
             if s.particles.phase[i] == Phase::Fluid && mass[i] != mass_before[i] && mass[i] > 0.0 {
                 let dm = mass[i] - mass_before[i];
                 let v = s.particles.vel[i];
-                let excess = [dp[i][0] - dm * v.x as f64, dp[i][1] - dm * v.y as f64, dp[i][2] - dm * v.z as f64];
-                s.particles.vel[i] = v + Vec3A::new((excess[0] / mass[i]) as f32, (excess[1] / mass[i]) as f32, (excess[2] / mass[i]) as f32);
+                let excess = [
+                    dp[i][0] - dm * v.x as f64,
+                    dp[i][1] - dm * v.y as f64,
+                    dp[i][2] - dm * v.z as f64,
+                ];
+                s.particles.vel[i] = v + Vec3A::new(
+                    (excess[0] / mass[i]) as f32,
+                    (excess[1] / mass[i]) as f32,
+                    (excess[2] / mass[i]) as f32,
+                );
             }
         }
     }
@@ -227,7 +253,12 @@ pub fn exchange_pore_mass(
 }
 
 /// `Scatter`: absorbed mass, saturation, rest density and pending seepage back to components.
-pub fn scatter_porous(mut q: Query<(&mut Porous, &mut AbsorbedMass, &mut Saturation)>, state: Res<SphState>, pf: Res<PorousFlow>, mut stats: ResMut<SphStats>) {
+pub fn scatter_porous(
+    mut q: Query<(&mut Porous, &mut AbsorbedMass, &mut Saturation)>,
+    state: Res<SphState>,
+    pf: Res<PorousFlow>,
+    mut stats: ResMut<SphStats>,
+) {
     let t0 = Instant::now();
     for (slot, &e) in state.entities.iter().enumerate() {
         if state.particles.phase[slot] != Phase::Porous {
@@ -249,10 +280,21 @@ pub fn add_porous_systems(schedule: &mut Schedule) {
     use crate::stages;
     let has_porous = any_with_component::<Porous>;
     schedule.add_systems((
-        gather_porous.in_set(SphStepSystems::Gather).after(stages::gather::gather_particles).run_if(has_porous),
-        porous_density.in_set(SphStepSystems::Density).after(stages::density::compute_density).run_if(has_porous),
-        exchange_pore_mass.in_set(SphStepSystems::PorousFlow).run_if(has_porous),
-        scatter_porous.in_set(SphStepSystems::Scatter).after(stages::scatter::scatter_particles).run_if(has_porous),
+        gather_porous
+            .in_set(SphStepSystems::Gather)
+            .after(stages::gather::gather_particles)
+            .run_if(has_porous),
+        porous_density
+            .in_set(SphStepSystems::Density)
+            .after(stages::density::compute_density)
+            .run_if(has_porous),
+        exchange_pore_mass
+            .in_set(SphStepSystems::PorousFlow)
+            .run_if(has_porous),
+        scatter_porous
+            .in_set(SphStepSystems::Scatter)
+            .after(stages::scatter::scatter_particles)
+            .run_if(has_porous),
     ));
 }
 

@@ -78,7 +78,8 @@ impl SphConfig {
     /// a cubic lattice of spacing dx exactly the rest density (see
     /// [`Kernel::lattice_sum`]); within about 1 % of ρ0 dx³.
     pub fn nominal_fluid_mass(&self) -> f64 {
-        self.fluid.rest_density as f64 / self.kernel.lattice_sum(self.nominal_h(), self.spacing) as f64
+        self.fluid.rest_density as f64
+            / self.kernel.lattice_sum(self.nominal_h(), self.spacing) as f64
     }
 
     /// Nominal fluid particle volume m/ρ0 (m³).
@@ -298,7 +299,9 @@ impl StageTimes {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SphError {
     /// A non-finite value appeared.
-    #[error("non-finite {quantity} after stage {stage} at particle id {particle} (substep {step})")]
+    #[error(
+        "non-finite {quantity} after stage {stage} at particle id {particle} (substep {step})"
+    )]
     NonFinite {
         /// The stage after which it was found.
         stage: &'static str,

@@ -88,27 +88,40 @@ pub fn build_schedule(ambiguity: LogLevel) -> Schedule {
     });
     s.configure_sets(
         (
-            First, Timestep, Gather, Neighbors, Density, Pressure, PorousFlow, Forces, Integrate, Scatter, Topology,
-            Diagnostics, Last,
+            First,
+            Timestep,
+            Gather,
+            Neighbors,
+            Density,
+            Pressure,
+            PorousFlow,
+            Forces,
+            Integrate,
+            Scatter,
+            Topology,
+            Diagnostics,
+            Last,
         )
             .chain(),
     );
-    s.add_systems(
+    s.add_systems((
         (
-            (stages::timestep::choose_timestep, stages::timestep::move_scripted_bodies, stages::emit::emit_inflow)
-                .chain()
-                .in_set(Timestep),
-            stages::gather::gather_particles.in_set(Gather),
-            stages::neighbors::find_neighbors.in_set(Neighbors),
-            stages::density::compute_density.in_set(Density),
-            stages::pressure::compute_pressure.in_set(Pressure),
-            stages::forces::compute_forces.in_set(Forces),
-            stages::integrate::integrate_particles.in_set(Integrate),
-            stages::scatter::scatter_particles.in_set(Scatter),
-            stages::topology::apply_topology.in_set(Topology),
-            stages::diagnostics::record_diagnostics.in_set(Diagnostics),
-        ),
-    );
+            stages::timestep::choose_timestep,
+            stages::timestep::move_scripted_bodies,
+            stages::emit::emit_inflow,
+        )
+            .chain()
+            .in_set(Timestep),
+        stages::gather::gather_particles.in_set(Gather),
+        stages::neighbors::find_neighbors.in_set(Neighbors),
+        stages::density::compute_density.in_set(Density),
+        stages::pressure::compute_pressure.in_set(Pressure),
+        stages::forces::compute_forces.in_set(Forces),
+        stages::integrate::integrate_particles.in_set(Integrate),
+        stages::scatter::scatter_particles.in_set(Scatter),
+        stages::topology::apply_topology.in_set(Topology),
+        stages::diagnostics::record_diagnostics.in_set(Diagnostics),
+    ));
     crate::porous_stage::add_porous_systems(&mut s);
     s
 }

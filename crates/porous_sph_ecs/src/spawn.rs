@@ -18,7 +18,11 @@ pub fn spawn_fluid(world: &mut World, points: &[Vec3A], velocity: Vec3) -> Vec<E
         out.push(
             world
                 .spawn((
-                    Particle { id, phase: Phase::Fluid, body: NO_BODY },
+                    Particle {
+                        id,
+                        phase: Phase::Fluid,
+                        body: NO_BODY,
+                    },
                     Fluid,
                     Position(Vec3::from(*p)),
                     Velocity(velocity),
@@ -53,11 +57,20 @@ pub fn spawn_body(
         i
     };
     let h = world.resource::<SphConfig>().nominal_h();
-    let body = world.spawn(Body { name: name.to_string(), index }).id();
+    let body = world
+        .spawn(Body {
+            name: name.to_string(),
+            index,
+        })
+        .id();
     for (k, p) in points.iter().enumerate() {
         let id = world.resource_mut::<ParticleIds>().allocate();
         let mut e = world.spawn((
-            Particle { id, phase, body: index },
+            Particle {
+                id,
+                phase,
+                body: index,
+            },
             Position(Vec3::from(*p)),
             Velocity(Vec3::ZERO),
             Mass(mass),

@@ -3,7 +3,9 @@
 use crate::output::{BodyMetrics, FrameMetrics, OwnedFrame};
 use bevy_ecs::prelude::*;
 use porous_sph_core::Phase;
-use porous_sph_ecs::components::{AbsorbedMass, Body, Mass, Particle, Porous, Position, Saturation, Velocity};
+use porous_sph_ecs::components::{
+    AbsorbedMass, Body, Mass, Particle, Porous, Position, Saturation, Velocity,
+};
 use porous_sph_ecs::resources::{SphConfig, SphLedger, SphState, SphStats};
 use std::collections::BTreeMap;
 
@@ -30,7 +32,12 @@ struct BodyAcc {
 /// Computes the frame metrics of DESIGN §5 from the world (components are the truth between
 /// substeps; the density error comes from the last substep's arrays). On the first call pass
 /// `None` and keep the returned baseline.
-pub fn frame_metrics(world: &mut World, frame: u64, wall_s: f64, baseline: Option<&MetricsBaseline>) -> (FrameMetrics, MetricsBaseline) {
+pub fn frame_metrics(
+    world: &mut World,
+    frame: u64,
+    wall_s: f64,
+    baseline: Option<&MetricsBaseline>,
+) -> (FrameMetrics, MetricsBaseline) {
     let config = world.resource::<SphConfig>().clone();
     let g = config.fluid.gravity;
     let mut m = FrameMetrics {
@@ -40,7 +47,14 @@ pub fn frame_metrics(world: &mut World, frame: u64, wall_s: f64, baseline: Optio
     };
     let mut bodies: BTreeMap<u32, BodyAcc> = BTreeMap::new();
     let mut nan = 0u64;
-    let mut q = world.query::<(&Particle, &Position, &Velocity, &Mass, Option<&AbsorbedMass>, Option<&Saturation>)>();
+    let mut q = world.query::<(
+        &Particle,
+        &Position,
+        &Velocity,
+        &Mass,
+        Option<&AbsorbedMass>,
+        Option<&Saturation>,
+    )>();
     for (p, x, v, mass, absorbed, sat) in q.iter(world) {
         if !x.0.is_finite() || !v.0.is_finite() {
             nan += 1;
@@ -91,10 +105,15 @@ pub fn frame_metrics(world: &mut World, frame: u64, wall_s: f64, baseline: Optio
     m.substeps = stats.substeps;
     let prev = baseline.map(|b| b.stats.clone()).unwrap_or_default();
     let steps = stats.substeps - prev.substeps;
-    m.dt_mean = if steps > 0 { (stats.dt_sum - prev.dt_sum) / steps as f64 } else { 0.0 };
+    m.dt_mean = if steps > 0 {
+        (stats.dt_sum - prev.dt_sum) / steps as f64
+    } else {
+        0.0
+    };
     m.dt_min = stats.dt_min as f64;
     for ((name, now), (_, before)) in stats.total.named().iter().zip(prev.total.named().iter()) {
-        m.stage_ms.insert((*name).to_string(), (*now - *before).as_secs_f64() * 1e3);
+        m.stage_ms
+            .insert((*name).to_string(), (*now - *before).as_secs_f64() * 1e3);
     }
     let v0 = config.nominal_volume();
     let mut names: BTreeMap<u32, String> = BTreeMap::new();
@@ -104,13 +123,18 @@ pub fn frame_metrics(world: &mut World, frame: u64, wall_s: f64, baseline: Optio
     }
     let mut volumes = BTreeMap::new();
     for (idx, b) in &bodies {
-        let name = names.get(idx).cloned().unwrap_or_else(|| format!("body_{idx}"));
+        let name = names
+            .get(idx)
+            .cloned()
+            .unwrap_or_else(|| format!("body_{idx}"));
         let volume = b.n as f64 * v0;
         volumes.insert(name.clone(), volume);
         if !b.porous {
             continue;
         }
-        let vol0 = baseline.and_then(|bl| bl.volumes0.get(&name).copied()).unwrap_or(volume);
+        let vol0 = baseline
+            .and_then(|bl| bl.volumes0.get(&name).copied())
+            .unwrap_or(volume);
         m.bodies.push(BodyMetrics {
             name,
             saturation_mean: b.sat / b.n.max(1) as f64,
@@ -139,12 +163,29 @@ pub fn frame_metrics(world: &mut World, frame: u64, wall_s: f64, baseline: Optio
 /// Copies every particle into an [`OwnedFrame`] sorted by stable id (so files do not depend on
 /// the internal order). Wetness is Sφ0 ([LAD08] Eq. 13) for porous particles.
 pub fn particle_frame(world: &mut World, porosity_of: impl Fn(u16) -> f32) -> OwnedFrame {
-    let mut rows: Vec<(u64, [f32; 3], [f32; 3], u8, f32, f32, f64)> = Vec::new();
-    let mut q = world.query::<(&Particle, &Position, &Velocity, &Mass, Option<&Saturation>, Option<&Porous>)>();
+    /// id, position, velocity, kind, saturation, wetness, mass.
+    type Row = (u64, [f32; 3], [f32; 3], u8, f32, f32, f64);
+    let mut rows: Vec<Row> = Vec::new();
+    let mut q = world.query::<(
+        &Particle,
+        &Position,
+        &Velocity,
+        &Mass,
+        Option<&Saturation>,
+        Option<&Porous>,
+    )>();
     for (p, x, v, m, s, po) in q.iter(world) {
         let sat = s.map_or(0.0, |s| s.0);
         let wet = po.map_or(0.0, |po| sat * porosity_of(po.material));
-        rows.push((p.id, x.0.to_array(), v.0.to_array(), p.phase as u8, sat, wet, m.0));
+        rows.push((
+            p.id,
+            x.0.to_array(),
+            v.0.to_array(),
+            p.phase as u8,
+            sat,
+            wet,
+            m.0,
+        ));
     }
     rows.sort_by_key(|r| r.0);
     let mut f = OwnedFrame::with_capacity(rows.len());

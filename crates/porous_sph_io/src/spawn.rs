@@ -6,9 +6,9 @@ use bevy_ecs::prelude::*;
 use glam::{Vec3, Vec3A};
 use porous_sph_core::fluid::{Eos, FluidParams};
 use porous_sph_core::integrate::TimestepParams;
+use porous_sph_core::porous::{DiffusionModel, Permeability, PorousMaterial};
 use porous_sph_core::sampling::{self, TriMesh};
 use porous_sph_core::{Kernel, KernelKind, Periodicity, Phase};
-use porous_sph_core::porous::{DiffusionModel, Permeability, PorousMaterial};
 use porous_sph_ecs::components::{AbsorbedMass, Emitter, Motion, Porous, Saturation, Sink};
 use porous_sph_ecs::porous_stage::PorousFlow;
 use porous_sph_ecs::resources::{NeighborSearch, SphConfig};
@@ -113,7 +113,11 @@ fn load_mesh(path: &Path, scale: f64, offset: [f64; 3]) -> Result<TriMesh, Spawn
     for m in models {
         let base = mesh.vertices.len() as u32;
         for v in m.mesh.positions.chunks_exact(3) {
-            mesh.vertices.push(v3([v[0] as f64 * scale + offset[0], v[1] as f64 * scale + offset[1], v[2] as f64 * scale + offset[2]]));
+            mesh.vertices.push(v3([
+                v[0] as f64 * scale + offset[0],
+                v[1] as f64 * scale + offset[1],
+                v[2] as f64 * scale + offset[2],
+            ]));
         }
         for t in m.mesh.indices.chunks_exact(3) {
             mesh.triangles.push([base + t[0], base + t[1], base + t[2]]);
@@ -133,9 +137,19 @@ pub fn sample_shape(shape: &Shape, dx: f32, dir: &Path) -> Result<Vec<Vec3A>, Sp
     Ok(match shape {
         Shape::Box { min, max } => sampling::fill_box(v3(*min), v3(*max), dx),
         Shape::Sphere { center, radius } => sampling::fill_sphere(v3(*center), *radius as f32, dx),
-        Shape::Cylinder { base, axis, radius } => sampling::fill_cylinder(v3(*base), v3(*axis), *radius as f32, dx),
-        Shape::Mesh { path, scale, offset } => {
-            let p = if Path::new(path).is_absolute() { PathBuf::from(path) } else { dir.join(path) };
+        Shape::Cylinder { base, axis, radius } => {
+            sampling::fill_cylinder(v3(*base), v3(*axis), *radius as f32, dx)
+        }
+        Shape::Mesh {
+            path,
+            scale,
+            offset,
+        } => {
+            let p = if Path::new(path).is_absolute() {
+                PathBuf::from(path)
+            } else {
+                dir.join(path)
+            };
             load_mesh(&p, *scale, *offset)?.fill(dx)
         }
     })
@@ -156,12 +170,22 @@ fn in_region(r: &Region, p: Vec3A) -> bool {
 
 fn motion(m: &scene::Motion) -> Motion {
     match m {
-        scene::Motion::Translate { velocity, start, stop } => Motion::Translate {
+        scene::Motion::Translate {
+            velocity,
+            start,
+            stop,
+        } => Motion::Translate {
             velocity: Vec3::from(v3(*velocity)),
             start: *start,
             stop: stop.unwrap_or(f64::INFINITY),
         },
-        scene::Motion::Rotate { center, axis, angular_velocity, start, stop } => Motion::Rotate {
+        scene::Motion::Rotate {
+            center,
+            axis,
+            angular_velocity,
+            start,
+            stop,
+        } => Motion::Rotate {
             center: Vec3::from(v3(*center)),
             axis: Vec3::from(v3(*axis)).normalize(),
             angular_velocity: *angular_velocity as f32,
@@ -177,7 +201,14 @@ fn motion(m: &scene::Motion) -> Motion {
 
 /// Wall points of a container, omitting the walls normal to periodic axes (the container then
 /// spans the periodic box along them).
-fn container(min: Vec3A, max: Vec3A, dx: f32, layers: u32, open_top: bool, per: &Periodicity) -> Vec<Vec3A> {
+fn container(
+    min: Vec3A,
+    max: Vec3A,
+    dx: f32,
+    layers: u32,
+    open_top: bool,
+    per: &Periodicity,
+) -> Vec<Vec3A> {
     let t = layers as f32 * dx;
     let mut lo = min - Vec3A::splat(t);
     let mut hi = max + Vec3A::splat(t);
@@ -224,12 +255,28 @@ pub fn build_scene(scene: &Scene, dir: &Path) -> Result<SceneBuild, SpawnError> 
     let mut boundaries = Vec::new();
     for (k, b) in scene.boundaries.iter().enumerate() {
         let pts = match &b.shape {
-            BoundaryShape::Container { min, max, open_top } => container(v3(*min), v3(*max), dx, b.layers, *open_top, &periodic),
-            BoundaryShape::Solid { shape } => sample_shape(shape, dx, dir)?,
-            BoundaryShape::Plane { point, normal, half_extent } => sampling::plane(v3(*point), v3(*normal), *half_extent as f32, dx, b.layers),
-            BoundaryShape::Funnel { top_center, top_radius, bottom_radius, height } => {
-                sampling::funnel(v3(*top_center), *top_radius as f32, *bottom_radius as f32, *height as f32, dx, b.layers)
+            BoundaryShape::Container { min, max, open_top } => {
+                container(v3(*min), v3(*max), dx, b.layers, *open_top, &periodic)
             }
+            BoundaryShape::Solid { shape } => sample_shape(shape, dx, dir)?,
+            BoundaryShape::Plane {
+                point,
+                normal,
+                half_extent,
+            } => sampling::plane(v3(*point), v3(*normal), *half_extent as f32, dx, b.layers),
+            BoundaryShape::Funnel {
+                top_center,
+                top_radius,
+                bottom_radius,
+                height,
+            } => sampling::funnel(
+                v3(*top_center),
+                *top_radius as f32,
+                *bottom_radius as f32,
+                *height as f32,
+                dx,
+                b.layers,
+            ),
         };
         for p in &pts {
             z_lo = z_lo.min(p.z);
@@ -245,7 +292,10 @@ pub fn build_scene(scene: &Scene, dir: &Path) -> Result<SceneBuild, SpawnError> 
         .collect();
     let mut porous = Vec::new();
     for b in &scene.bodies {
-        let material = porous_materials.iter().position(|(n, _)| *n == b.material).unwrap_or(0);
+        let material = porous_materials
+            .iter()
+            .position(|(n, _)| *n == b.material)
+            .unwrap_or(0);
         let mat = &porous_materials[material].1;
         let points = sample_shape(&b.shape, dx, dir)?;
         for p in &points {
@@ -290,7 +340,11 @@ pub fn build_scene(scene: &Scene, dir: &Path) -> Result<SceneBuild, SpawnError> 
     // Largest expected speed: free fall over the liquid's height, emitter jets falling to the
     // lowest solid.
     let gmag = g.length() as f64;
-    let mut v_ref = if z_hi > z_lo { (2.0 * gmag * (z_hi - z_lo) as f64).sqrt() } else { 0.0 };
+    let mut v_ref = if z_hi > z_lo {
+        (2.0 * gmag * (z_hi - z_lo) as f64).sqrt()
+    } else {
+        0.0
+    };
     for e in &scene.emitters {
         let drop = (e.position[2] - z_lo.min(e.position[2] as f32) as f64).max(0.0);
         v_ref = v_ref.max((e.speed * e.speed + 2.0 * gmag * drop).sqrt());
@@ -315,7 +369,9 @@ pub fn build_scene(scene: &Scene, dir: &Path) -> Result<SceneBuild, SpawnError> 
             rest_density: scene.fluid.density as f32,
             sound_speed: sound_speed as f32,
             eos: match scene.solver.eos {
-                scene::Eos::Tait { gamma } => Eos::Tait { gamma: gamma as f32 },
+                scene::Eos::Tait { gamma } => Eos::Tait {
+                    gamma: gamma as f32,
+                },
                 scene::Eos::Linear => Eos::Linear,
             },
             artificial_viscosity: scene.fluid.artificial_viscosity as f32,
@@ -363,7 +419,7 @@ pub fn build_scene(scene: &Scene, dir: &Path) -> Result<SceneBuild, SpawnError> 
         diffusion_model: scene.solver.diffusion_model,
         porous_dt: scene.solver.porous_dt,
         volume_floor: scene.solver.volume_floor,
-        shrink: scene.solver.shrink.clone(),
+        shrink: scene.solver.shrink,
     })
 }
 
@@ -403,7 +459,8 @@ impl SceneBuild {
             .iter()
             .map(|e| {
                 let active = (e.stop.min(duration) - e.start).max(0.0);
-                std::f64::consts::PI * (e.radius as f64).powi(2) * e.speed as f64 * active / dx.powi(3)
+                std::f64::consts::PI * (e.radius as f64).powi(2) * e.speed as f64 * active
+                    / dx.powi(3)
             })
             .sum();
         (self.counts().total() + emitted as u64) * BYTES_PER_PARTICLE
@@ -412,7 +469,8 @@ impl SceneBuild {
     /// The first Δt (s): CFL on the nominal h at rest.
     pub fn first_dt(&self) -> f64 {
         let c = &self.config;
-        (c.timestep.max_dt as f64).min(c.timestep.cfl as f64 * c.nominal_h() as f64 / c.fluid.sound_speed as f64)
+        (c.timestep.max_dt as f64)
+            .min(c.timestep.cfl as f64 * c.nominal_h() as f64 / c.fluid.sound_speed as f64)
     }
 
     /// Refuses the scene when its memory estimate exceeds `available` bytes.
@@ -469,7 +527,11 @@ impl SceneBuild {
         }
         if !self.porous.is_empty() {
             let mut pf = world.resource_mut::<PorousFlow>();
-            pf.materials = self.porous_materials.iter().map(|(_, m)| core_material(m)).collect();
+            pf.materials = self
+                .porous_materials
+                .iter()
+                .map(|(_, m)| core_material(m))
+                .collect();
             pf.model = match self.diffusion_model {
                 scene::DiffusionModel::Darcy => DiffusionModel::Darcy,
                 scene::DiffusionModel::Paper => DiffusionModel::Paper,

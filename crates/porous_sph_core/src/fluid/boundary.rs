@@ -13,7 +13,13 @@ use rayon::prelude::*;
 /// for walls that move at constant velocity), clamped at 0 when negative pressures are clamped,
 /// and the ghost velocity 2 v_w − Σ_f v_f W_wf / Σ_f W_wf for no-slip walls ([AHA12] Eq. 22–23).
 /// Solids without fluid neighbours get p = 0 and their own velocity.
-pub fn extrapolate_walls(p: &mut ParticleArrays, nl: &NeighborList, kernel: Kernel, per: &Periodicity, params: &FluidParams) {
+pub fn extrapolate_walls(
+    p: &mut ParticleArrays,
+    nl: &NeighborList,
+    kernel: Kernel,
+    per: &Periodicity,
+    params: &FluidParams,
+) {
     let (pos, h, phase, rho, vel) = (&p.pos, &p.h, &p.phase, &p.density, &p.vel);
     let pres_in = &p.pressure;
     let out: Vec<(f32, Vec3A)> = (0..p.len())

@@ -13,7 +13,13 @@ use rayon::prelude::*;
 /// their surface layer sees only a half space of wall neighbours, and the plain [AIS12] volume
 /// would be ~1.6× too large there, which measured a 4 % density excess in the fluid next to it.
 /// Fluid entries are left unchanged.
-pub fn solid_volumes(p: &mut ParticleArrays, nl: &NeighborList, kernel: Kernel, per: &Periodicity, max_volume: f32) {
+pub fn solid_volumes(
+    p: &mut ParticleArrays,
+    nl: &NeighborList,
+    kernel: Kernel,
+    per: &Periodicity,
+    max_volume: f32,
+) {
     let (pos, h, phase) = (&p.pos, &p.h, &p.phase);
     p.volume.par_iter_mut().enumerate().for_each(|(i, v)| {
         if !phase[i].is_solid() {
@@ -34,7 +40,13 @@ pub fn solid_volumes(p: &mut ParticleArrays, nl: &NeighborList, kernel: Kernel, 
 /// Fluid density by summation: ρ_i = Σ_j m_j W_ij over fluid (self included) plus
 /// Σ_b ρ0 V_b W_ib over solids ([LAD08] Eq. 1 with [AIS12] Eq. 6), and fluid volumes m/ρ.
 /// Solid entries get ρ0 (the density the fluid sees at a wall).
-pub fn fluid_density(p: &mut ParticleArrays, nl: &NeighborList, kernel: Kernel, per: &Periodicity, rho0: f32) {
+pub fn fluid_density(
+    p: &mut ParticleArrays,
+    nl: &NeighborList,
+    kernel: Kernel,
+    per: &Periodicity,
+    rho0: f32,
+) {
     let (pos, h, phase, mass, vol) = (&p.pos, &p.h, &p.phase, &p.mass, &p.volume);
     p.density.par_iter_mut().enumerate().for_each(|(i, rho)| {
         if phase[i].is_solid() {

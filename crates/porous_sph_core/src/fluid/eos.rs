@@ -50,7 +50,10 @@ mod tests {
             for rho in [990.0f32, 1000.0, 1013.0] {
                 let p = eos.pressure(rho, 1000.0, 30.0);
                 let back = eos.density(p, 1000.0, 30.0);
-                assert!((back - rho).abs() / rho < 1e-5, "{eos:?}: {rho} -> {p} -> {back}");
+                assert!(
+                    (back - rho).abs() / rho < 1e-5,
+                    "{eos:?}: {rho} -> {p} -> {back}"
+                );
             }
         }
         // Tait slope at rest equals c² (the definition of the sound speed).

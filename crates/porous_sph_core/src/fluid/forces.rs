@@ -19,9 +19,24 @@ use rayon::prelude::*;
 ///   ghost velocity when `no_slip`;
 /// - cohesion a_i −= κ Σ_j V_j x_ij W_ij [BT07] Eq. 13 (with V_j = m_j/ρ_j);
 /// - gravity.
-pub fn fluid_accelerations(p: &mut ParticleArrays, nl: &NeighborList, kernel: Kernel, per: &Periodicity, fp: &FluidParams) {
-    let (pos, vel, h, phase, mass, rho, pres, vol, wall_vel) =
-        (&p.pos, &p.vel, &p.h, &p.phase, &p.mass, &p.density, &p.pressure, &p.volume, &p.wall_vel);
+pub fn fluid_accelerations(
+    p: &mut ParticleArrays,
+    nl: &NeighborList,
+    kernel: Kernel,
+    per: &Periodicity,
+    fp: &FluidParams,
+) {
+    let (pos, vel, h, phase, mass, rho, pres, vol, wall_vel) = (
+        &p.pos,
+        &p.vel,
+        &p.h,
+        &p.phase,
+        &p.mass,
+        &p.density,
+        &p.pressure,
+        &p.volume,
+        &p.wall_vel,
+    );
     let rho0 = fp.rest_density;
     let c = fp.sound_speed;
     let alpha = fp.artificial_viscosity;

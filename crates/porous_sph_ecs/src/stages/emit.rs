@@ -57,7 +57,11 @@ pub fn emit_inflow(
             for o in &offsets {
                 let id = ids.allocate();
                 commands.spawn((
-                    Particle { id, phase: Phase::Fluid, body: NO_BODY },
+                    Particle {
+                        id,
+                        phase: Phase::Fluid,
+                        body: NO_BODY,
+                    },
                     Fluid,
                     Position(e.position + *o + ahead),
                     Velocity(dir * e.speed),

@@ -15,7 +15,14 @@ use std::time::Instant;
 /// otherwise the arrays are re-sorted (counting sort, cells ≥ support + skin) and the
 /// `Neighbors` stage rebuilds the list.
 pub fn gather_particles(
-    particles: Query<(Entity, &Particle, &Position, &Velocity, &Mass, &SmoothingLength)>,
+    particles: Query<(
+        Entity,
+        &Particle,
+        &Position,
+        &Velocity,
+        &Mass,
+        &SmoothingLength,
+    )>,
     config: Res<SphConfig>,
     mut state: ResMut<SphState>,
     mut stats: ResMut<SphStats>,
@@ -25,7 +32,15 @@ pub fn gather_particles(
     state.particles.clear();
     state.entities.clear();
     for (e, p, x, v, m, h) in &particles {
-        state.particles.push(p.id, p.phase, p.body, Vec3A::from(x.0), Vec3A::from(v.0), m.0, h.0);
+        state.particles.push(
+            p.id,
+            p.phase,
+            p.body,
+            Vec3A::from(x.0),
+            Vec3A::from(v.0),
+            m.0,
+            h.0,
+        );
         state.entities.push(e);
     }
     let skin = config.verlet_skin_ratio * config.nominal_h();
@@ -38,11 +53,17 @@ pub fn gather_particles(
         let perm = std::mem::take(&mut state.perm);
         state.particles.permute(&perm);
         let p = &state.particles;
-        let moved = reduce::max_f32(p.len(), 0.0, |i| config.periodic.delta(p.pos[i], state.ref_pos[i]).length());
+        let moved = reduce::max_f32(p.len(), 0.0, |i| {
+            config.periodic.delta(p.pos[i], state.ref_pos[i]).length()
+        });
         state.perm = perm;
         if moved < 0.5 * skin {
             rebuild = false;
-            state.entities = state.perm.iter().map(|&k| state.query_entities[k as usize]).collect();
+            state.entities = state
+                .perm
+                .iter()
+                .map(|&k| state.query_entities[k as usize])
+                .collect();
         } else {
             // Back to query order before the full sort.
             let mut inverse = vec![0u32; state.perm.len()];
@@ -57,13 +78,22 @@ pub fn gather_particles(
         let (grid, perm) = CellGrid::build(&state.particles.pos, cell, &config.periodic);
         state.particles.permute(&perm);
         state.query_entities = std::mem::take(&mut state.entities);
-        state.entities = perm.iter().map(|&k| state.query_entities[k as usize]).collect();
+        state.entities = perm
+            .iter()
+            .map(|&k| state.query_entities[k as usize])
+            .collect();
         state.perm = perm;
         state.ref_pos = state.particles.pos.clone();
         state.grid = grid;
     }
     state.rebuild = rebuild;
-    let max_id = state.particles.id.iter().copied().max().map_or(0, |m| m as usize + 1);
+    let max_id = state
+        .particles
+        .id
+        .iter()
+        .copied()
+        .max()
+        .map_or(0, |m| m as usize + 1);
     state.slot_by_id.clear();
     state.slot_by_id.resize(max_id, u32::MAX);
     for (slot, &id) in state.particles.id.iter().enumerate() {

@@ -7,7 +7,12 @@ use porous_sph_core::integrate::symplectic_euler;
 use std::time::Instant;
 
 /// Symplectic Euler over Δt ([`symplectic_euler`]).
-pub fn integrate_particles(config: Res<SphConfig>, mut state: ResMut<SphState>, mut stats: ResMut<SphStats>, mut fault: ResMut<SphFault>) {
+pub fn integrate_particles(
+    config: Res<SphConfig>,
+    mut state: ResMut<SphState>,
+    mut stats: ResMut<SphStats>,
+    mut fault: ResMut<SphFault>,
+) {
     let t0 = Instant::now();
     let s = &mut *state;
     let dt = s.dt;

@@ -38,7 +38,13 @@ pub(crate) fn check_finite_vec(
 }
 
 /// Scalar version of [`check_finite_vec`].
-pub(crate) fn check_finite(state: &SphState, fault: &mut SphFault, values: &[f32], stage: &'static str, quantity: &'static str) {
+pub(crate) fn check_finite(
+    state: &SphState,
+    fault: &mut SphFault,
+    values: &[f32],
+    stage: &'static str,
+    quantity: &'static str,
+) {
     if fault.0.is_some() {
         return;
     }

@@ -9,7 +9,11 @@ use std::time::Instant;
 
 /// Builds `SphState::neighbors` with the configured search (the k-d tree falls back to the
 /// grid on periodic domains, which it cannot represent).
-pub fn find_neighbors(config: Res<SphConfig>, mut state: ResMut<SphState>, mut stats: ResMut<SphStats>) {
+pub fn find_neighbors(
+    config: Res<SphConfig>,
+    mut state: ResMut<SphState>,
+    mut stats: ResMut<SphStats>,
+) {
     let t0 = Instant::now();
     let state = &mut *state;
     if !state.rebuild && config.neighbor_search == NeighborSearch::Grid {
@@ -20,13 +24,28 @@ pub fn find_neighbors(config: Res<SphConfig>, mut state: ResMut<SphState>, mut s
     let skin = config.verlet_skin_ratio * config.nominal_h();
     let p = &state.particles;
     state.neighbors = match config.neighbor_search {
-        NeighborSearch::KdTree if !config.periodic.any() => neighbors::kd_tree(&p.pos, &p.h, SUPPORT_RATIO),
-        NeighborSearch::BruteForce => neighbors::brute_force(&p.pos, &p.h, SUPPORT_RATIO, &config.periodic),
+        NeighborSearch::KdTree if !config.periodic.any() => {
+            neighbors::kd_tree(&p.pos, &p.h, SUPPORT_RATIO)
+        }
+        NeighborSearch::BruteForce => {
+            neighbors::brute_force(&p.pos, &p.h, SUPPORT_RATIO, &config.periodic)
+        }
         _ => {
             // Walls far from every fluid and porous particle need no list of their own.
-            let needs: Vec<bool> = p.phase.iter().map(|ph| matches!(ph, Phase::Fluid | Phase::Porous)).collect();
+            let needs: Vec<bool> = p
+                .phase
+                .iter()
+                .map(|ph| matches!(ph, Phase::Fluid | Phase::Porous))
+                .collect();
             let active = state.grid.active_mask(&p.pos, &needs);
-            state.grid.verlet_list(&p.pos, &p.h, SUPPORT_RATIO, skin, &config.periodic, Some(&active))
+            state.grid.verlet_list(
+                &p.pos,
+                &p.h,
+                SUPPORT_RATIO,
+                skin,
+                &config.periodic,
+                Some(&active),
+            )
         }
     };
     stats.pairs = state.neighbors.pair_count() as u64;

@@ -7,7 +7,11 @@ use glam::Vec3;
 use std::time::Instant;
 
 /// Writes position, velocity and mass of every slot back to its entity.
-pub fn scatter_particles(mut q: Query<(&mut Position, &mut Velocity, &mut Mass)>, state: Res<SphState>, mut stats: ResMut<SphStats>) {
+pub fn scatter_particles(
+    mut q: Query<(&mut Position, &mut Velocity, &mut Mass)>,
+    state: Res<SphState>,
+    mut stats: ResMut<SphStats>,
+) {
     let t0 = Instant::now();
     let p = &state.particles;
     for (slot, &e) in state.entities.iter().enumerate() {

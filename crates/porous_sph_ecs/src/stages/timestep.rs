@@ -8,7 +8,11 @@ use std::time::Instant;
 
 /// Chooses Δt (CFL on the smallest fluid h, force and viscous bounds, capped by `max_dt`) from
 /// the previous substep's state and shortens it to land on the driver's target time.
-pub fn choose_timestep(mut state: ResMut<SphState>, config: Res<SphConfig>, mut stats: ResMut<SphStats>) {
+pub fn choose_timestep(
+    mut state: ResMut<SphState>,
+    config: Res<SphConfig>,
+    mut stats: ResMut<SphStats>,
+) {
     let t0 = Instant::now();
     let tp = &config.timestep;
     let mut dt = if state.particles.is_empty() {

@@ -1,7 +1,9 @@
 //! `Topology`: spawn/despawn requests, sinks and the domain, applied as commands.
 
 use crate::components::{Fluid, Mass, Particle, Position, Sink, SmoothingLength, Velocity};
-use crate::resources::{ParticleIds, SpawnParticle, SphConfig, SphLedger, SphRequests, SphState, SphStats};
+use crate::resources::{
+    ParticleIds, SpawnParticle, SphConfig, SphLedger, SphRequests, SphState, SphStats,
+};
 use bevy_ecs::prelude::*;
 use glam::{Vec3, Vec3A};
 use porous_sph_core::state::NO_BODY;
@@ -11,7 +13,11 @@ use std::time::Instant;
 fn spawn_fluid(commands: &mut Commands, ids: &mut ParticleIds, s: &SpawnParticle) {
     let id = ids.allocate();
     commands.spawn((
-        Particle { id, phase: Phase::Fluid, body: NO_BODY },
+        Particle {
+            id,
+            phase: Phase::Fluid,
+            body: NO_BODY,
+        },
         Fluid,
         Position(Vec3::from(s.position)),
         Velocity(Vec3::from(s.velocity)),
@@ -26,7 +32,10 @@ fn outside(x: Vec3A, lo: Vec3A, hi: Vec3A, periodic: [bool; 3]) -> bool {
 
 /// Applies [`SphRequests`], removes fluid particles inside sinks or outside the domain
 /// (outflow), and books every mass change in [`SphLedger`].
-#[expect(clippy::too_many_arguments, reason = "a system's parameters are its data access")]
+#[expect(
+    clippy::too_many_arguments,
+    reason = "a system's parameters are its data access"
+)]
 pub fn apply_topology(
     mut commands: Commands,
     mut requests: ResMut<SphRequests>,
@@ -40,15 +49,16 @@ pub fn apply_topology(
     let t0 = Instant::now();
     let p = &state.particles;
     let mut removed = vec![false; p.len()];
-    let mut remove = |slot: usize, count_outflow: bool, ledger: &mut SphLedger, commands: &mut Commands| {
-        if !removed[slot] {
-            removed[slot] = true;
-            if count_outflow {
-                ledger.outflow_mass += p.mass[slot];
+    let mut remove =
+        |slot: usize, count_outflow: bool, ledger: &mut SphLedger, commands: &mut Commands| {
+            if !removed[slot] {
+                removed[slot] = true;
+                if count_outflow {
+                    ledger.outflow_mass += p.mass[slot];
+                }
+                commands.entity(state.entities[slot]).despawn();
             }
-            commands.entity(state.entities[slot]).despawn();
-        }
-    };
+        };
     for id in std::mem::take(&mut requests.despawn) {
         if let Some(slot) = state.slot_of(id) {
             remove(slot, true, &mut ledger, &mut commands);
@@ -67,8 +77,12 @@ pub fn apply_topology(
                 continue;
             }
             let x = p.pos[slot];
-            let in_sink = sinks.iter().any(|s| x.cmpge(s.min.into()).all() && x.cmple(s.max.into()).all());
-            let out = config.domain.is_some_and(|(lo, hi)| outside(x, lo, hi, config.periodic.active));
+            let in_sink = sinks
+                .iter()
+                .any(|s| x.cmpge(s.min.into()).all() && x.cmple(s.max.into()).all());
+            let out = config
+                .domain
+                .is_some_and(|(lo, hi)| outside(x, lo, hi, config.periodic.active));
             if in_sink || out {
                 remove(slot, true, &mut ledger, &mut commands);
             }
