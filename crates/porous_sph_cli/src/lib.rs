@@ -3,6 +3,7 @@
 
 pub mod check;
 pub mod plot;
+pub mod report;
 pub mod run;
 
 /// The embedded default scene (used by `run` without a scene file).

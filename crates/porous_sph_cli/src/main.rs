@@ -40,6 +40,8 @@ enum Command {
         /// Scene file (RON).
         scene: PathBuf,
     },
+    /// Run the validation ladders and write docs/report.md (run from the repository root).
+    Report,
 }
 
 fn main() -> Result<()> {
@@ -66,6 +68,10 @@ fn main() -> Result<()> {
             let parsed = porous_sph_io::scene::load_scene(&scene)?;
             let dir = scene.parent().map(PathBuf::from).unwrap_or_default();
             print!("{}", porous_sph_cli::check::check_summary(&parsed, &dir)?);
+        }
+        Command::Report => {
+            let md = porous_sph_cli::report::report(&std::env::current_dir()?)?;
+            println!("{md}");
         }
     }
     Ok(())

@@ -1,0 +1,213 @@
+//! `porous-sph report`: the validation ladders (resolution and stiffness) of the fluid and
+//! porous cases, written to `docs/report.md` with PNG plots of error against wall time.
+
+use crate::plot::{plot_xy, Series};
+use anyhow::Result;
+use bevy_ecs::world::World;
+use porous_sph_core::porous::cases::{capillary_column, darcy_column, imbibition, ColumnParams, DarcyColumnParams, ImbibitionParams};
+use porous_sph_core::porous::DiffusionModel;
+use porous_sph_core::Phase;
+use porous_sph_ecs::components::{Fluid, Position, Velocity};
+use porous_sph_ecs::resources::{SphState, SphStats};
+use porous_sph_ecs::{advance, install};
+use porous_sph_io::scene::{load_scene, Scene, Shape};
+use porous_sph_io::spawn::build_scene;
+use std::fmt::Write as _;
+use std::path::Path;
+use std::time::Instant;
+
+/// One rung of a ladder.
+#[derive(Debug, Clone)]
+pub struct Rung {
+    /// Label (e.g. "dx = L/40").
+    pub label: String,
+    /// Spacing (m).
+    pub dx: f64,
+    /// Case metric (an error; smaller is better).
+    pub error: f64,
+    /// Wall time (s).
+    pub wall_s: f64,
+    /// Substeps (or implicit steps).
+    pub substeps: u64,
+    /// Particles.
+    pub particles: usize,
+}
+
+fn world_of(scene: &Scene, dir: &Path) -> Result<World> {
+    let build = build_scene(scene, dir)?;
+    let mut w = World::new();
+    install(&mut w);
+    build.spawn_into(&mut w);
+    Ok(w)
+}
+
+fn fluid_rows(w: &mut World) -> Vec<(glam::Vec3, glam::Vec3)> {
+    let mut q = w.query_filtered::<(&Position, &Velocity), bevy_ecs::query::With<Fluid>>();
+    q.iter(w).map(|(p, v)| (p.0, v.0)).collect()
+}
+
+fn scale_box(shape: &mut Shape, f: impl Fn([f64; 3]) -> [f64; 3]) {
+    if let Shape::Box { min, max } = shape {
+        *min = f(*min);
+        *max = f(*max);
+    }
+}
+
+/// T3 Poiseuille at `n` particles across: max steady error (fraction of v0) at t = 1 s.
+fn poiseuille_rung(dir: &Path, n: usize) -> Result<Rung> {
+    let mut scene = load_scene(&dir.join("t3_poiseuille.ron"))?;
+    let l = 1e-3;
+    let dx = l / n as f64;
+    scene.spacing = dx;
+    let width = 6.0 * dx;
+    scene.fluid_blocks[0].shape = Shape::Box { min: [0.0; 3], max: [width, width, l] };
+    if let porous_sph_io::scene::BoundaryShape::Solid { shape } = &mut scene.boundaries[0].shape {
+        *shape = Shape::Box { min: [0.0, 0.0, -3.0 * dx], max: [width, width, 0.0] };
+    }
+    if let porous_sph_io::scene::BoundaryShape::Solid { shape } = &mut scene.boundaries[1].shape {
+        *shape = Shape::Box { min: [0.0, 0.0, l], max: [width, width, l + 3.0 * dx] };
+    }
+    if let Some(d) = &mut scene.domain {
+        d.max = [width, width, 2e-3];
+    }
+    let mut w = world_of(&scene, dir)?;
+    let t0 = Instant::now();
+    advance(&mut w, 1.0)?;
+    let (f, nu) = (1e-4, 1e-6);
+    let v0 = f * l * l / (8.0 * nu);
+    let exact = |y: f64| {
+        let mut v = f / (2.0 * nu) * y * (l - y);
+        for k in 0..200 {
+            let k = (2 * k + 1) as f64;
+            let pi = std::f64::consts::PI;
+            v -= 4.0 * f * l * l / (nu * pi.powi(3) * k.powi(3)) * (pi * y * k / l).sin() * (-(k * k) * pi * pi * nu / (l * l)).exp();
+        }
+        v
+    };
+    let rows = fluid_rows(&mut w);
+    let error = rows.iter().map(|(x, v)| (v.x as f64 - exact(x.z as f64)).abs() / v0).fold(0.0, f64::max);
+    Ok(Rung {
+        label: format!("{n} across"),
+        dx,
+        error,
+        wall_s: t0.elapsed().as_secs_f64(),
+        substeps: w.resource::<SphStats>().substeps,
+        particles: w.resource::<SphState>().particles.len(),
+    })
+}
+
+const KO96: [(f64, f64); 8] = [(0.381, 1.111), (0.769, 1.252), (1.153, 1.505), (1.537, 1.892), (1.935, 2.241), (2.323, 2.615), (2.719, 3.003), (3.096, 3.624)];
+
+/// T2 at L/`n` with sound speed `c_factor` × √(2 g 2L): mean relative front error.
+fn dam_break_rung(dir: &Path, n: usize, c_factor: f64) -> Result<Rung> {
+    let mut scene = load_scene(&dir.join("t2_dam_break.ron"))?;
+    let l = 0.146;
+    let dx = l / n as f64;
+    scene.spacing = dx;
+    scene.solver.sound_speed = c_factor * (2.0 * 9.81 * 2.0 * l).sqrt();
+    let ly = 5.0 * dx;
+    scale_box(&mut scene.fluid_blocks[0].shape, |v| [v[0], if v[1] > 0.0 { ly } else { 0.0 }, v[2]]);
+    if let porous_sph_io::scene::BoundaryShape::Container { max, .. } = &mut scene.boundaries[0].shape {
+        max[1] = ly;
+    }
+    if let Some(d) = &mut scene.domain {
+        d.max[1] = ly;
+    }
+    let mut w = world_of(&scene, dir)?;
+    let t0 = Instant::now();
+    let mut err = 0.0;
+    for (tt, z_ref) in KO96 {
+        let t = tt / (2.0 * 9.81 / l).sqrt();
+        let now = w.resource::<SphState>().time;
+        advance(&mut w, t - now)?;
+        let front = fluid_rows(&mut w).iter().map(|r| r.0.x).fold(f32::MIN, f32::max) as f64 + 0.5 * dx;
+        err += ((front / l - z_ref) / z_ref).abs();
+    }
+    let p = &w.resource::<SphState>().particles;
+    Ok(Rung {
+        label: format!("L/{n}, c = {c_factor} v"),
+        dx,
+        error: err / KO96.len() as f64,
+        wall_s: t0.elapsed().as_secs_f64(),
+        substeps: w.resource::<SphStats>().substeps,
+        particles: p.phase.iter().filter(|x| **x == Phase::Fluid).count(),
+    })
+}
+
+fn order(rungs: &[Rung]) -> Option<f64> {
+    let (a, b) = (rungs.first()?, rungs.last()?);
+    (a.error > 0.0 && b.error > 0.0 && a.dx != b.dx).then(|| (a.error / b.error).ln() / (a.dx / b.dx).ln())
+}
+
+fn table(out: &mut String, title: &str, metric: &str, rungs: &[Rung]) -> Result<()> {
+    writeln!(out, "### {title}\n")?;
+    writeln!(out, "| rung | dx (m) | {metric} | wall (s) | substeps | particles |\n|---|---|---|---|---|---|")?;
+    for r in rungs {
+        writeln!(out, "| {} | {:.3e} | {:.4e} | {:.1} | {} | {} |", r.label, r.dx, r.error, r.wall_s, r.substeps, r.particles)?;
+    }
+    if let Some(p) = order(rungs) {
+        writeln!(out, "\nObserved order between the coarsest and finest rung: p = {p:.2}.")?;
+    }
+    writeln!(out)?;
+    Ok(())
+}
+
+/// Runs every ladder and writes `docs/report.md` and `docs/report_*.png` under `root`.
+///
+/// # Errors
+/// A scene that does not load or a run that fails.
+pub fn report(root: &Path) -> Result<String> {
+    let dir = root.join("assets/scenes/validation");
+    let docs = root.join("docs");
+    std::fs::create_dir_all(&docs)?;
+    let mut md = String::from("# porous-sph validation report\n\nGenerated by `cargo run --release -p porous_sph_cli -- report` on this machine (2 cores). Kernel Wendland C2, h = 1.2 dx, support 2h, in every case.\n\n");
+    let mut series = Vec::new();
+
+    let pois: Vec<Rung> = [20usize, 28, 40].iter().map(|&n| poiseuille_rung(&dir, n)).collect::<Result<_>>()?;
+    table(&mut md, "T3 Poiseuille (Morris et al. 1997), steady max error / v0 at t = 1 s", "max error / v0", &pois)?;
+    series.push(("t3_poiseuille", pois));
+
+    let db: Vec<Rung> = [20usize, 28, 40].iter().map(|&n| dam_break_rung(&dir, n, 10.0)).collect::<Result<_>>()?;
+    table(&mut md, "T2 dam break (Koshizuka & Oka 1996), mean relative front error for T ≤ 3.1, c = 10 √(2g·2L)", "mean |ΔZ|/Z", &db)?;
+    series.push(("t2_dam_break", db));
+    let stiff: Vec<Rung> = [10.0f64, 20.0, 40.0].iter().map(|&c| dam_break_rung(&dir, 20, c)).collect::<Result<_>>()?;
+    table(&mut md, "T2 stiffness ladder at L/20 (c = 10, 20, 40 × v_max)", "mean |ΔZ|/Z", &stiff)?;
+
+    let mut t6 = Vec::new();
+    for dx in [5e-3, 3.5e-3, 2.5e-3] {
+        let t0 = Instant::now();
+        let r = capillary_column(&ColumnParams { dx, ..Default::default() });
+        t6.push(Rung { label: format!("dx = {:.1} mm", dx * 1e3), dx, error: r.rms, wall_s: t0.elapsed().as_secs_f64(), substeps: r.steps as u64, particles: r.z.len() });
+    }
+    table(&mut md, "T6 capillary column (`Darcy`), RMS(S − S_exact) at steady state", "RMS", &t6)?;
+    series.push(("t6_capillary_column", t6));
+
+    let mut t7 = Vec::new();
+    for dx in [2e-3, 1.4e-3, 1e-3] {
+        let t0 = Instant::now();
+        let r = imbibition(&ImbibitionParams { dx, ..Default::default() });
+        let (p, _) = r.exponent(0.005, 0.05);
+        t7.push(Rung { label: format!("dx = {:.1} mm, front(t_end) = {:.4} m", dx * 1e3, r.fronts.last().copied().unwrap_or(0.0)), dx, error: (p - 0.5).abs(), wall_s: t0.elapsed().as_secs_f64(), substeps: r.steps as u64, particles: 0 });
+    }
+    table(&mut md, "T7 horizontal imbibition (`Darcy`), |fitted front exponent − 0.5|", "|p − 0.5|", &t7)?;
+    series.push(("t7_imbibition", t7));
+
+    let mut dc = Vec::new();
+    for model in [DiffusionModel::Darcy, DiffusionModel::Paper] {
+        for dx in [5e-3, 2.5e-3] {
+            let t0 = Instant::now();
+            let r = darcy_column(&DarcyColumnParams { dx, model, ..Default::default() });
+            dc.push(Rung { label: format!("{model:?}, q = {:.3e} m/s (Darcy {:.3e})", r.flux, r.expected), dx, error: r.rel_error.abs(), wall_s: t0.elapsed().as_secs_f64(), substeps: 0, particles: 0 });
+        }
+    }
+    table(&mut md, "Darcy column (one layer, K = 1e-9 m², μ = 0.01 Pa·s): relative flux error", "|q/q_Darcy − 1|", &dc)?;
+    series.push(("darcy_column", dc));
+
+    for (name, rungs) in &series {
+        let path = docs.join(format!("report_{name}.png"));
+        plot_xy(&path, name, "wall time (s)", "error", &[Series { label: name.to_string(), points: rungs.iter().map(|r| (r.wall_s, r.error)).collect() }], true, true)?;
+        writeln!(md, "![{name}](report_{name}.png)\n")?;
+    }
+    std::fs::write(docs.join("report.md"), &md)?;
+    Ok(md)
+}
