@@ -367,13 +367,14 @@ fn hard_jet_against_thin_wall_leaves_no_particle_inside_the_solid() {
                 .map(|s| s.0.x)
                 .fold(f32::MIN, f32::max),
         );
-        // Inside the solid: within the 2-layer slab (x ∈ [0.1, 0.108]) away from its edges (fluid
-        // may flow around the edges of the 12 cm patch and land behind it; that is not tunnelling).
+        // Inside the solid: past the first layer of wall particles (x > 0.1 + dx/2 = 0.102 m), away
+        // from the patch's edges (fluid may flow around the 12 cm patch and land behind it; that is
+        // not tunnelling). The wall's sampled surface is x = 0.1 m, half a spacing before it.
         let edge = 0.06 - 0.01;
         let inside: Vec<Vec3> = xs
             .iter()
             .filter(|s| {
-                s.0.x > 0.1 && s.0.x < 0.108 && s.0.y.abs() < edge && (s.0.z - 0.1).abs() < edge
+                s.0.x > 0.102 && s.0.y.abs() < edge && (s.0.z - 0.1).abs() < edge
             })
             .map(|s| s.0)
             .collect();
