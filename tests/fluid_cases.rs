@@ -373,9 +373,7 @@ fn hard_jet_against_thin_wall_leaves_no_particle_inside_the_solid() {
         let edge = 0.06 - 0.01;
         let inside: Vec<Vec3> = xs
             .iter()
-            .filter(|s| {
-                s.0.x > 0.102 && s.0.y.abs() < edge && (s.0.z - 0.1).abs() < edge
-            })
+            .filter(|s| s.0.x > 0.102 && s.0.y.abs() < edge && (s.0.z - 0.1).abs() < edge)
             .map(|s| s.0)
             .collect();
         assert!(
@@ -453,18 +451,32 @@ fn hard_high_viscosity_gravity_current_is_stable() {
 fn t4_taylor_green_runs_2_s_without_nan_or_energy_growth() {
     let (_, _, mut w) = load_validation("t4_taylor_green");
     let tau = 2.0 * std::f32::consts::PI;
-    let pattern = |x: Vec3| Vec3::new(-(tau * x.x).cos() * (tau * x.y).sin(), (tau * x.x).sin() * (tau * x.y).cos(), 0.0);
+    let pattern = |x: Vec3| {
+        Vec3::new(
+            -(tau * x.x).cos() * (tau * x.y).sin(),
+            (tau * x.x).sin() * (tau * x.y).cos(),
+            0.0,
+        )
+    };
     let mut q = w.query_filtered::<(&Position, &mut Velocity), With<Fluid>>();
     for (x, mut v) in q.iter_mut(&mut w) {
         v.0 = pattern(x.0);
     }
-    let ke = |w: &mut World| fluid_state(w).iter().map(|s| 0.5 * s.2 * s.1.length_squared() as f64).sum::<f64>();
+    let ke = |w: &mut World| {
+        fluid_state(w)
+            .iter()
+            .map(|s| 0.5 * s.2 * s.1.length_squared() as f64)
+            .sum::<f64>()
+    };
     let ke0 = ke(&mut w);
     advance(&mut w, 0.5).expect("no NaN");
     let s = fluid_state(&mut w);
     let (dot, norm) = s.iter().fold((0.0f64, 0.0f64), |a, (x, v, _)| {
         let p = pattern(*x);
-        (a.0 + v.dot(p) as f64, a.1 + (v.length() * p.length()) as f64)
+        (
+            a.0 + v.dot(p) as f64,
+            a.1 + (v.length() * p.length()) as f64,
+        )
     });
     let corr = dot / norm.max(1e-30);
     advance(&mut w, 1.5).expect("no NaN");
@@ -488,13 +500,25 @@ fn t4_diagnostic() {
         let mut q = w.query_filtered::<(&Position, &mut Velocity), With<Fluid>>();
         for (x, mut v) in q.iter_mut(&mut w) {
             let (px, py) = (x.0.x, x.0.y);
-            v.0 = Vec3::new(-(tau * px).cos() * (tau * py).sin(), (tau * px).sin() * (tau * py).cos(), 0.0);
+            v.0 = Vec3::new(
+                -(tau * px).cos() * (tau * py).sin(),
+                (tau * px).sin() * (tau * py).cos(),
+                0.0,
+            );
         }
         for k in 1..=4 {
             advance(&mut w, 0.05).unwrap();
-            let vmax = fluid_state(&mut w).iter().map(|s| s.1.length() as f64).fold(0.0, f64::max);
+            let vmax = fluid_state(&mut w)
+                .iter()
+                .map(|s| s.1.length() as f64)
+                .fold(0.0, f64::max);
             let st = w.resource::<SphStats>();
-            println!("pb {pb} skin {skin}: t = {:.2} vmax {vmax:.4} substeps {} dt_min {}", 0.05 * k as f64, st.substeps, st.dt_min);
+            println!(
+                "pb {pb} skin {skin}: t = {:.2} vmax {vmax:.4} substeps {} dt_min {}",
+                0.05 * k as f64,
+                st.substeps,
+                st.dt_min
+            );
         }
     }
 }

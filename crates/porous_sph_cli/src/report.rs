@@ -4,7 +4,9 @@
 use crate::plot::{plot_xy, Series};
 use anyhow::Result;
 use bevy_ecs::world::World;
-use porous_sph_core::porous::cases::{capillary_column, darcy_column, imbibition, ColumnParams, DarcyColumnParams, ImbibitionParams};
+use porous_sph_core::porous::cases::{
+    capillary_column, darcy_column, imbibition, ColumnParams, DarcyColumnParams, ImbibitionParams,
+};
 use porous_sph_core::porous::DiffusionModel;
 use porous_sph_core::Phase;
 use porous_sph_ecs::components::{Fluid, Position, Velocity};
@@ -60,12 +62,21 @@ fn poiseuille_rung(dir: &Path, n: usize) -> Result<Rung> {
     let dx = l / n as f64;
     scene.spacing = dx;
     let width = 6.0 * dx;
-    scene.fluid_blocks[0].shape = Shape::Box { min: [0.0; 3], max: [width, width, l] };
+    scene.fluid_blocks[0].shape = Shape::Box {
+        min: [0.0; 3],
+        max: [width, width, l],
+    };
     if let porous_sph_io::scene::BoundaryShape::Solid { shape } = &mut scene.boundaries[0].shape {
-        *shape = Shape::Box { min: [0.0, 0.0, -3.0 * dx], max: [width, width, 0.0] };
+        *shape = Shape::Box {
+            min: [0.0, 0.0, -3.0 * dx],
+            max: [width, width, 0.0],
+        };
     }
     if let porous_sph_io::scene::BoundaryShape::Solid { shape } = &mut scene.boundaries[1].shape {
-        *shape = Shape::Box { min: [0.0, 0.0, l], max: [width, width, l + 3.0 * dx] };
+        *shape = Shape::Box {
+            min: [0.0, 0.0, l],
+            max: [width, width, l + 3.0 * dx],
+        };
     }
     if let Some(d) = &mut scene.domain {
         d.max = [width, width, 2e-3];
@@ -80,12 +91,17 @@ fn poiseuille_rung(dir: &Path, n: usize) -> Result<Rung> {
         for k in 0..200 {
             let k = (2 * k + 1) as f64;
             let pi = std::f64::consts::PI;
-            v -= 4.0 * f * l * l / (nu * pi.powi(3) * k.powi(3)) * (pi * y * k / l).sin() * (-(k * k) * pi * pi * nu / (l * l)).exp();
+            v -= 4.0 * f * l * l / (nu * pi.powi(3) * k.powi(3))
+                * (pi * y * k / l).sin()
+                * (-(k * k) * pi * pi * nu / (l * l)).exp();
         }
         v
     };
     let rows = fluid_rows(&mut w);
-    let error = rows.iter().map(|(x, v)| (v.x as f64 - exact(x.z as f64)).abs() / v0).fold(0.0, f64::max);
+    let error = rows
+        .iter()
+        .map(|(x, v)| (v.x as f64 - exact(x.z as f64)).abs() / v0)
+        .fold(0.0, f64::max);
     Ok(Rung {
         label: format!("{n} across"),
         dx,
@@ -96,7 +112,16 @@ fn poiseuille_rung(dir: &Path, n: usize) -> Result<Rung> {
     })
 }
 
-const KO96: [(f64, f64); 8] = [(0.381, 1.111), (0.769, 1.252), (1.153, 1.505), (1.537, 1.892), (1.935, 2.241), (2.323, 2.615), (2.719, 3.003), (3.096, 3.624)];
+const KO96: [(f64, f64); 8] = [
+    (0.381, 1.111),
+    (0.769, 1.252),
+    (1.153, 1.505),
+    (1.537, 1.892),
+    (1.935, 2.241),
+    (2.323, 2.615),
+    (2.719, 3.003),
+    (3.096, 3.624),
+];
 
 /// T2 at L/`n` with sound speed `c_factor` × √(2 g 2L): mean relative front error.
 fn dam_break_rung(dir: &Path, n: usize, c_factor: f64) -> Result<Rung> {
@@ -106,8 +131,12 @@ fn dam_break_rung(dir: &Path, n: usize, c_factor: f64) -> Result<Rung> {
     scene.spacing = dx;
     scene.solver.sound_speed = c_factor * (2.0 * 9.81 * 2.0 * l).sqrt();
     let ly = 5.0 * dx;
-    scale_box(&mut scene.fluid_blocks[0].shape, |v| [v[0], if v[1] > 0.0 { ly } else { 0.0 }, v[2]]);
-    if let porous_sph_io::scene::BoundaryShape::Container { max, .. } = &mut scene.boundaries[0].shape {
+    scale_box(&mut scene.fluid_blocks[0].shape, |v| {
+        [v[0], if v[1] > 0.0 { ly } else { 0.0 }, v[2]]
+    });
+    if let porous_sph_io::scene::BoundaryShape::Container { max, .. } =
+        &mut scene.boundaries[0].shape
+    {
         max[1] = ly;
     }
     if let Some(d) = &mut scene.domain {
@@ -120,7 +149,11 @@ fn dam_break_rung(dir: &Path, n: usize, c_factor: f64) -> Result<Rung> {
         let t = tt / (2.0 * 9.81 / l).sqrt();
         let now = w.resource::<SphState>().time;
         advance(&mut w, t - now)?;
-        let front = fluid_rows(&mut w).iter().map(|r| r.0.x).fold(f32::MIN, f32::max) as f64 + 0.5 * dx;
+        let front = fluid_rows(&mut w)
+            .iter()
+            .map(|r| r.0.x)
+            .fold(f32::MIN, f32::max) as f64
+            + 0.5 * dx;
         err += ((front / l - z_ref) / z_ref).abs();
     }
     let p = &w.resource::<SphState>().particles;
@@ -136,17 +169,28 @@ fn dam_break_rung(dir: &Path, n: usize, c_factor: f64) -> Result<Rung> {
 
 fn order(rungs: &[Rung]) -> Option<f64> {
     let (a, b) = (rungs.first()?, rungs.last()?);
-    (a.error > 0.0 && b.error > 0.0 && a.dx != b.dx).then(|| (a.error / b.error).ln() / (a.dx / b.dx).ln())
+    (a.error > 0.0 && b.error > 0.0 && a.dx != b.dx)
+        .then(|| (a.error / b.error).ln() / (a.dx / b.dx).ln())
 }
 
 fn table(out: &mut String, title: &str, metric: &str, rungs: &[Rung]) -> Result<()> {
     writeln!(out, "### {title}\n")?;
-    writeln!(out, "| rung | dx (m) | {metric} | wall (s) | substeps | particles |\n|---|---|---|---|---|---|")?;
+    writeln!(
+        out,
+        "| rung | dx (m) | {metric} | wall (s) | substeps | particles |\n|---|---|---|---|---|---|"
+    )?;
     for r in rungs {
-        writeln!(out, "| {} | {:.3e} | {:.4e} | {:.1} | {} | {} |", r.label, r.dx, r.error, r.wall_s, r.substeps, r.particles)?;
+        writeln!(
+            out,
+            "| {} | {:.3e} | {:.4e} | {:.1} | {} | {} |",
+            r.label, r.dx, r.error, r.wall_s, r.substeps, r.particles
+        )?;
     }
     if let Some(p) = order(rungs) {
-        writeln!(out, "\nObserved order between the coarsest and finest rung: p = {p:.2}.")?;
+        writeln!(
+            out,
+            "\nObserved order between the coarsest and finest rung: p = {p:.2}."
+        )?;
     }
     writeln!(out)?;
     Ok(())
@@ -163,49 +207,132 @@ pub fn report(root: &Path) -> Result<String> {
     let mut md = String::from("# porous-sph validation report\n\nGenerated by `cargo run --release -p porous_sph_cli -- report` on this machine (2 cores). Kernel Wendland C2, h = 1.2 dx, support 2h, in every case.\n\n");
     let mut series = Vec::new();
 
-    let pois: Vec<Rung> = [20usize, 28, 40].iter().map(|&n| poiseuille_rung(&dir, n)).collect::<Result<_>>()?;
-    table(&mut md, "T3 Poiseuille (Morris et al. 1997), steady max error / v0 at t = 1 s", "max error / v0", &pois)?;
+    let pois: Vec<Rung> = [20usize, 28, 40]
+        .iter()
+        .map(|&n| poiseuille_rung(&dir, n))
+        .collect::<Result<_>>()?;
+    table(
+        &mut md,
+        "T3 Poiseuille (Morris et al. 1997), steady max error / v0 at t = 1 s",
+        "max error / v0",
+        &pois,
+    )?;
     series.push(("t3_poiseuille", pois));
 
-    let db: Vec<Rung> = [20usize, 28, 40].iter().map(|&n| dam_break_rung(&dir, n, 10.0)).collect::<Result<_>>()?;
+    let db: Vec<Rung> = [20usize, 28, 40]
+        .iter()
+        .map(|&n| dam_break_rung(&dir, n, 10.0))
+        .collect::<Result<_>>()?;
     table(&mut md, "T2 dam break (Koshizuka & Oka 1996), mean relative front error for T ≤ 3.1, c = 10 √(2g·2L)", "mean |ΔZ|/Z", &db)?;
     series.push(("t2_dam_break", db));
-    let stiff: Vec<Rung> = [10.0f64, 20.0, 40.0].iter().map(|&c| dam_break_rung(&dir, 20, c)).collect::<Result<_>>()?;
-    table(&mut md, "T2 stiffness ladder at L/20 (c = 10, 20, 40 × v_max)", "mean |ΔZ|/Z", &stiff)?;
+    let stiff: Vec<Rung> = [10.0f64, 20.0, 40.0]
+        .iter()
+        .map(|&c| dam_break_rung(&dir, 20, c))
+        .collect::<Result<_>>()?;
+    table(
+        &mut md,
+        "T2 stiffness ladder at L/20 (c = 10, 20, 40 × v_max)",
+        "mean |ΔZ|/Z",
+        &stiff,
+    )?;
 
     let mut t6 = Vec::new();
     for dx in [5e-3, 3.5e-3, 2.5e-3] {
         let t0 = Instant::now();
-        let r = capillary_column(&ColumnParams { dx, ..Default::default() });
-        t6.push(Rung { label: format!("dx = {:.1} mm", dx * 1e3), dx, error: r.rms, wall_s: t0.elapsed().as_secs_f64(), substeps: r.steps as u64, particles: r.z.len() });
+        let r = capillary_column(&ColumnParams {
+            dx,
+            ..Default::default()
+        });
+        t6.push(Rung {
+            label: format!("dx = {:.1} mm", dx * 1e3),
+            dx,
+            error: r.rms,
+            wall_s: t0.elapsed().as_secs_f64(),
+            substeps: r.steps as u64,
+            particles: r.z.len(),
+        });
     }
-    table(&mut md, "T6 capillary column (`Darcy`), RMS(S − S_exact) at steady state", "RMS", &t6)?;
+    table(
+        &mut md,
+        "T6 capillary column (`Darcy`), RMS(S − S_exact) at steady state",
+        "RMS",
+        &t6,
+    )?;
     series.push(("t6_capillary_column", t6));
 
     let mut t7 = Vec::new();
     for dx in [2e-3, 1.4e-3, 1e-3] {
         let t0 = Instant::now();
-        let r = imbibition(&ImbibitionParams { dx, ..Default::default() });
+        let r = imbibition(&ImbibitionParams {
+            dx,
+            ..Default::default()
+        });
         let (p, _) = r.exponent(0.005, 0.05);
-        t7.push(Rung { label: format!("dx = {:.1} mm, front(t_end) = {:.4} m", dx * 1e3, r.fronts.last().copied().unwrap_or(0.0)), dx, error: (p - 0.5).abs(), wall_s: t0.elapsed().as_secs_f64(), substeps: r.steps as u64, particles: 0 });
+        t7.push(Rung {
+            label: format!(
+                "dx = {:.1} mm, front(t_end) = {:.4} m",
+                dx * 1e3,
+                r.fronts.last().copied().unwrap_or(0.0)
+            ),
+            dx,
+            error: (p - 0.5).abs(),
+            wall_s: t0.elapsed().as_secs_f64(),
+            substeps: r.steps as u64,
+            particles: 0,
+        });
     }
-    table(&mut md, "T7 horizontal imbibition (`Darcy`), |fitted front exponent − 0.5|", "|p − 0.5|", &t7)?;
+    table(
+        &mut md,
+        "T7 horizontal imbibition (`Darcy`), |fitted front exponent − 0.5|",
+        "|p − 0.5|",
+        &t7,
+    )?;
     series.push(("t7_imbibition", t7));
 
     let mut dc = Vec::new();
     for model in [DiffusionModel::Darcy, DiffusionModel::Paper] {
         for dx in [5e-3, 2.5e-3] {
             let t0 = Instant::now();
-            let r = darcy_column(&DarcyColumnParams { dx, model, ..Default::default() });
-            dc.push(Rung { label: format!("{model:?}, q = {:.3e} m/s (Darcy {:.3e})", r.flux, r.expected), dx, error: r.rel_error.abs(), wall_s: t0.elapsed().as_secs_f64(), substeps: 0, particles: 0 });
+            let r = darcy_column(&DarcyColumnParams {
+                dx,
+                model,
+                ..Default::default()
+            });
+            dc.push(Rung {
+                label: format!(
+                    "{model:?}, q = {:.3e} m/s (Darcy {:.3e})",
+                    r.flux, r.expected
+                ),
+                dx,
+                error: r.rel_error.abs(),
+                wall_s: t0.elapsed().as_secs_f64(),
+                substeps: 0,
+                particles: 0,
+            });
         }
     }
-    table(&mut md, "Darcy column (one layer, K = 1e-9 m², μ = 0.01 Pa·s): relative flux error", "|q/q_Darcy − 1|", &dc)?;
+    table(
+        &mut md,
+        "Darcy column (one layer, K = 1e-9 m², μ = 0.01 Pa·s): relative flux error",
+        "|q/q_Darcy − 1|",
+        &dc,
+    )?;
     series.push(("darcy_column", dc));
 
     for (name, rungs) in &series {
         let path = docs.join(format!("report_{name}.png"));
-        plot_xy(&path, name, "wall time (s)", "error", &[Series { label: name.to_string(), points: rungs.iter().map(|r| (r.wall_s, r.error)).collect() }], true, true)?;
+        plot_xy(
+            &path,
+            name,
+            "wall time (s)",
+            "error",
+            &[Series {
+                label: name.to_string(),
+                points: rungs.iter().map(|r| (r.wall_s, r.error)).collect(),
+            }],
+            true,
+            true,
+        )?;
         writeln!(md, "![{name}](report_{name}.png)\n")?;
     }
     std::fs::write(docs.join("report.md"), &md)?;
