@@ -120,3 +120,31 @@ fn every_shipped_scene_loads_and_builds() {
     }
     assert!(n >= 15, "{n} scenes");
 }
+
+/// The two shrinking policies of DESIGN §3 on the T8 pour: both conserve liquid to 1e-9; the
+/// clamped-h policy gives absorbed particles smaller h (≥ 0.5 h0), so its Δt can only be
+/// smaller. Prints the minimum Δt and absorbed mass of each for the comparison.
+#[test]
+fn shrink_policies_both_conserve_and_clamped_h_stays_above_half() {
+    for clamp in [None, Some(0.5f32)] {
+        let (scene, build, mut w) = load_validation("t8_pour_fixed_cube");
+        w.resource_mut::<PorousFlow>().shrink_min_ratio = clamp;
+        advance(&mut w, 0.2).expect("stable");
+        let h0 = build.config.nominal_h();
+        let hmin = w
+            .resource::<SphState>()
+            .particles
+            .min_fluid_h()
+            .unwrap_or(h0);
+        let (m, _) = frame_metrics(&mut w, 1, 0.0, None);
+        let stats = w.resource::<SphStats>();
+        println!("shrink {clamp:?}: dt_min {:.3e} s, substeps {}, h_min/h0 {:.3}, absorbed {:.4e} kg ({})", stats.dt_min, stats.substeps, hmin / h0, m.absorbed_mass, scene.name);
+        assert!(hmin >= 0.5 * h0 * 0.999, "h below the clamp");
+        if clamp.is_none() {
+            assert_eq!(hmin, h0, "nominal h kept");
+        }
+        let l = w.resource::<SphLedger>().clone();
+        let liquid = m.fluid_mass + m.absorbed_mass;
+        assert!((liquid - l.inflow_mass + l.outflow_mass).abs() < 1e-9 * l.inflow_mass);
+    }
+}

@@ -38,6 +38,10 @@ pub struct PorousFlow {
     /// Volume floor: fluid particles below this fraction of the nominal mass are removed and
     /// their remainder placed ([LAD08] §4.1, default 0.01).
     pub volume_floor: f64,
+    /// Smoothing length of shrinking fluid particles: `None` keeps the nominal h (only mass and
+    /// volume shrink); `Some(r)` sets h = h0 · max(r, (m/m0)^{1/3}) ([LAD08] §4.1: h from the
+    /// particle radius, bounded below so Δt stays bounded).
+    pub shrink_min_ratio: Option<f32>,
     /// Implicit solver settings.
     pub implicit: ImplicitSettings,
     /// Packed porous arrays (cell order), valid between `Gather` and `Scatter`.
@@ -57,6 +61,7 @@ impl Default for PorousFlow {
             model: DiffusionModel::Darcy,
             porous_dt: 1e-3,
             volume_floor: 0.01,
+            shrink_min_ratio: None,
             implicit: ImplicitSettings::default(),
             state: PorousState::default(),
             pending_dt: 0.0,
@@ -247,6 +252,15 @@ pub fn exchange_pore_mass(
         }
         update_pressures(&ctx, &mut pf.state);
         pore_velocity(&ctx, &mut pf.state);
+    }
+    if let Some(r) = pf.shrink_min_ratio {
+        let h0 = config.nominal_h();
+        for i in 0..mass.len() {
+            if s.particles.phase[i] == Phase::Fluid {
+                let ratio = ((mass[i] / nominal).max(0.0).cbrt() as f32).clamp(r, 1.0);
+                s.particles.h[i] = h0 * ratio;
+            }
+        }
     }
     s.particles.mass = mass;
     stats.last.porous_flow += t0.elapsed();

@@ -538,6 +538,10 @@ impl SceneBuild {
             };
             pf.porous_dt = self.porous_dt;
             pf.volume_floor = self.volume_floor;
+            pf.shrink_min_ratio = match self.shrink {
+                scene::ShrinkPolicy::KeepNominalH => None,
+                scene::ShrinkPolicy::ClampH { min_ratio } => Some(min_ratio as f32),
+            };
         }
         for e in &self.emitters {
             world.spawn(e.clone());
