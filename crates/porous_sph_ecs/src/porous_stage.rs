@@ -255,10 +255,9 @@ pub fn exchange_pore_mass(
     }
     if let Some(r) = pf.shrink_min_ratio {
         let h0 = config.nominal_h();
-        for i in 0..mass.len() {
-            if s.particles.phase[i] == Phase::Fluid {
-                let ratio = ((mass[i] / nominal).max(0.0).cbrt() as f32).clamp(r, 1.0);
-                s.particles.h[i] = h0 * ratio;
+        for ((h, m), phase) in s.particles.h.iter_mut().zip(&mass).zip(&s.particles.phase) {
+            if *phase == Phase::Fluid {
+                *h = h0 * ((m / nominal).max(0.0).cbrt() as f32).clamp(r, 1.0);
             }
         }
     }
