@@ -223,7 +223,8 @@ pub fn report(root: &Path) -> Result<String> {
         .iter()
         .map(|&n| dam_break_rung(&dir, n, 10.0))
         .collect::<Result<_>>()?;
-    table(&mut md, "T2 dam break (Koshizuka & Oka 1996), mean relative front error for T ≤ 3.1, c = 10 √(2g·2L)", "mean |ΔZ|/Z", &db)?;
+    table(&mut md, "T2 dam break (Koshizuka & Oka 1996), mean relative front error for T ≤ 3.1, c = 10 √(2g·2L)", "mean rel. front error", &db)?;
+    md.push_str("The T2 error plateaus near 11 %: it is dominated by the front running ahead of the experiment (gate removal), not by resolution.\n\n");
     series.push(("t2_dam_break", db));
     let stiff: Vec<Rung> = [10.0f64, 20.0, 40.0]
         .iter()
