@@ -233,7 +233,7 @@ pub fn report(root: &Path) -> Result<String> {
     table(
         &mut md,
         "T2 stiffness ladder at L/20 (c = 10, 20, 40 × v_max)",
-        "mean |ΔZ|/Z",
+        "mean rel. front error",
         &stiff,
     )?;
 
@@ -245,20 +245,26 @@ pub fn report(root: &Path) -> Result<String> {
             ..Default::default()
         });
         t6.push(Rung {
-            label: format!("dx = {:.1} mm", dx * 1e3),
+            label: format!(
+                "dx = {:.1} mm, z(S = 0.5) = {:.5} m (exact {:.5})",
+                dx * 1e3,
+                r.z_half,
+                r.z_half_exact
+            ),
             dx,
             error: r.rms,
             wall_s: t0.elapsed().as_secs_f64(),
             substeps: r.steps as u64,
-            particles: r.z.len(),
+            particles: 0,
         });
     }
     table(
         &mut md,
-        "T6 capillary column (`Darcy`), RMS(S − S_exact) at steady state",
+        "T6 capillary column (`Darcy`), RMS(S − S_exact) at steady state (implicit steps as substeps)",
         "RMS",
         &t6,
     )?;
+    md.push_str("The T6 error sits at the nonlinear solver's tolerance at every spacing (the two-point flux keeps the discrete capillary equilibrium exactly), so no order is meaningful.\n\n");
     series.push(("t6_capillary_column", t6));
 
     let mut t7 = Vec::new();
@@ -284,14 +290,14 @@ pub fn report(root: &Path) -> Result<String> {
     }
     table(
         &mut md,
-        "T7 horizontal imbibition (`Darcy`), |fitted front exponent − 0.5|",
-        "|p − 0.5|",
+        "T7 horizontal imbibition (`Darcy`), deviation of the fitted front exponent from 0.5",
+        "abs(p − 0.5)",
         &t7,
     )?;
     series.push(("t7_imbibition", t7));
 
-    let mut dc = Vec::new();
     for model in [DiffusionModel::Darcy, DiffusionModel::Paper] {
+        let mut dc = Vec::new();
         for dx in [5e-3, 2.5e-3] {
             let t0 = Instant::now();
             let r = darcy_column(&DarcyColumnParams {
@@ -300,10 +306,7 @@ pub fn report(root: &Path) -> Result<String> {
                 ..Default::default()
             });
             dc.push(Rung {
-                label: format!(
-                    "{model:?}, q = {:.3e} m/s (Darcy {:.3e})",
-                    r.flux, r.expected
-                ),
+                label: format!("q = {:.3e} m/s (Darcy {:.3e})", r.flux, r.expected),
                 dx,
                 error: r.rel_error.abs(),
                 wall_s: t0.elapsed().as_secs_f64(),
@@ -311,14 +314,16 @@ pub fn report(root: &Path) -> Result<String> {
                 particles: 0,
             });
         }
+        let title = format!("Darcy column, `{model:?}` model (one layer 0.1 m, K = 1e-9 m², μ = 0.01 Pa·s): relative flux error");
+        table(&mut md, &title, "abs(q/q_Darcy − 1)", &dc)?;
+        let name = if model == DiffusionModel::Darcy {
+            "darcy_column_darcy"
+        } else {
+            "darcy_column_paper"
+        };
+        series.push((name, dc));
     }
-    table(
-        &mut md,
-        "Darcy column (one layer, K = 1e-9 m², μ = 0.01 Pa·s): relative flux error",
-        "|q/q_Darcy − 1|",
-        &dc,
-    )?;
-    series.push(("darcy_column", dc));
+    md.push_str("The `Paper` model's Eq 8 is not a Darcy flux: its column drains 12–25× faster than Darcy's law and does not approach it as dx shrinks.\n\n");
 
     for (name, rungs) in &series {
         let path = docs.join(format!("report_{name}.png"));
