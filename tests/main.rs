@@ -5,4 +5,5 @@ mod common;
 mod determinism;
 mod fluid_cases;
 mod porous_cases;
+mod porous_columns;
 mod schedule;

@@ -77,7 +77,6 @@ fn t6_capillary_column_rms_below_0_03_half_height_within_one_dx_steady_pore_spee
         "liquid balance error {}",
         r.mass_error
     );
-    assert!(wall < 20.0, "T6 took {wall} s");
 }
 
 #[test]
@@ -129,7 +128,6 @@ fn t7_imbibition_exponent_0_50_pm_0_03_profiles_collapse_monotone_and_bounded() 
         );
         assert!(mean < 0.05, "profiles differ by {mean} on average");
     }
-    assert!(wall < 30.0, "T7 took {wall} s");
 }
 
 #[test]

@@ -53,6 +53,9 @@ pub struct Porous {
     /// Fixed saturation (a source or reservoir particle): its absorbed mass never changes;
     /// what it gives or takes is counted as inflow or outflow.
     pub fixed: bool,
+    /// For a fixed particle: free-surface height (m, along −g) of the reservoir it stands
+    /// for; its pore-water pressure is hydrostatic below that level (0 above). `None`: 0.
+    pub water_level: Option<f64>,
     /// Rest solid density ρ^s_0,i (kg/m³) of this particle in the rest configuration ([LAD08]
     /// Eq. 5–6 read per particle, DESIGN §3); 0 until the first substep computes it.
     pub rest_solid_density: f64,
@@ -61,6 +64,9 @@ pub struct Porous {
     /// Liquid already debited at a seepage face, waiting to be emitted as a droplet (kg); part
     /// of the liquid total.
     pub seep_pending: f64,
+    /// For a fixed particle: liquid it has given to its neighbours since the start (kg;
+    /// negative: taken), so a sink's outflow or a reservoir's supply is the sum over its body.
+    pub fixed_given: f64,
 }
 
 /// Absorbed liquid mass m^p_i (kg) of a porous particle ([LAD08] Eq. 2).

@@ -141,6 +141,23 @@ fn context<'a>(
     )
 }
 
+/// Pore-water pressure of a fixed particle that stands for a reservoir with its free surface
+/// at `water_level` (height along −g): hydrostatic P^w = ρ_f |g| (level − height) below the
+/// surface, 0 above it or without gravity (Pa). Ψ = P^w − P^c − ρ_f g·x is then the same
+/// constant ρ_f |g| level at every submerged reservoir particle, as in still water.
+fn reservoir_pressure(c: &Porous, x: Vec3A, config: &SphConfig) -> f64 {
+    let (Some(level), true) = (c.water_level, c.fixed) else {
+        return 0.0;
+    };
+    let g = config.fluid.gravity;
+    let g_len = g.length() as f64;
+    if g_len == 0.0 {
+        return 0.0;
+    }
+    let height = -(g.dot(x) as f64) / g_len;
+    config.fluid.rest_density as f64 * g_len * (level - height).max(0.0)
+}
+
 /// `Neighbors` (after the list is built): rebuilds the porous zone and its interface when the
 /// list was rebuilt, else refreshes their positions, velocities and h; then packs the porous
 /// components into [`PorousFlow::state`] in zone order.
@@ -204,7 +221,11 @@ pub fn gather_porous(
         st.rest_volume[k] = v0;
         st.permeability[k] = Permeability(c.permeability);
         st.fixed[k] = c.fixed;
+        let fixed_pressure = reservoir_pressure(c, p.pos[slot], &config);
+        changed |= st.fixed_pressure[k] != fixed_pressure;
+        st.fixed_pressure[k] = fixed_pressure;
         st.seep_pending[k] = c.seep_pending;
+        st.fixed_given[k] = c.fixed_given;
     }
     pf.pressures_stale |= changed;
     stats.last.porous_flow = t0.elapsed();
@@ -484,6 +505,7 @@ pub fn scatter_porous(
         sat.0 = pf.state.saturation[k] as f32;
         p.rest_solid_density = pf.state.rest_solid_density[k];
         p.seep_pending = pf.state.seep_pending[k];
+        p.fixed_given = pf.state.fixed_given[k];
     }
     stats.last.porous_flow += t0.elapsed();
 }

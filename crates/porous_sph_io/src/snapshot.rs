@@ -26,6 +26,7 @@ struct BodyAcc {
     n: u64,
     sat: f64,
     absorbed: f64,
+    given: f64,
     porous: bool,
 }
 
@@ -54,8 +55,14 @@ pub fn frame_metrics(
         &Mass,
         Option<&AbsorbedMass>,
         Option<&Saturation>,
+        Option<&Porous>,
     )>();
-    for (p, x, v, mass, absorbed, sat) in q.iter(world) {
+    let mut seep_pending = 0.0;
+    for (p, x, v, mass, absorbed, sat, porous) in q.iter(world) {
+        if let Some(c) = porous {
+            seep_pending += c.seep_pending;
+            bodies.entry(p.body).or_default().given += c.fixed_given;
+        }
         if !x.0.is_finite() || !v.0.is_finite() {
             nan += 1;
             continue;
@@ -86,7 +93,8 @@ pub fn frame_metrics(
         }
     }
     m.nan_count = nan;
-    m.liquid_mass = m.fluid_mass + m.absorbed_mass;
+    // Liquid debited at a seepage face and not yet emitted is liquid too (emission.rs).
+    m.liquid_mass = m.fluid_mass + m.absorbed_mass + seep_pending;
     let ledger = world.resource::<SphLedger>().clone();
     m.inflow_mass = ledger.inflow_mass;
     m.outflow_mass = ledger.outflow_mass;
@@ -141,6 +149,7 @@ pub fn frame_metrics(
             volume,
             volume_rel_change: (volume - vol0) / vol0,
             absorbed_mass: b.absorbed,
+            boundary_inflow: b.given,
         });
     }
     let liquid0 = baseline.map_or(m.liquid_mass, |b| b.liquid_mass0);

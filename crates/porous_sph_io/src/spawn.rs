@@ -62,6 +62,8 @@ pub struct PorousBody {
     pub saturation: f64,
     /// Fixed-saturation source.
     pub fixed: bool,
+    /// Free-surface height of a fixed source's reservoir (m, along −g).
+    pub water_level: Option<f64>,
     /// Scripted motion.
     pub motion: Option<Motion>,
     /// Initial velocity (m/s).
@@ -320,6 +322,7 @@ pub fn build_scene(scene: &Scene, dir: &Path) -> Result<SceneBuild, SpawnError> 
             permeability,
             saturation: b.saturation,
             fixed: b.fixed_saturation,
+            water_level: b.water_level,
             motion: b.motion.as_ref().map(motion),
             velocity: Vec3::from(v3(b.velocity)),
         });
@@ -514,14 +517,20 @@ impl SceneBuild {
         for b in &self.porous {
             let mat = &self.porous_materials[b.material as usize].1;
             let m_solid = mat.solid_density * v0;
-            let m_p = b.saturation * rho_f * mat.porosity * v0;
+            // m^p = S ρ_f φ0 V with the rest volume V = dx³ that the porous stage gives every
+            // particle (not the fluid's lattice volume v0 ≈ 0.98 dx³: with it a body set to
+            // S = 1 starts at S = 0.983, and a fixed reservoir then sucks with P^c > 0).
+            let pore_rest_volume = (self.config.spacing as f64).powi(3);
+            let m_p = b.saturation * rho_f * mat.porosity * pore_rest_volume;
             let body = spawn_body(world, &b.name, Phase::Porous, &b.points, m_solid, |e, k| {
                 e.insert((
                     Porous {
                         material: b.material,
                         fixed: b.fixed,
+                        water_level: b.water_level,
                         rest_solid_density: 0.0,
                         seep_pending: 0.0,
+                        fixed_given: 0.0,
                         permeability: b.permeability[k],
                     },
                     AbsorbedMass(m_p),

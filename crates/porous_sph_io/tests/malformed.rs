@@ -145,6 +145,13 @@ const CASES: &[Case] = &[
         "saturation must be in [0, 1], got 1.5",
     ),
     case(
+        "water_level_without_fixed_saturation.ron",
+        19,
+        26,
+        "bodies[0].water_level",
+        "a water level describes a reservoir: it needs `fixed_saturation: true`",
+    ),
+    case(
         "unknown_material.ron",
         17,
         23,

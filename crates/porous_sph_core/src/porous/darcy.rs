@@ -261,7 +261,9 @@ pub fn exchange_fluid(
                 m[a] += per[i].2[a];
             }
         } else if ctx.is_porous(i) {
-            if !st.fixed[i] {
+            if st.fixed[i] {
+                st.fixed_given[i] -= dm[i];
+            } else {
                 st.absorbed_mass[i] += dm[i];
             }
             if per[i].1 > 0.0 {

@@ -76,12 +76,15 @@ pub struct SpawnRequest {
     pub source: usize,
 }
 
-/// Outward unit normal −∇c/|∇c| and |∇c| h of porous particle `i` (same-body colour field).
+/// Outward unit normal −∇c/|∇c| and |∇c| h of porous particle `i`, c the colour field of
+/// porous matter of every body: a face where two porous bodies touch (a sponge standing in a
+/// saturated reservoir, two sponges pressed together) is not a seepage face — liquid crosses it
+/// by the porous–porous exchange — so it must not look like one.
 pub fn surface_normal(ctx: &PorousContext, st: &PorousState, i: usize) -> (Vec3A, f32) {
     let mut g = Vec3A::ZERO;
     for &j in ctx.neighbors.of(i) {
         let j = j as usize;
-        if ctx.is_porous(j) && ctx.body[j] == ctx.body[i] {
+        if ctx.is_porous(j) {
             let (xij, r) = ctx.delta(i, j);
             g += ctx.kernel.grad_sym(xij, r, ctx.h[i], ctx.h[j]) * st.volume[j] as f32;
         }

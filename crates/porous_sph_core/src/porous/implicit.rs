@@ -619,6 +619,8 @@ pub fn exchange_porous(
     for i in 0..n {
         if sys.active[i] {
             st.absorbed_mass[i] += dm[i];
+        } else if sys.node[i] {
+            st.fixed_given[i] -= dm[i];
         }
     }
     update_pressures(ctx, st);

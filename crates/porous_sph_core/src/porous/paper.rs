@@ -213,6 +213,8 @@ pub fn step(ctx: &PorousContext, st: &mut PorousState, fluid: FluidArrays, dt: f
             fluid.mass[i] += dm[i];
         } else if ctx.is_porous(i) && !st.fixed[i] {
             st.absorbed_mass[i] += dm[i];
+        } else if ctx.is_porous(i) {
+            st.fixed_given[i] -= dm[i];
         }
     }
     update_pressures(ctx, st);

@@ -115,6 +115,10 @@ pub struct PorousState {
     /// Liquid already debited from a particle at a seepage face and waiting to be spawned as a
     /// droplet (kg); part of the liquid total.
     pub seep_pending: Vec<f64>,
+    /// Liquid a fixed particle has given to its neighbours (kg, summed over every exchange
+    /// since it was gathered; negative: taken). Zero for free particles. Per-body boundary
+    /// inflow (a reservoir's supply, a sink's outflow) is the sum of this over the body.
+    pub fixed_given: Vec<f64>,
     // ---- derived each substep ----
     /// Solid density ρ^s_i = Σ_{j ∈ body(i)} m_j W_ij (kg/m³), input of Eq 5.
     pub solid_density: Vec<f64>,
@@ -158,6 +162,7 @@ impl PorousState {
             fixed: vec![false; n],
             fixed_pressure: vec![0.0; n],
             seep_pending: vec![0.0; n],
+            fixed_given: vec![0.0; n],
             solid_density: vec![0.0; n],
             porosity: vec![0.0; n],
             volume: vec![0.0; n],
@@ -189,6 +194,7 @@ impl PorousState {
             fixed: pick(&self.fixed, idx),
             fixed_pressure: pick(&self.fixed_pressure, idx),
             seep_pending: pick(&self.seep_pending, idx),
+            fixed_given: pick(&self.fixed_given, idx),
             solid_density: pick(&self.solid_density, idx),
             porosity: pick(&self.porosity, idx),
             volume: pick(&self.volume, idx),
@@ -205,12 +211,13 @@ impl PorousState {
     }
 
     /// Writes back what a mass exchange on `sub = self.select(idx)` changed: absorbed and
-    /// pending seepage mass and everything [`update_pressures`] derives from them.
+    /// pending seepage mass, what fixed particles gave, and everything [`update_pressures`] derives from them.
     pub fn assign_exchanged(&mut self, sub: &Self, idx: &[u32]) {
         for (k, &i) in idx.iter().enumerate() {
             let i = i as usize;
             self.absorbed_mass[i] = sub.absorbed_mass[k];
             self.seep_pending[i] = sub.seep_pending[k];
+            self.fixed_given[i] = sub.fixed_given[k];
             self.saturation[i] = sub.saturation[k];
             self.capillary_pressure[i] = sub.capillary_pressure[k];
             self.pore_pressure[i] = sub.pore_pressure[k];

@@ -33,6 +33,11 @@ pub struct BodyMetrics {
     pub volume_rel_change: f64,
     /// Liquid mass held in the body's pores in kg.
     pub absorbed_mass: f64,
+    /// Liquid the body's fixed-saturation particles have given since the start, in kg
+    /// (negative: taken in — a sink's outflow); 0 for a body without fixed particles. Part of
+    /// the frame's `inflow_mass`.
+    #[serde(default)]
+    pub boundary_inflow: f64,
 }
 
 /// Figures of one output frame; one line of `metrics.jsonl`.
@@ -68,7 +73,7 @@ pub struct FrameMetrics {
     pub fluid_mass: f64,
     /// Liquid mass held in pores of all bodies.
     pub absorbed_mass: f64,
-    /// `fluid_mass + absorbed_mass`.
+    /// `fluid_mass + absorbed_mass` plus liquid debited at seepage faces and not yet emitted.
     pub liquid_mass: f64,
     /// (liquid_mass − liquid_mass at frame 0 − inflow_mass + outflow_mass) / liquid_mass at
     /// frame 0: the conservation error.
@@ -280,6 +285,7 @@ mod tests {
                 volume: 1.0e-3,
                 volume_rel_change: 0.0625,
                 absorbed_mass: 0.125 * t,
+                boundary_inflow: -0.0625 * t,
             }],
             nan_count: 0,
             stage_ms: [("density".to_owned(), 1.5), ("forces".to_owned(), 2.25)]

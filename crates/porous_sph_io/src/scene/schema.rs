@@ -471,6 +471,12 @@ pub struct Body {
     /// Particles keep their saturation (a reservoir or source). Default `false`.
     #[serde(default)]
     pub fixed_saturation: bool,
+    /// Free-surface height (m, along −g) of the water the fixed particles stand for: their
+    /// pore-water pressure is hydrostatic below it, P^w = ρ_f |g| (level − height), 0 above
+    /// (DESIGN §3: a reservoir continuous with the body). Default `None`: P^w = 0. Needs
+    /// `fixed_saturation: true` and saturation 1; finite.
+    #[serde(default)]
+    pub water_level: Option<f64>,
 }
 
 /// A part of a body with its own permeability.

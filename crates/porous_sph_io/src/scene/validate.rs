@@ -436,6 +436,20 @@ fn body(path: &str, b: &Body, scene: &Scene) -> Check {
     if let Some(m) = &b.motion {
         motion(&field(path, "motion"), m)?;
     }
+    if let Some(level) = b.water_level {
+        let level_path = field(path, "water_level");
+        range(&level_path, level, Unbounded, Unbounded, "m")?;
+        if !b.fixed_saturation || b.saturation != 1.0 {
+            return fail(
+                level_path,
+                format!(
+                    "a water level describes a reservoir: it needs `fixed_saturation: true` and \
+                     `saturation: 1` (got fixed_saturation: {}, saturation: {})",
+                    b.fixed_saturation, b.saturation
+                ),
+            );
+        }
+    }
     let regions_path = field(path, "permeability_regions");
     for (i, r) in b.permeability_regions.iter().enumerate() {
         let region_path = index(&regions_path, i);
