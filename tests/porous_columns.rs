@@ -5,6 +5,7 @@
 
 use crate::common::*;
 use bevy_ecs::prelude::*;
+use porous_sph::io::scene::{Material, Region, Shape};
 use porous_sph::io::snapshot::frame_metrics;
 use porous_sph::prelude::*;
 
@@ -54,7 +55,18 @@ fn t6_scene_reaches_the_capillary_equilibrium_profile() {
     let (scene, _, mut w) = load_validation("t6_capillary_column");
     let (_, base) = frame_metrics(&mut w, 0, 0.0, None);
     let dx = scene.spacing;
-    let (rho, g, kc, alpha) = (1000.0, 9.81, 1000.0, 0.5);
+    let column = scene
+        .bodies
+        .iter()
+        .find(|b| b.name == "column")
+        .expect("column");
+    let Material::Porous(mat) = &scene.materials[&column.material];
+    let (rho, kc, alpha) = (
+        scene.fluid.density,
+        mat.capillary_pressure,
+        mat.capillary_alpha,
+    );
+    let g = scene.gravity.iter().map(|c| c * c).sum::<f64>().sqrt();
     advance(&mut w, scene.duration - 20.0).expect("T6 run");
     let before = frame_metrics(&mut w, 1, 0.0, Some(&base)).0.bodies[0].saturation_mean;
     advance(&mut w, 20.0).expect("T6 run");
@@ -201,8 +213,9 @@ fn t7_scene_front_grows_as_sqrt_t_and_profiles_collapse() {
 /// Runs a Darcy-column scene and returns (measured flux, expected flux) in m/s: the flux is the
 /// sink body's intake (`boundary_inflow`, negative) over the second half of the run, divided
 /// by ρ_f, the cross-section and the time.
-fn darcy_scene_flux(name: &str, expected: f64) -> f64 {
+fn darcy_scene_flux(name: &str) -> (f64, f64) {
     let (scene, _, mut w) = load_validation(name);
+    let expected = darcy_expected_flux(&scene);
     let (_, base) = frame_metrics(&mut w, 0, 0.0, None);
     let half = 0.5 * scene.duration;
     advance(&mut w, half).expect("Darcy column run");
@@ -216,8 +229,11 @@ fn darcy_scene_flux(name: &str, expected: f64) -> f64 {
             .expect("outflow body")
             .boundary_inflow
     };
-    let side = 0.0125;
-    let q = (taken(&m2) - taken(&m1)) / (1000.0 * side * side * half);
+    let Shape::Box { min, max } = &scene.bodies[0].shape else {
+        panic!("the column is a box")
+    };
+    let area = (max[0] - min[0]) * (max[1] - min[1]);
+    let q = (taken(&m2) - taken(&m1)) / (scene.fluid.density * area * half);
     let s_min = body_saturation(&mut w, "column", 2)
         .iter()
         .map(|p| p.1)
@@ -236,15 +252,56 @@ fn darcy_scene_flux(name: &str, expected: f64) -> f64 {
         s_min > 0.999,
         "{name}: the column desaturated (S_min {s_min})"
     );
-    q
+    (q, expected)
+}
+
+/// Darcy's law for the scene's column (body 0, a box, vertical): K_eff = ΣL_i/Σ(L_i/K_i) over
+/// its horizontal layers (the material's K, overridden by box permeability regions, sampled
+/// on the particle lattice), head h_p = pond water level − top face:
+/// q = (K_eff/μ) ρ g (1 + h_p/L) (m/s).
+fn darcy_expected_flux(scene: &porous_sph::io::scene::Scene) -> f64 {
+    let column = &scene.bodies[0];
+    let Material::Porous(mat) = &scene.materials[&column.material];
+    let Shape::Box { min, max } = &column.shape else {
+        panic!("the column is a box")
+    };
+    let dx = scene.spacing;
+    let layers = ((max[2] - min[2]) / dx).round() as usize;
+    let resistance: f64 = (0..layers)
+        .map(|k| {
+            let z = min[2] + (k as f64 + 0.5) * dx;
+            let mut kz = mat.permeability.matrix()[2][2];
+            for r in &column.permeability_regions {
+                if let Region::Box { min, max } = &r.region {
+                    if z >= min[2] && z <= max[2] {
+                        kz = r.permeability.matrix()[2][2];
+                    }
+                }
+            }
+            dx / kz
+        })
+        .sum();
+    let length = layers as f64 * dx;
+    let k_eff = length / resistance;
+    let pond = scene
+        .bodies
+        .iter()
+        .find(|b| b.name == "pond")
+        .expect("pond");
+    let head = pond.water_level.expect("pond water level") - max[2];
+    let g = scene.gravity.iter().map(|c| c * c).sum::<f64>().sqrt();
+    k_eff / mat.liquid_viscosity * scene.fluid.density * g * (1.0 + head / length)
 }
 
 /// Darcy column with a ponded head (one layer) through the pipeline: q = (K/μ) ρ g (1 + h_p/L)
 /// within 2 % (VALIDATION.md), liquid conserved to 1e-9, the column saturated.
 #[test]
 fn darcy_column_scene_with_ponded_head_flux_within_2_percent() {
-    let expected = 1e-9 / 0.01 * 1000.0 * 9.81 * (1.0 + 0.05 / 0.1);
-    let q = darcy_scene_flux("darcy_column", expected);
+    let (q, expected) = darcy_scene_flux("darcy_column");
+    assert!(
+        (expected - 1.4715e-3).abs() < 1e-7,
+        "expected flux {expected}"
+    );
     assert!(
         (q / expected - 1.0).abs() < 0.02,
         "q = {q}, expected {expected}"
@@ -255,9 +312,11 @@ fn darcy_column_scene_with_ponded_head_flux_within_2_percent() {
 /// with the `Darcy` model within 5 % (VALIDATION.md).
 #[test]
 fn darcy_column_scene_two_layers_harmonic_mean_within_5_percent() {
-    let k_eff = 0.1 / (0.05 / 1e-9 + 0.05 / 1e-10);
-    let expected = k_eff / 0.01 * 1000.0 * 9.81;
-    let q = darcy_scene_flux("darcy_column_two_layers", expected);
+    let (q, expected) = darcy_scene_flux("darcy_column_two_layers");
+    assert!(
+        (expected - 1.7836e-4).abs() < 1e-8,
+        "expected flux {expected}"
+    );
     assert!(
         (q / expected - 1.0).abs() < 0.05,
         "q = {q}, expected {expected}"
