@@ -167,6 +167,28 @@ fn dam_break_rung(dir: &Path, n: usize, c_factor: f64) -> Result<Rung> {
     })
 }
 
+/// Explicit step of the `Paper` model on T6 (s): stable at every rung (the limiter keeps S
+/// bounded; smaller steps change the 4 s profile by < 1e−3).
+const PAPER_T6_DT: f64 = 2e-4;
+/// Steps of the `Paper` model on T6 (4 s of simulated time).
+const PAPER_T6_STEPS: usize = 20_000;
+/// Explicit step of the `Paper` model on T7 at dx = 1 mm (s), scaled with dx².
+const PAPER_T7_DT_AT_1MM: f64 = 5e-6;
+/// End time of the `Paper` T7 runs (s).
+const PAPER_T7_END: f64 = 0.05;
+
+/// At most about `n` points of (√t, x) from a long record (every k-th), for plots.
+fn thin(times: &[f64], xs: &[f64], n: usize) -> Vec<(f64, f64)> {
+    let k = (times.len() / n).max(1);
+    times
+        .iter()
+        .zip(xs)
+        .step_by(k)
+        .filter(|(_, x)| x.is_finite())
+        .map(|(&t, &x)| (t.sqrt(), x))
+        .collect()
+}
+
 fn order(rungs: &[Rung]) -> Option<f64> {
     let (a, b) = (rungs.first()?, rungs.last()?);
     (a.error > 0.0 && b.error > 0.0 && a.dx != b.dx)
@@ -271,7 +293,7 @@ pub fn report(root: &Path) -> Result<String> {
             error: r.rms,
             wall_s: t0.elapsed().as_secs_f64(),
             substeps: r.steps as u64,
-            particles: 0,
+            particles: r.particles,
         });
     }
     table(
@@ -311,7 +333,7 @@ pub fn report(root: &Path) -> Result<String> {
             error: (p - 0.5).abs(),
             wall_s: t0.elapsed().as_secs_f64(),
             substeps: r.steps as u64,
-            particles: 0,
+            particles: r.particles,
         });
     }
     table(
@@ -322,22 +344,120 @@ pub fn report(root: &Path) -> Result<String> {
     )?;
     series.push(("t7_imbibition", t7));
 
+    // The `Paper` model on T6 and T7 (explicit; its Eq 8 is not a Darcy flux, so neither the
+    // exact T6 profile nor the √t law is its property: these rows say what it gives).
+    let mut t6p = Vec::new();
+    for dx in [5e-3, 3.5e-3, 2.5e-3] {
+        let t0 = Instant::now();
+        let r = capillary_column(&ColumnParams {
+            dx,
+            model: DiffusionModel::Paper,
+            paper_dt: PAPER_T6_DT,
+            paper_steps: PAPER_T6_STEPS,
+            ..Default::default()
+        });
+        t6_profiles.push(Series {
+            label: format!("Paper, dx = {:.1} mm, t = {:.0} s", dx * 1e3, r.time),
+            points: r
+                .z
+                .iter()
+                .zip(&r.saturation)
+                .map(|(&z, &s)| (z, s))
+                .collect(),
+        });
+        t6p.push(Rung {
+            label: format!(
+                "dx = {:.1} mm, t = {:.0} s, z(S = 0.5) = {:.4} m (exact {:.4}), wet to {:.4} m, steady: {}",
+                dx * 1e3,
+                r.time,
+                r.z_half,
+                r.z_half_exact,
+                r.z_top_wet,
+                r.steady
+            ),
+            dx,
+            error: r.rms,
+            wall_s: t0.elapsed().as_secs_f64(),
+            substeps: r.steps as u64,
+            particles: r.particles,
+        });
+    }
+    table(
+        &mut md,
+        &format!(
+            "T6 capillary column (`Paper`, explicit Δt = {PAPER_T6_DT:.0e} s), RMS(S − S_exact) after {:.0} s",
+            PAPER_T6_DT * PAPER_T6_STEPS as f64
+        ),
+        "RMS",
+        &t6p,
+    )?;
+    md.push_str("The `Paper` model's column has no capillary equilibrium at the exact profile: the sum-form gradient of Eq 3 is not zero for a constant P^c at the body's surface, and Eq 8 moves mass along the pore velocity of the donor, so the liquid climbs past z_max and the profile is flatter than the exact one.\n\n");
+    series.push(("t6_capillary_column_paper", t6p));
+
+    let mut t7p = Vec::new();
+    for dx in [2e-3, 1.4e-3] {
+        let t0 = Instant::now();
+        // Explicit diffusion: Δt ∝ dx² (5e−6 s at 1 mm, VALIDATION.md T7).
+        let paper_dt = PAPER_T7_DT_AT_1MM * (dx / 1e-3) * (dx / 1e-3);
+        let r = imbibition(&ImbibitionParams {
+            dx,
+            length: 0.1,
+            t_end: PAPER_T7_END,
+            profile_times: vec![],
+            model: DiffusionModel::Paper,
+            paper_dt,
+            ..Default::default()
+        });
+        t7_fronts.push(Series {
+            label: format!("Paper, dx = {:.1} mm", dx * 1e3),
+            points: thin(&r.times, &r.fronts, 200),
+        });
+        let (p, decades) = r.exponent(2.0 * dx, 0.05);
+        t7p.push(Rung {
+            label: format!(
+                "dx = {:.1} mm, Δt = {paper_dt:.1e} s, p = {p:.3} over {decades:.2} decades, front({PAPER_T7_END} s) = {:.4} m, S ∈ [{:.1e}, {:.6}]",
+                dx * 1e3,
+                r.fronts.last().copied().unwrap_or(f64::NAN),
+                r.s_min,
+                r.s_max
+            ),
+            dx,
+            error: (p - 0.5).abs(),
+            wall_s: t0.elapsed().as_secs_f64(),
+            substeps: r.steps as u64,
+            particles: r.particles,
+        });
+    }
+    table(
+        &mut md,
+        "T7 horizontal imbibition (`Paper`, explicit), deviation of the fitted front exponent from 0.5",
+        "abs(p − 0.5)",
+        &t7p,
+    )?;
+    md.push_str("Below S0 = 0.01 ahead of the front (S_min in the rows) is the `Paper` model's Eq 8: a donor gives along its own pore velocity whatever its saturation, so the dry strip ahead of the front is drained towards it.\n\n");
+    series.push(("t7_imbibition_paper", t7p));
+
     for model in [DiffusionModel::Darcy, DiffusionModel::Paper] {
         let mut dc = Vec::new();
         for dx in [5e-3, 2.5e-3] {
             let t0 = Instant::now();
-            let r = darcy_column(&DarcyColumnParams {
+            let params = DarcyColumnParams {
                 dx,
                 model,
                 ..Default::default()
-            });
+            };
+            let r = darcy_column(&params);
             dc.push(Rung {
                 label: format!("q = {:.3e} m/s (Darcy {:.3e})", r.flux, r.expected),
                 dx,
                 error: r.rel_error.abs(),
                 wall_s: t0.elapsed().as_secs_f64(),
-                substeps: 0,
-                particles: 0,
+                substeps: if model == DiffusionModel::Darcy {
+                    params.steps
+                } else {
+                    params.paper_steps
+                } as u64,
+                particles: r.particles,
             });
         }
         let title = format!("Darcy column, `{model:?}` model (one layer 0.1 m, K = 1e-9 m², μ = 0.01 Pa·s): relative flux error");
@@ -350,6 +470,43 @@ pub fn report(root: &Path) -> Result<String> {
         series.push((name, dc));
     }
     md.push_str("The `Paper` model's Eq 8 is not a Darcy flux: its column drains 12–25× faster than Darcy's law and does not approach it as dx shrinks.\n\n");
+    let mut two = Vec::new();
+    for model in [DiffusionModel::Darcy, DiffusionModel::Paper] {
+        let t0 = Instant::now();
+        let layers = vec![(0.05, 1e-9), (0.05, 1e-10)];
+        let params = DarcyColumnParams {
+            layers,
+            model,
+            ..Default::default()
+        };
+        let r = darcy_column(&params);
+        two.push(Rung {
+            label: format!(
+                "`{model:?}`: q = {:.3e} m/s (harmonic mean {:.3e}, min K_i ρg/μ {:.3e}), S ∈ [{:.4}, {:.4}]",
+                r.flux,
+                r.expected,
+                1e-10 / 0.01 * 1000.0 * 9.81,
+                r.s_min,
+                r.s_max
+            ),
+            dx: 2.5e-3,
+            error: r.rel_error.abs(),
+            wall_s: t0.elapsed().as_secs_f64(),
+            substeps: if model == DiffusionModel::Darcy {
+                params.steps
+            } else {
+                params.paper_steps
+            } as u64,
+            particles: r.particles,
+        });
+    }
+    table(
+        &mut md,
+        "Darcy column, two layers in series (0.05 m of K = 1e-9 over 0.05 m of 1e-10 m²), both models: flux error against the harmonic mean",
+        "abs(q/q_harmonic − 1)",
+        &two,
+    )?;
+    md.push_str("With `Darcy` the pore-water pressure carries the head across the tight layer and the harmonic mean holds; the `Paper` model has no such pressure (its rows are not a resolution ladder).\n\n");
 
     for (name, rungs) in &series {
         let path = docs.join(format!("report_{name}.png"));

@@ -241,3 +241,54 @@ fn darcy_column_with_the_paper_model_for_the_report() {
         assert!(r.flux.is_finite() && r.s_max <= 1.0 + 1e-6);
     }
 }
+
+/// T6 and T7 with the `Paper` model (explicit, Eq 3 sum form, Eq 8–9): what it gives, for the
+/// report. The exact T6 profile and the √t law of T7 are properties of the Darcy-type laws; the
+/// `Paper` model is not one of them (its Eq 8 flux is not a Darcy flux), so the test bounds only
+/// what any model must keep: S ∈ [0, 1 + 1e−6], liquid conserved, a rise and a front.
+#[test]
+fn t6_and_t7_with_the_paper_model_bounded_and_conservative() {
+    use porous_sph_core::porous::DiffusionModel;
+    let t0 = Instant::now();
+    let r = capillary_column(&ColumnParams {
+        dx: 5e-3,
+        model: DiffusionModel::Paper,
+        paper_dt: 2e-4,
+        paper_steps: 5_000,
+        ..Default::default()
+    });
+    let smax = r.saturation.iter().copied().fold(0.0, f64::max);
+    println!(
+        "T6 Paper dx = 5 mm: RMS {:.3e}, z(S=0.5) {:.4} (exact {:.4}), top wet {:.4}, steady {} after {:.1} s, mass error {:.1e}, S max {smax:.4}, {:.1} s wall",
+        r.rms, r.z_half, r.z_half_exact, r.z_top_wet, r.steady, r.time, r.mass_error, t0.elapsed().as_secs_f64()
+    );
+    assert!(
+        r.mass_error < 1e-10,
+        "T6 Paper liquid balance {}",
+        r.mass_error
+    );
+    assert!(smax <= 1.0 + 1e-6 && r.saturation.iter().all(|&s| s >= 0.0));
+    assert!(r.z_top_wet > 0.0, "no rise");
+    let t0 = Instant::now();
+    let r = imbibition(&ImbibitionParams {
+        dx: 2e-3,
+        length: 0.1,
+        t_end: 0.02,
+        profile_times: vec![],
+        model: DiffusionModel::Paper,
+        paper_dt: 2e-5,
+        ..Default::default()
+    });
+    let (n, decades) = r.exponent(0.004, 0.05);
+    println!(
+        "T7 Paper dx = 2 mm: exponent {n:.4} over {decades:.2} decades, front(t_end) {:.4} m, S ∈ [{}, {}], mass error {:.1e}, {} steps, {:.1} s wall",
+        r.fronts.last().copied().unwrap_or(f64::NAN), r.s_min, r.s_max, r.mass_error, r.steps, t0.elapsed().as_secs_f64()
+    );
+    assert!(
+        r.mass_error < 1e-10,
+        "T7 Paper liquid balance {}",
+        r.mass_error
+    );
+    assert!(r.s_min >= 0.0 && r.s_max <= 1.0 + 1e-6);
+    assert!(r.fronts.last().is_some_and(|x| *x > 0.004), "no front");
+}

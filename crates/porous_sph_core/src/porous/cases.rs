@@ -176,6 +176,38 @@ fn crossing(profile: &[(f64, f64)], level: f64) -> Option<f64> {
     None
 }
 
+/// One porous–porous step of `model` over `dt` on a porous-only scene: the implicit `Darcy`
+/// solve, or one explicit `Paper` step (no fluid particles). Returns (boundary inflow (kg),
+/// nonlinear iterations, Krylov iterations, final residual).
+fn model_step(
+    scene: &mut PorousScene,
+    model: super::DiffusionModel,
+    dt: f64,
+    settings: &ImplicitSettings,
+) -> (f64, usize, usize, f64) {
+    let (ctx, st) = scene.split();
+    match model {
+        super::DiffusionModel::Darcy => {
+            let s = exchange_porous(&ctx, st, dt, settings);
+            (s.boundary_inflow, s.iterations, s.cg_iterations, s.residual)
+        }
+        super::DiffusionModel::Paper => {
+            let mut no_fluid = vec![0.0; ctx.len()];
+            let s = super::paper::step(
+                &ctx,
+                st,
+                super::darcy::FluidArrays {
+                    mass: &mut no_fluid,
+                    pressure: &[],
+                    nominal_mass: 0.0,
+                },
+                dt,
+            );
+            (s.boundary_inflow, 0, 0, 0.0)
+        }
+    }
+}
+
 /// Parameters of T6, the capillary equilibrium column (VALIDATION.md).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ColumnParams {
@@ -207,10 +239,18 @@ pub struct ColumnParams {
     pub dt_growth: f64,
     /// Largest step (s), default 50.
     pub dt_max: f64,
-    /// Steady when max |ΔS| over a step is below this, default 1e−7.
+    /// Steady when max |ΔS| over a step is below this, default 1e−7 (for `Paper`: when
+    /// max |ΔS|/Δt is below `steady_tolerance / dt_max`, the same rate).
     pub steady_tolerance: f64,
     /// Step cap, default 400.
     pub max_steps: usize,
+    /// Porous-flow model, default `Darcy` (implicit, growing steps); `Paper` runs
+    /// [`super::paper::step`] explicitly with `paper_dt` for at most `paper_steps`.
+    pub model: super::DiffusionModel,
+    /// Explicit step of the `Paper` model (s), default 1e−4.
+    pub paper_dt: f64,
+    /// Step cap of the `Paper` model, default 200 000 (20 s).
+    pub paper_steps: usize,
 }
 
 impl Default for ColumnParams {
@@ -232,6 +272,9 @@ impl Default for ColumnParams {
             dt_max: 50.0,
             steady_tolerance: 1e-7,
             max_steps: 400,
+            model: super::DiffusionModel::Darcy,
+            paper_dt: 1e-4,
+            paper_steps: 200_000,
         }
     }
 }
@@ -269,6 +312,8 @@ pub struct ColumnResult {
     pub steady: bool,
     /// |liquid in body − boundary inflow| / liquid in body at the end.
     pub mass_error: f64,
+    /// Particles (column and reservoir).
+    pub particles: usize,
 }
 
 /// T6: a dry column standing in a reservoir (fixed S = 1 layers with hydrostatic pore pressure
@@ -316,28 +361,35 @@ pub fn capillary_column(p: &ColumnParams) -> ColumnResult {
         }
     }
     let settings = ImplicitSettings::default();
-    let mut dt = p.dt_first;
+    let paper = p.model == super::DiffusionModel::Paper;
+    let (mut dt, dt_max, max_steps) = if paper {
+        (p.paper_dt, p.paper_dt, p.paper_steps)
+    } else {
+        (p.dt_first, p.dt_max, p.max_steps)
+    };
+    let steady_rate = p.steady_tolerance / p.dt_max;
     let mut time = 0.0;
     let mut steps = 0;
     let mut iterations = 0;
     let mut steady = false;
     let mut inflow = 0.0;
-    while steps < p.max_steps {
-        let before = scene.state.saturation.clone();
-        let (ctx, st) = scene.split();
-        let stats = exchange_porous(&ctx, st, dt, &settings);
-        inflow += stats.boundary_inflow;
-        iterations += stats.iterations;
+    let mut before = scene.state.saturation.clone();
+    while steps < max_steps {
+        before.copy_from_slice(&scene.state.saturation);
+        let (given, its, _, _) = model_step(&mut scene, p.model, dt, &settings);
+        inflow += given;
+        iterations += its;
         time += dt;
         steps += 1;
+        let st = &scene.state;
         let change = (0..n)
             .map(|i| (st.saturation[i] - before[i]).abs())
             .fold(0.0, f64::max);
-        if change < p.steady_tolerance && dt >= p.dt_max {
+        if change < steady_rate * dt && dt >= dt_max {
             steady = true;
             break;
         }
-        dt = (dt * p.dt_growth).min(p.dt_max);
+        dt = (dt * p.dt_growth).min(dt_max);
     }
     let (ctx, st) = scene.split();
     pore_velocity(&ctx, st);
@@ -391,6 +443,7 @@ pub fn capillary_column(p: &ColumnParams) -> ColumnResult {
         iterations,
         steady,
         mass_error,
+        particles: n,
     }
 }
 
@@ -429,6 +482,12 @@ pub struct ImbibitionParams {
     pub profile_times: Vec<f64>,
     /// Implicit solver settings.
     pub solver: ImplicitSettings,
+    /// Porous-flow model, default `Darcy` (implicit, Δt = `dt_fraction` t); `Paper` runs
+    /// [`super::paper::step`] explicitly with the fixed step `paper_dt`.
+    pub model: super::DiffusionModel,
+    /// Explicit step of the `Paper` model (s), default 5e−6 (VALIDATION.md: the singular
+    /// diffusivity at α = 0.1 needs about that at dx = 1 mm).
+    pub paper_dt: f64,
 }
 
 impl Default for ImbibitionParams {
@@ -450,6 +509,8 @@ impl Default for ImbibitionParams {
             t_end: 3.2,
             profile_times: vec![0.1, 0.4, 1.6],
             solver: ImplicitSettings::default(),
+            model: super::DiffusionModel::Darcy,
+            paper_dt: 5e-6,
         }
     }
 }
@@ -479,6 +540,8 @@ pub struct ImbibitionResult {
     pub max_residual: f64,
     /// Relative liquid-balance error at the end (body liquid vs boundary inflow).
     pub mass_error: f64,
+    /// Particles (strip and source).
+    pub particles: usize,
 }
 
 impl ImbibitionResult {
@@ -572,6 +635,7 @@ pub fn imbibition(p: &ImbibitionParams) -> ImbibitionResult {
     }
     let settings = p.solver;
     let mut out = ImbibitionResult {
+        particles: n,
         times: Vec::new(),
         fronts: Vec::new(),
         profiles: Vec::new(),
@@ -592,20 +656,26 @@ pub fn imbibition(p: &ImbibitionParams) -> ImbibitionResult {
     let mut t = 0.0;
     let mut next_profile = 0;
     while t < p.t_end * (1.0 - 1e-12) {
-        let mut dt = (p.dt_fraction * t).max(p.dt_first).min(p.t_end - t);
+        let mut dt = if p.model == super::DiffusionModel::Paper {
+            p.paper_dt
+        } else {
+            (p.dt_fraction * t).max(p.dt_first)
+        }
+        .min(p.t_end - t);
         if let Some(&tp) = p.profile_times.get(next_profile) {
             if t + dt > tp {
                 dt = tp - t;
             }
         }
         let before = scene.state.saturation.clone();
-        let (ctx, st) = scene.split();
-        let stats = exchange_porous(&ctx, st, dt, &settings);
-        inflow += stats.boundary_inflow;
-        out.iterations += stats.iterations;
-        out.cg_iterations += stats.cg_iterations;
+        let (given, iterations, cg_iterations, residual) =
+            model_step(&mut scene, p.model, dt, &settings);
+        let st = &scene.state;
+        inflow += given;
+        out.iterations += iterations;
+        out.cg_iterations += cg_iterations;
         out.steps += 1;
-        out.max_residual = out.max_residual.max(stats.residual);
+        out.max_residual = out.max_residual.max(residual);
         t += dt;
         for i in 0..n {
             if !st.fixed[i] {
@@ -709,6 +779,8 @@ pub struct DarcyColumnResult {
     pub residual: f64,
     /// Nonlinear iterations of the last implicit step.
     pub iterations: usize,
+    /// Particles (column and reservoirs).
+    pub particles: usize,
 }
 
 /// Darcy column: a saturated column between a ponded reservoir on top (fixed layers with
@@ -866,6 +938,7 @@ pub fn darcy_column(p: &DarcyColumnParams) -> DarcyColumnResult {
         s_min,
         residual: last.residual,
         iterations: last.iterations,
+        particles: n,
     }
 }
 
@@ -925,5 +998,6 @@ fn paper_darcy_column(
         s_min,
         residual: 0.0,
         iterations: 0,
+        particles: n,
     }
 }

@@ -158,6 +158,10 @@ pub fn step(ctx: &PorousContext, st: &mut PorousState, fluid: FluidArrays, dt: f
             }
         })
         .collect();
+    // Donor factor S_a^β V_a m^p_a of Eq 8–9, once per particle (k_r is a power law).
+    let donor: Vec<f64> = (0..n)
+        .map(|a| law::relative_permeability(props[a][2], beta[a]) * props[a][0] * props[a][1])
+        .collect();
     // One-sided rate D_{a→b} of Eq 8–9 made buildable.
     let one_sided = |a: usize, b: usize, r: f32, lap: f64| -> f64 {
         let x_ab = ctx.periodic.delta(ctx.pos[b], ctx.pos[a]);
@@ -165,8 +169,7 @@ pub fn step(ctx: &PorousContext, st: &mut PorousState, fluid: FluidArrays, dt: f
         if d == 0.0 {
             return 0.0;
         }
-        let s = props[a][2];
-        d * law::relative_permeability(s, beta[a]) * props[a][0] * props[a][1] * lap
+        d * donor[a] * lap
     };
     let flow = limiter::per_edge(nl, |i, j| {
         if !part[i] || !part[j] || (ctx.is_fluid(i) && ctx.is_fluid(j)) {
