@@ -167,8 +167,9 @@ fn dam_break_rung(dir: &Path, n: usize, c_factor: f64) -> Result<Rung> {
     })
 }
 
-/// Explicit step of the `Paper` model on T6 (s): stable at every rung (the limiter keeps S
-/// bounded; smaller steps change the 4 s profile by < 1e−3).
+/// Explicit step of the `Paper` model on T6 (s). Measured at dx = 5 mm: halving it changes the
+/// 4 s profile by at most 0.011 in S (RMS against the exact profile 0.152 vs 0.154), a
+/// first-order time error small beside the model's own deviation.
 const PAPER_T6_DT: f64 = 2e-4;
 /// Steps of the `Paper` model on T6 (4 s of simulated time).
 const PAPER_T6_STEPS: usize = 20_000;
