@@ -144,7 +144,13 @@ fn shrink_policies_both_conserve_and_clamped_h_stays_above_half() {
             assert_eq!(hmin, h0, "nominal h kept");
         }
         let l = w.resource::<SphLedger>().clone();
-        let liquid = m.fluid_mass + m.absorbed_mass;
-        assert!((liquid - l.inflow_mass + l.outflow_mass).abs() < 1e-9 * l.inflow_mass);
+        // Free + absorbed + debited at a seepage face and not yet emitted.
+        let liquid = m.liquid_mass;
+        assert!(
+            (liquid - l.inflow_mass + l.outflow_mass).abs() < 1e-9 * l.inflow_mass,
+            "liquid {liquid} vs in {} − out {}",
+            l.inflow_mass,
+            l.outflow_mass
+        );
     }
 }

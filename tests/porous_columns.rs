@@ -322,3 +322,68 @@ fn darcy_column_scene_two_layers_harmonic_mean_within_5_percent() {
         "q = {q}, expected {expected}"
     );
 }
+
+/// A saturated sponge held in air drains through its bottom face (seepage emission) to the
+/// capillary equilibrium above that face, S(z) = 1 − (ρ g (z − z_face)/k_c)^(1/α), zero above
+/// z_max = k_c/(ρg) (VALIDATION.md: a sponge drains only below z_max). Tolerances as T6: RMS of
+/// the layer means against the exact profile < 0.03; steady (S̄ changes < 1e-3 over the last
+/// second); liquid (held + droplets + pending seepage + outflow) conserved to 1e-9 relative; what left is what
+/// the sponge lost.
+#[test]
+fn sponge_drain_scene_reaches_the_capillary_equilibrium_above_its_face() {
+    let (scene, _, mut w) = load_validation("sponge_drain_equilibrium");
+    let (m0, base) = frame_metrics(&mut w, 0, 0.0, None);
+    let sponge = &scene.bodies[0];
+    let Material::Porous(mat) = &scene.materials[&sponge.material];
+    let Shape::Box { min, .. } = &sponge.shape else {
+        panic!("the sponge is a box")
+    };
+    let (rho, kc, alpha) = (
+        scene.fluid.density,
+        mat.capillary_pressure,
+        mat.capillary_alpha,
+    );
+    let g = scene.gravity.iter().map(|c| c * c).sum::<f64>().sqrt();
+    advance(&mut w, scene.duration - 1.0).expect("drain run");
+    let before = frame_metrics(&mut w, 1, 0.0, Some(&base)).0.bodies[0].saturation_mean;
+    advance(&mut w, 1.0).expect("drain run");
+    let (m, _) = frame_metrics(&mut w, 2, 0.0, Some(&base));
+    let profile = layer_means(&body_saturation(&mut w, "sponge", 2), min[2], scene.spacing);
+    let z_max = kc / (rho * g);
+    let exact = |z: f64| (1.0 - ((z - min[2]) / z_max).max(0.0).powf(1.0 / alpha)).max(0.0);
+    let rms = (profile
+        .iter()
+        .map(|&(z, s)| (s - exact(z)).powi(2))
+        .sum::<f64>()
+        / profile.len() as f64)
+        .sqrt();
+    let s_mean = m.bodies[0].saturation_mean;
+    let pending: f64 = w.query::<&Porous>().iter(&w).map(|p| p.seep_pending).sum();
+    let lost = m0.bodies[0].absorbed_mass - m.bodies[0].absorbed_mass;
+    println!(
+        "drain: RMS {rms:.4}, S̄ {s_mean:.4} (Δ over 1 s {:.1e}), bottom layer S {:.4} (exact {:.4}), lost {lost:.5e} kg, outflow {:.5e} kg + in flight {:.3e} kg + pending {pending:.2e} kg, {} droplets, liquid Δ {:.1e}",
+        s_mean - before,
+        profile[0].1,
+        exact(profile[0].0),
+        m.outflow_mass,
+        m.fluid_mass,
+        m.emitted_particles,
+        m.liquid_mass_rel_change
+    );
+    assert!(rms < 0.03, "RMS(S − S_exact) = {rms}");
+    assert!(
+        (s_mean - before).abs() < 1e-3,
+        "not steady: {before} → {s_mean}"
+    );
+    assert!(
+        m.liquid_mass_rel_change.abs() < 1e-9,
+        "liquid changed by {:e}",
+        m.liquid_mass_rel_change
+    );
+    assert!(
+        (lost - m.outflow_mass - m.fluid_mass - pending).abs() < 1e-9 * m0.liquid_mass,
+        "lost {lost} ≠ outflow {} + droplets {} + pending {pending}",
+        m.outflow_mass,
+        m.fluid_mass
+    );
+}

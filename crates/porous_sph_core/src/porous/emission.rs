@@ -1,16 +1,31 @@
 //! Emission at a seepage face (\[LAD08\] §4.2) and the absorption volume floor (§4.1).
 //!
-//! **Seepage face.** A porous surface particle i with no fluid particle in its support emits
-//! when its potential exceeds the exterior's, Ψ_i > Ψ_ext = 0 − ρ_f g·x_ext at the point
-//! x_ext = x_i + dx n one spacing outside along the outward normal n = −∇c/|∇c|,
-//! ∇c_i = Σ_{j ∈ body(i)} V_j ∇_iW_ij (colour-field gradient). Ψ_i > Ψ_ext needs full pores
-//! and P^w > 0 (plus the gravity drop to x_ext). The rate is the two-point flux to a virtual
-//! nominal fluid particle at x_ext, limited so that Ψ_i does not drop below Ψ_ext; that mass
-//! is debited at once into [`PorousState::seep_pending`] (still counted as liquid). When the
-//! pending mass reaches [`EmissionSettings::min_spawn_fraction`] of the nominal mass, a spawn
-//! request is produced at x_ext, or — when another particle is closer than
-//! `min_distance_ratio`·dx — at the first of `max_tries` random points in a sphere of half the
-//! particle radius around it \[AHB07\], keyed by `SplitMix64::keyed(seed, id, step)`; never within
+//! **Seepage face.** A porous surface particle i (|∇c_i| h above a threshold, c the colour
+//! field of porous matter, outward normal n = −∇c/|∇c|) emits into the air beyond its face.
+//! The air is modelled as the lattice sites that i's neighbour sum misses (the full cubic
+//! lattice of spacing dx minus the porous, solid and fluid neighbours present: the fluid ones
+//! receive through [`super::darcy::exchange_fluid`]), each at zero pore-water and capillary pressure, so at the potential
+//! Ψ_air(x) = −ρ_f g·x: the same two-point flux as between porous particles
+//! ([`super::state::transmissibility`], K of the same material on both sides),
+//!
+//! q_i = k_r(S_i) ρ_f 2 K_n/μ V_i Σ_{j missing} w_ij (Ψ_i − Ψ_air(x_j)) · corr_i,
+//! w_ij = dx³ |x_ij·∇W_ij| / (r² + 0.01 h²),
+//!
+//! and since Ψ_air is linear the sum is exact in two moments of the missing weights:
+//! Σ w_ij = W_full − Σ_{present} w_ij and Σ w_ij x_ji = Σ_{present} w_ij x_ij (the full
+//! lattice's first moment vanishes), i.e. q_i = k_r T_i (Ψ_i − Ψ_air(x̄_i)) with x̄_i the
+//! weighted centroid of the missing sites. The boundary condition P^w = 0 belongs on the face,
+//! not at the air sites: as in a two-point flux to a Dirichlet face, it is applied at the
+//! point halfway to x̄_i ([`FACE_FRACTION`]) with the transmissibility of that half distance
+//! (twice T_i). On a flat lattice face that point is the sampled body's face, so a sponge
+//! hanging in air drains to S = 1 − (ρ g (z − z_face)/k_c)^(1/α) (test
+//! `sponge_drain_scene_reaches_the_capillary_equilibrium_above_its_face`).
+//! The rate is limited so that Ψ_i does not drop below Ψ_air at the face, and the mass is debited at
+//! once into [`PorousState::seep_pending`] (still counted as liquid). When the pending mass
+//! reaches [`EmissionSettings::min_spawn_fraction`] of the nominal mass, a spawn request is
+//! produced at x_i + dx n, or — when another particle is closer than `min_distance_ratio`·dx —
+//! at the first of `max_tries` random points in a sphere of half the particle radius around it
+//! \[AHB07\], keyed by `SplitMix64::keyed(seed, id, step)`; never within
 //! `solid_clearance_ratio`·dx of a solid particle.
 //!
 //! **Volume floor.** [`absorption_floor`] places the remainder of fluid particles lighter than
@@ -76,6 +91,47 @@ pub struct SpawnRequest {
     pub source: usize,
 }
 
+/// Where the seepage face lies between a surface particle (0) and the centroid of the air
+/// sites its neighbour sum misses (1): halfway, the two-point-flux convention for a
+/// boundary face (on a lattice-sampled flat face this is the sampled body's own face, half a
+/// spacing outside the outer particles).
+pub const FACE_FRACTION: f64 = 0.5;
+
+/// A porous particle seeps only where the lattice sites missing from its neighbour sum carry
+/// more than this fraction of the full lattice's weight (dimensionless): below it the deficit
+/// is lattice jitter or deformation inside the bulk, not a face.
+pub const MISSING_WEIGHT_FRACTION: f64 = 0.02;
+
+/// (W, m) of a full cubic lattice of spacing `dx` around a site, smoothing length `h`:
+/// W = Σ_j dx³ |x_ij·∇W_ij| / (r² + 0.01 h²) over every other site in the support, and
+/// m = nᵀMn, the second moment of [`super::state::PorousState::second_moment`] along an axis
+/// (the same along every axis for a cubic lattice).
+pub fn full_lattice_weights(kernel: crate::kernel::Kernel, h: f32, dx: f32) -> (f64, f64) {
+    let v0 = (dx as f64).powi(3);
+    let reach = (kernel.support(h) / dx).ceil() as i32;
+    let (mut w_full, mut m) = (0.0f64, 0.0f64);
+    for a in -reach..=reach {
+        for b in -reach..=reach {
+            for c in -reach..=reach {
+                if a == 0 && b == 0 && c == 0 {
+                    continue;
+                }
+                let x = Vec3A::new(a as f32, b as f32, c as f32) * dx;
+                let r = x.length();
+                let dw = kernel.dw_dr(r, h) as f64;
+                if dw == 0.0 {
+                    continue;
+                }
+                let r = r as f64;
+                let w = v0 * (r * dw.abs()) / (r * r + super::FLUX_EPS * (h as f64).powi(2));
+                w_full += w;
+                m += w * (x.z as f64).powi(2);
+            }
+        }
+    }
+    (w_full, m)
+}
+
 /// Outward unit normal −∇c/|∇c| and |∇c| h of porous particle `i`, c the colour field of
 /// porous matter of every body: a face where two porous bodies touch (a sponge standing in a
 /// saturated reservoir, two sponges pressed together) is not a seepage face — liquid crosses it
@@ -110,6 +166,14 @@ pub fn seepage_spawns(
     let n = ctx.len();
     let rho = ctx.fluid_density;
     let dx = settings.dx;
+    // Full-lattice weights for each distinct porous h (one, unless bodies differ).
+    let mut lattice: Vec<(f32, f64, f64)> = Vec::new();
+    for i in 0..n {
+        if ctx.is_porous(i) && !lattice.iter().any(|l| l.0 == ctx.h[i]) {
+            let (w, m) = full_lattice_weights(ctx.kernel, ctx.h[i], dx);
+            lattice.push((ctx.h[i], w, m));
+        }
+    }
     // Parallel pass: candidates and seeping mass.
     let cand: Vec<Option<(Vec3A, f64)>> = (0..n)
         .into_par_iter()
@@ -118,52 +182,77 @@ pub fn seepage_spawns(
                 return None;
             }
             // Cheap necessary condition first (most particles fail it: unsaturated pores have
-            // P^w − P^c < 0): Ψ_i > Ψ_ext ≥ −ρ_f g·x_i − ρ_f |g| dx.
-            let gravity_drop = rho * ctx.gravity.length() as f64 * dx as f64;
+            // P^w − P^c < 0): Ψ_i > Ψ_air(x̄) ≥ −ρ_f g·x_i − ρ_f |g| 2h (x̄ is in the support).
+            let reach = ctx.kernel.support(ctx.h[i]) as f64;
+            let gravity_drop = rho * ctx.gravity.length() as f64 * reach;
             if st.potential[i] - ctx.gravity_potential(i) <= -gravity_drop {
-                return None;
-            }
-            if ctx
-                .neighbors
-                .of(i)
-                .iter()
-                .any(|&j| ctx.is_fluid(j as usize))
-            {
                 return None;
             }
             let (nrm, mag) = surface_normal(ctx, st, i);
             if mag < settings.surface_threshold {
                 return None;
             }
-            let x_ext = ctx.pos[i] + nrm * dx;
+            // Moments of the neighbour weights present: porous particles of any body, solids,
+            // and fluid particles (liquid touching the face takes its share through the
+            // fluid–porous exchange, so the sites it occupies are not air).
+            let (hi, v0) = (ctx.h[i], (dx as f64).powi(3));
+            let (mut w_in, mut m1) = (0.0f64, [0.0f64; 3]);
+            for &j in ctx.neighbors.of(i) {
+                let j = j as usize;
+                let porous = ctx.is_porous(j);
+                let (xij, r) = ctx.delta(i, j);
+                let dw = ctx.kernel.dw_dr_sym(r, hi, ctx.h[j]) as f64;
+                if dw == 0.0 || r <= 0.0 {
+                    continue;
+                }
+                let vj = if porous { st.volume[j] } else { v0 };
+                let hbar = 0.5 * (hi as f64 + ctx.h[j] as f64);
+                let r = r as f64;
+                let w = vj * (r * dw.abs()) / (r * r + super::FLUX_EPS * hbar * hbar);
+                w_in += w;
+                m1[0] += w * xij.x as f64;
+                m1[1] += w * xij.y as f64;
+                m1[2] += w * xij.z as f64;
+            }
+            let (w_full, m_bulk) = lattice
+                .iter()
+                .find(|l| l.0 == hi)
+                .map_or_else(|| full_lattice_weights(ctx.kernel, hi, dx), |l| (l.1, l.2));
+            let w_miss = w_full - w_in;
+            if w_miss <= MISSING_WEIGHT_FRACTION * w_full {
+                return None;
+            }
+            // The face: halfway between i and the centroid x̄ of the missing (air) sites; the
+            // air's potential there is Ψ_air = −ρ_f g·x_face (P^w = P^c = 0).
+            let xi = ctx.pos[i];
+            let x_bar = [
+                xi.x as f64 + FACE_FRACTION * m1[0] / w_miss,
+                xi.y as f64 + FACE_FRACTION * m1[1] / w_miss,
+                xi.z as f64 + FACE_FRACTION * m1[2] / w_miss,
+            ];
             let g = ctx.gravity;
-            let psi_ext = -rho
-                * (g.x as f64 * x_ext.x as f64
-                    + g.y as f64 * x_ext.y as f64
-                    + g.z as f64 * x_ext.z as f64);
+            let psi_ext =
+                -rho * (g.x as f64 * x_bar[0] + g.y as f64 * x_bar[1] + g.z as f64 * x_bar[2]);
             let dpsi = st.potential[i] - psi_ext;
             if dpsi <= 0.0 {
                 return None;
             }
             let mat = &ctx.materials[st.material[i] as usize];
-            // Two-point flux to a virtual nominal fluid particle at x_ext (same pair formula).
-            let k = st.permeability[i].along(nrm);
-            let h = ctx.h[i] as f64;
-            let r = dx as f64;
-            let dw = ctx.kernel.dw_dr(dx, ctx.h[i]).abs() as f64;
-            let v_f = settings.nominal_mass / rho;
-            let q = super::state::moment_along(&st.second_moment[i], nrm);
+            // The pair formula of `transmissibility` with the same K on both sides (2K_n) and
+            // the moment renormalisation 2/(nᵀM_i n + the full lattice's), over the distance
+            // to the face: 1/FACE_FRACTION times the pairs' (free air has no flow resistance,
+            // as the harmonic mean 2K of a reservoir pair).
+            let k = st.permeability[i].along(nrm) / FACE_FRACTION;
+            let q = super::state::moment_along(&st.second_moment[i], nrm) + m_bulk;
             let corr = if q > 0.0 {
-                (1.0 / q).clamp(
+                (2.0 / q).clamp(
                     1.0 / super::state::MAX_MOMENT_CORRECTION,
                     super::state::MAX_MOMENT_CORRECTION,
                 )
             } else {
                 1.0
             };
-            let t = rho * 2.0 * k / mat.liquid_viscosity * st.volume[i] * v_f * (r * dw)
-                / (r * r + super::FLUX_EPS * h * h)
-                * corr;
+            let t = rho * 2.0 * k / mat.liquid_viscosity * st.volume[i] * w_miss * corr;
             let kr = super::constitutive::relative_permeability(
                 st.saturation[i],
                 mat.relative_permeability_exponent,
