@@ -154,3 +154,21 @@ fn shrink_policies_both_conserve_and_clamped_h_stays_above_half() {
         );
     }
 }
+
+/// Hard case 9 without elasticity: a sponge dipped into a pool, lifted to drain, dipped
+/// again (scene `hard_dip_cycles`): every frame no NaN, S ∈ [0, 1 + 1e-6], absorbed ≤ ρφV and
+/// liquid conserved to 1e-9; the sponge both absorbs (fluid particles despawned) and emits
+/// (droplets spawned).
+#[test]
+fn hard_repeated_dip_and_drain_cycles_conserve_and_stay_bounded() {
+    let m = run_checked("hard_dip_cycles", 1e-9);
+    println!(
+        "dip cycles: absorbed particles {}, emitted {}, S̄ {:.4}, liquid Δ {:.1e}",
+        m.absorbed_particles,
+        m.emitted_particles,
+        m.bodies[0].saturation_mean,
+        m.liquid_mass_rel_change
+    );
+    assert!(m.absorbed_particles > 0, "nothing was absorbed");
+    assert!(m.emitted_particles > 0, "nothing was emitted");
+}
