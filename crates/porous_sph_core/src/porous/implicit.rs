@@ -13,10 +13,24 @@
 //! symmetric positive definite), with a backtracking line search on max_i |R_i|/(ρ_f φ_iV_i).
 //! The final update applies the limited, antisymmetric pair fluxes at the last iterate, so mass
 //! is exact whatever the residual.
+//!
+//! Cost. Every solve runs on a compact system of its nodes (the porous particles taking part)
+//! and their interacting pairs only (T_ij ≠ 0), in CSR form over node indices, with T_ij
+//! computed once per solve; k_r is kept per node and upwinded where a pair is used. Each
+//! Jacobian keeps only the couplings that can change a Krylov step
+//! (`NEGLIGIBLE_COUPLING`; in the sponge-pour bench 60 % of the pairs are dropped, 35 % of them
+//! exactly zero because both ends are at S = 0),
+//! so a matrix–vector product costs a fraction of a residual evaluation. The flux limiter runs
+//! only when some particle would leave its bounds (otherwise its factors are all 1). Per-pair
+//! passes are parallel over rows, each row summed in CSR order, and reductions use fixed
+//! chunks, so results do not depend on the thread count; the whole solve runs inside the rayon
+//! pool ([`rayon::scope`]), so its many short parallel passes do not each pay a hand-off from
+//! the calling thread.
 
 use super::constitutive as law;
 use super::limiter;
-use super::state::{transmissibility, update_pressures, PorousContext, PorousState};
+use super::state::{transmissibility, update_pressures_at, PorousContext, PorousState};
+use crate::neighbors::NeighborList;
 use crate::reduce;
 use rayon::prelude::*;
 
@@ -78,95 +92,276 @@ pub struct ImplicitStats {
     pub limited_particles: usize,
 }
 
+/// Rows per parallel task of the per-row passes (a row holds one particle's ~50 pairs).
+const ROW_CHUNK: usize = 128;
+
+/// Elements per parallel task of the element-wise vector updates of the Krylov solvers.
+const VECTOR_CHUNK: usize = 4096;
+
+/// The compact pair system of one solve: its nodes and their interacting pairs.
+struct Pairs {
+    /// Context index of every node (porous particles taking part), ascending.
+    nodes: Vec<u32>,
+    /// Pairs with T_ij ≠ 0 in node indices, each row in the context's neighbour order.
+    list: NeighborList,
+    /// T_ij of every pair (kg/(s·Pa)), aligned with `list.indices`.
+    t: Vec<f64>,
+}
+
+impl Pairs {
+    /// The pairs among `nodes` (ascending porous context indices) of which at least one end is
+    /// free, with their transmissibilities.
+    fn build(ctx: &PorousContext, st: &PorousState, nodes: Vec<u32>) -> Self {
+        let mut local = vec![u32::MAX; ctx.len()];
+        for (k, &i) in nodes.iter().enumerate() {
+            local[i as usize] = k as u32;
+        }
+        let nl = ctx.neighbors;
+        let blocks: Vec<(Vec<u32>, Vec<f64>, Vec<u32>)> = nodes
+            .par_chunks(ROW_CHUNK)
+            .map(|rows| {
+                let (mut cols, mut ts, mut lens) = (Vec::new(), Vec::new(), Vec::new());
+                for &i in rows {
+                    let i = i as usize;
+                    let before = cols.len();
+                    for &j in nl.of(i) {
+                        let lj = local[j as usize];
+                        if lj == u32::MAX || (st.fixed[i] && st.fixed[j as usize]) {
+                            continue;
+                        }
+                        let t = pair_transmissibility(ctx, st, i, j as usize);
+                        if t != 0.0 {
+                            cols.push(lj);
+                            ts.push(t);
+                        }
+                    }
+                    lens.push((cols.len() - before) as u32);
+                }
+                (cols, ts, lens)
+            })
+            .collect();
+        let edges: usize = blocks.iter().map(|b| b.0.len()).sum();
+        let mut offsets = Vec::with_capacity(nodes.len() + 1);
+        let mut indices = Vec::with_capacity(edges);
+        let mut t = Vec::with_capacity(edges);
+        offsets.push(0u32);
+        for (cols, ts, lens) in blocks {
+            let mut end = indices.len() as u32;
+            for len in lens {
+                end += len;
+                offsets.push(end);
+            }
+            indices.extend_from_slice(&cols);
+            t.extend_from_slice(&ts);
+        }
+        Self {
+            nodes,
+            list: NeighborList { offsets, indices },
+            t,
+        }
+    }
+
+    fn len(&self) -> usize {
+        self.nodes.len()
+    }
+
+    #[inline]
+    fn row(&self, k: usize) -> std::ops::Range<usize> {
+        self.list.offsets[k] as usize..self.list.offsets[k + 1] as usize
+    }
+
+    /// Per-pair storage `data` cut into the pieces of the row blocks
+    /// [b·ROW_CHUNK, (b + 1)·ROW_CHUNK), for parallel passes over rows.
+    fn blocks<'d, T>(&self, mut data: &'d mut [T]) -> Vec<&'d mut [T]> {
+        let off = &self.list.offsets;
+        let mut out = Vec::with_capacity(self.len().div_ceil(ROW_CHUNK));
+        for k0 in (0..self.len()).step_by(ROW_CHUNK) {
+            let k1 = (k0 + ROW_CHUNK).min(self.len());
+            let (head, tail) = std::mem::take(&mut data).split_at_mut((off[k1] - off[k0]) as usize);
+            out.push(head);
+            data = tail;
+        }
+        out
+    }
+
+    /// `f(k, row of data)` for every row k, in parallel, on per-pair storage `data`; the
+    /// per-row results of `f`, in row order.
+    fn map_rows<R: Send>(
+        &self,
+        data: &mut [f64],
+        f: impl Fn(usize, &mut [f64]) -> R + Sync,
+    ) -> Vec<R> {
+        let off = &self.list.offsets;
+        let out: Vec<Vec<R>> = self
+            .blocks(data)
+            .into_par_iter()
+            .enumerate()
+            .map(|(b, piece)| {
+                let k0 = b * ROW_CHUNK;
+                let k1 = (k0 + ROW_CHUNK).min(self.len());
+                let base = off[k0] as usize;
+                (k0..k1)
+                    .map(|k| {
+                        let (a, b) = (off[k] as usize - base, off[k + 1] as usize - base);
+                        f(k, &mut piece[a..b])
+                    })
+                    .collect()
+            })
+            .collect();
+        out.into_iter().flatten().collect()
+    }
+}
+
+/// T_ij of a pair of porous context particles i, j (0 when they do not interact).
+fn pair_transmissibility(ctx: &PorousContext, st: &PorousState, i: usize, j: usize) -> f64 {
+    let (mi, mj) = (
+        &ctx.materials[st.material[i] as usize],
+        &ctx.materials[st.material[j] as usize],
+    );
+    transmissibility(
+        ctx,
+        i,
+        j,
+        &st.permeability[i],
+        &st.permeability[j],
+        mi.liquid_viscosity,
+        mj.liquid_viscosity,
+        st.volume[i],
+        st.volume[j],
+        &st.second_moment[i],
+        &st.second_moment[j],
+    )
+}
+
+/// k_r of the upwind (higher-Ψ) end of pair (k, j) with Ψ_k − Ψ_j = `dpsi`; the larger one
+/// on a tie.
+#[inline]
+fn upwind(dpsi: f64, kr_k: f64, kr_j: f64) -> f64 {
+    if dpsi > 0.0 {
+        kr_k
+    } else if dpsi < 0.0 {
+        kr_j
+    } else {
+        kr_k.max(kr_j)
+    }
+}
+
+/// Couplings |J_kj| ≤ `NEGLIGIBLE_COUPLING` · ρ_f φ_k V_k dS_k/dΨ (the storage term, at most
+/// J_kk) are left out of the Krylov matrix (dimensionless): they change (J δ)_k by at most
+/// that fraction of J_kk times Σ_j |δ_j| / |δ_k| — 1e−12 × ~50 pairs is eight orders below the
+/// linear tolerance, i.e. round-off for the Newton step (measured: absorbed masses change by
+/// 1e−15 of ρ_f φV, iteration counts not at all). Most pairs of a dry particle are such
+/// (k_r = S^β of the upwind end, S ≪ 1) or exactly 0 (S = 0).
+const NEGLIGIBLE_COUPLING: f64 = 1e-12;
+
+/// The matrix J = diag − off of one nonlinear iteration. Row k keeps the couplings to free
+/// nodes above [`NEGLIGIBLE_COUPLING`], in CSR order, in the first `len[k]` of its pair slots
+/// (`cols`, `vals` are aligned with the pairs).
+struct Jacobian {
+    diag: Vec<f64>,
+    len: Vec<u32>,
+    cols: Vec<u32>,
+    vals: Vec<f64>,
+}
+
+impl Jacobian {
+    /// y = J v (v and y vanish on fixed nodes).
+    fn matvec(&self, pairs: &Pairs, v: &[f64], y: &mut Vec<f64>) {
+        (0..pairs.len())
+            .into_par_iter()
+            .with_min_len(ROW_CHUNK)
+            .map(|k| {
+                let a = pairs.list.offsets[k] as usize;
+                let mut y = self.diag[k] * v[k];
+                for e in a..a + self.len[k] as usize {
+                    y -= self.vals[e] * v[self.cols[e] as usize];
+                }
+                y
+            })
+            .collect_into_vec(y);
+    }
+
+    /// 1/diag on free nodes with a positive diagonal, else 0 (Jacobi).
+    fn jacobi(&self, active: &[bool]) -> Vec<f64> {
+        (0..self.diag.len())
+            .map(|k| {
+                if active[k] && self.diag[k] > 0.0 {
+                    1.0 / self.diag[k]
+                } else {
+                    0.0
+                }
+            })
+            .collect()
+    }
+}
+
+/// Per-node data of one solve (node index k, context index `pairs.nodes[k]`).
 struct System<'a> {
     ctx: &'a PorousContext<'a>,
+    st: &'a PorousState,
+    pairs: &'a Pairs,
+    /// Free (not fixed) nodes: the unknowns.
     active: Vec<bool>,
-    node: Vec<bool>,
-    /// ρ_f φ V of active particles (kg).
+    /// ρ_f φ V (kg).
     pore_mass: Vec<f64>,
     s_old: Vec<f64>,
-    t: Vec<f64>,
+    /// Relative permeability exponent β of every node.
+    beta: Vec<f64>,
     dt: f64,
 }
 
 impl System<'_> {
     fn n(&self) -> usize {
-        self.active.len()
+        self.pairs.len()
     }
 
-    fn saturation(&self, st: &PorousState, psi: &[f64]) -> Vec<f64> {
-        (0..self.n())
+    /// S(Ψ_k) (fixed nodes keep theirs) and k_r = S^β of every node.
+    fn saturation(&self, psi: &[f64], s: &mut Vec<f64>, kr: &mut Vec<f64>) {
+        let (ctx, st) = (self.ctx, self.st);
+        let both: Vec<(f64, f64)> = (0..self.n())
             .into_par_iter()
-            .map(|i| {
-                if self.active[i] {
-                    st.saturation_at_potential(self.ctx, i, psi[i])
+            .with_min_len(ROW_CHUNK)
+            .map(|k| {
+                let i = self.pairs.nodes[k] as usize;
+                let s = if self.active[k] {
+                    st.saturation_at_potential(ctx, i, psi[k])
                 } else {
                     st.saturation[i]
-                }
-            })
-            .collect()
-    }
-
-    /// Upwind relative permeability per edge, from the current iterate.
-    fn lambda(&self, st: &PorousState, psi: &[f64], s: &[f64]) -> Vec<f64> {
-        let ctx = self.ctx;
-        let kr: Vec<f64> = (0..self.n())
-            .into_par_iter()
-            .map(|i| {
-                if self.node[i] {
-                    let beta =
-                        ctx.materials[st.material[i] as usize].relative_permeability_exponent;
-                    law::relative_permeability(s[i], beta)
-                } else {
-                    0.0
-                }
+                };
+                (s, law::relative_permeability(s, self.beta[k]))
             })
             .collect();
-        limiter::per_edge(ctx.neighbors, |i, j| {
-            if psi[i] > psi[j] {
-                kr[i]
-            } else if psi[j] > psi[i] {
-                kr[j]
-            } else {
-                kr[i].max(kr[j])
-            }
-        })
+        s.clear();
+        kr.clear();
+        for (a, b) in both {
+            s.push(a);
+            kr.push(b);
+        }
     }
 
-    /// R_i / 1 (kg) for active particles.
-    fn residual(&self, psi: &[f64], s: &[f64], lam: &[f64]) -> Vec<f64> {
-        let nl = self.ctx.neighbors;
+    /// R_k (kg) of every node (0 for fixed nodes) and max_k |R_k| / (ρ_f φV).
+    fn residual(&self, psi: &[f64], s: &[f64], kr: &[f64], r: &mut Vec<f64>) -> f64 {
+        let p = self.pairs;
         (0..self.n())
             .into_par_iter()
-            .map(|i| {
-                if !self.active[i] {
+            .with_min_len(ROW_CHUNK)
+            .map(|k| {
+                if !self.active[k] {
                     return 0.0;
                 }
-                let (a, b) = (nl.offsets[i] as usize, nl.offsets[i + 1] as usize);
                 let mut flux = 0.0;
-                for e in a..b {
-                    if self.t[e] != 0.0 {
-                        let j = nl.indices[e] as usize;
-                        flux += self.t[e] * lam[e] * (psi[i] - psi[j]);
-                    }
+                for e in p.row(k) {
+                    let j = p.list.indices[e] as usize;
+                    let dpsi = psi[k] - psi[j];
+                    flux += p.t[e] * upwind(dpsi, kr[k], kr[j]) * dpsi;
                 }
-                self.pore_mass[i] * (s[i] - self.s_old[i]) + self.dt * flux
+                self.pore_mass[k] * (s[k] - self.s_old[k]) + self.dt * flux
             })
-            .collect()
-    }
-
-    fn norm(&self, r: &[f64]) -> f64 {
-        let m: Vec<f64> = (0..self.n())
-            .into_par_iter()
-            .map(|i| {
-                if self.active[i] {
-                    (r[i] / self.pore_mass[i]).abs()
-                } else {
-                    0.0
-                }
-            })
-            .collect();
-        m.iter().copied().fold(0.0, f64::max)
+            .collect_into_vec(r);
+        (0..self.n())
+            .filter(|&k| self.active[k])
+            .map(|k| (r[k] / self.pore_mass[k]).abs())
+            .fold(0.0, f64::max)
     }
 }
 
@@ -174,132 +369,70 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
     reduce::sum_f64(a.len(), |i| a[i] * b[i])
 }
 
-/// Jacobi-preconditioned CG for (diag + Δt L) x = b on the active set. Returns iterations.
-fn pcg(
-    sys: &System,
-    diag: &[f64],
-    coef: &[f64],
-    b: &[f64],
-    x: &mut [f64],
-    max_it: usize,
-    tol: f64,
-) -> usize {
-    let nl = sys.ctx.neighbors;
+/// out_i = f(i) element-wise, in parallel chunks.
+fn update(out: &mut [f64], f: impl Fn(usize, f64) -> f64 + Sync) {
+    out.par_chunks_mut(VECTOR_CHUNK)
+        .enumerate()
+        .for_each(|(c, chunk)| {
+            for (k, v) in chunk.iter_mut().enumerate() {
+                *v = f(c * VECTOR_CHUNK + k, *v);
+            }
+        });
+}
+
+/// Jacobi-preconditioned CG for J x = b on the free nodes (J symmetric positive definite in
+/// Picard mode). Returns iterations.
+fn pcg(sys: &System, jac: &Jacobian, b: &[f64], x: &mut [f64], max_it: usize, tol: f64) -> usize {
     let n = sys.n();
-    let matvec = |v: &[f64], out: &mut Vec<f64>| {
-        (0..n)
-            .into_par_iter()
-            .map(|i| {
-                if !sys.active[i] {
-                    return 0.0;
-                }
-                let (a, bb) = (nl.offsets[i] as usize, nl.offsets[i + 1] as usize);
-                let mut y = diag[i] * v[i];
-                for e in a..bb {
-                    let j = nl.indices[e] as usize;
-                    if coef[e] != 0.0 && sys.active[j] {
-                        y -= coef[e] * v[j];
-                    }
-                }
-                y
-            })
-            .collect_into_vec(out);
-    };
     x.iter_mut().for_each(|v| *v = 0.0);
     let mut r = b.to_vec();
     let bnorm = dot(b, b).sqrt();
     if bnorm == 0.0 {
         return 0;
     }
-    let inv: Vec<f64> = (0..n)
-        .map(|i| {
-            if sys.active[i] && diag[i] > 0.0 {
-                1.0 / diag[i]
-            } else {
-                0.0
-            }
-        })
-        .collect();
+    let inv = jac.jacobi(&sys.active);
     let mut z: Vec<f64> = (0..n).map(|i| inv[i] * r[i]).collect();
     let mut p = z.clone();
     let mut rz = dot(&r, &z);
     let mut ap = Vec::with_capacity(n);
     for it in 0..max_it {
-        matvec(&p, &mut ap);
+        jac.matvec(sys.pairs, &p, &mut ap);
         let pap = dot(&p, &ap);
         if pap <= 0.0 || !pap.is_finite() {
             return it;
         }
         let alpha = rz / pap;
-        x.par_iter_mut()
-            .zip(p.par_iter())
-            .for_each(|(x, p)| *x += alpha * p);
-        r.par_iter_mut()
-            .zip(ap.par_iter())
-            .for_each(|(r, a)| *r -= alpha * a);
+        update(x, |i, x| x + alpha * p[i]);
+        update(&mut r, |i, r| r - alpha * ap[i]);
         if dot(&r, &r).sqrt() <= tol * bnorm {
             return it + 1;
         }
-        z.par_iter_mut()
-            .zip(r.par_iter())
-            .zip(inv.par_iter())
-            .for_each(|((z, r), d)| *z = d * r);
+        update(&mut z, |i, _| inv[i] * r[i]);
         let rz_new = dot(&r, &z);
         let beta = rz_new / rz;
         rz = rz_new;
-        p.par_iter_mut()
-            .zip(z.par_iter())
-            .for_each(|(p, z)| *p = z + beta * *p);
+        update(&mut p, |i, p| z[i] + beta * p);
     }
     max_it
 }
 
-/// Jacobi-preconditioned BiCGStab for the (nonsymmetric) Newton Jacobian
-/// diag − offdiag on the active set. Returns iterations.
+/// Jacobi-preconditioned BiCGStab for the (nonsymmetric) Newton Jacobian J x = b on the free
+/// nodes. Returns iterations.
 fn bicgstab(
     sys: &System,
-    diag: &[f64],
-    off: &[f64],
+    jac: &Jacobian,
     b: &[f64],
     x: &mut [f64],
     max_it: usize,
     tol: f64,
 ) -> usize {
-    let nl = sys.ctx.neighbors;
     let n = sys.n();
-    let matvec = |v: &[f64], out: &mut Vec<f64>| {
-        (0..n)
-            .into_par_iter()
-            .map(|i| {
-                if !sys.active[i] {
-                    return 0.0;
-                }
-                let (a, bb) = (nl.offsets[i] as usize, nl.offsets[i + 1] as usize);
-                let mut y = diag[i] * v[i];
-                for e in a..bb {
-                    let j = nl.indices[e] as usize;
-                    if off[e] != 0.0 && sys.active[j] {
-                        y -= off[e] * v[j];
-                    }
-                }
-                y
-            })
-            .collect_into_vec(out);
-    };
     x.iter_mut().for_each(|v| *v = 0.0);
     let bnorm = dot(b, b).sqrt();
     if bnorm == 0.0 {
         return 0;
     }
-    let inv: Vec<f64> = (0..n)
-        .map(|i| {
-            if sys.active[i] && diag[i] > 0.0 {
-                1.0 / diag[i]
-            } else {
-                0.0
-            }
-        })
-        .collect();
+    let inv = jac.jacobi(&sys.active);
     let mut r = b.to_vec();
     let r0 = r.clone();
     let (mut rho, mut alpha, mut omega) = (1.0f64, 1.0f64, 1.0f64);
@@ -316,45 +449,25 @@ fn bicgstab(
         }
         let beta = (rho_new / rho) * (alpha / omega);
         rho = rho_new;
-        p.par_iter_mut()
-            .zip(r.par_iter())
-            .zip(v.par_iter())
-            .for_each(|((p, r), v)| *p = r + beta * (*p - omega * v));
-        y.par_iter_mut()
-            .zip(p.par_iter())
-            .zip(inv.par_iter())
-            .for_each(|((y, p), d)| *y = d * p);
-        matvec(&y, &mut v);
+        update(&mut p, |i, p| r[i] + beta * (p - omega * v[i]));
+        update(&mut y, |i, _| inv[i] * p[i]);
+        jac.matvec(sys.pairs, &y, &mut v);
         let r0v = dot(&r0, &v);
         if r0v == 0.0 || !r0v.is_finite() {
             return it;
         }
         alpha = rho / r0v;
-        s.par_iter_mut()
-            .zip(r.par_iter())
-            .zip(v.par_iter())
-            .for_each(|((s, r), v)| *s = r - alpha * v);
+        update(&mut s, |i, _| r[i] - alpha * v[i]);
         if dot(&s, &s).sqrt() <= tol * bnorm {
-            x.par_iter_mut()
-                .zip(y.par_iter())
-                .for_each(|(x, y)| *x += alpha * y);
+            update(x, |i, x| x + alpha * y[i]);
             return it + 1;
         }
-        z.par_iter_mut()
-            .zip(s.par_iter())
-            .zip(inv.par_iter())
-            .for_each(|((z, s), d)| *z = d * s);
-        matvec(&z, &mut t);
+        update(&mut z, |i, _| inv[i] * s[i]);
+        jac.matvec(sys.pairs, &z, &mut t);
         let tt = dot(&t, &t);
         omega = if tt > 0.0 { dot(&t, &s) / tt } else { 0.0 };
-        x.par_iter_mut()
-            .zip(y.par_iter())
-            .zip(z.par_iter())
-            .for_each(|((x, y), z)| *x += alpha * y + omega * z);
-        r.par_iter_mut()
-            .zip(s.par_iter())
-            .zip(t.par_iter())
-            .for_each(|((r, s), t)| *r = s - omega * t);
+        update(x, |i, x| x + (alpha * y[i] + omega * z[i]));
+        update(&mut r, |i, _| s[i] - omega * t[i]);
         if dot(&r, &r).sqrt() <= tol * bnorm || omega == 0.0 {
             return it + 1;
         }
@@ -362,91 +475,69 @@ fn bicgstab(
     max_it
 }
 
-/// One backward-Euler step of porous–porous Darcy exchange over `dt` (s) (multi-rate: the
-/// caller passes k·Δt every k fluid substeps). Refreshes the pressures before and after;
-/// call [`super::state::update_density`] first when positions changed.
-pub fn exchange_porous(
+/// Runs the solve on `pairs` and returns its stats and the mass change of every node (kg):
+/// the limited pair fluxes at the last iterate (fixed nodes: what they gave, not applied).
+/// Needs fresh pressures on the nodes. Runs on a rayon worker (see the module docs).
+fn solve(
     ctx: &PorousContext,
-    st: &mut PorousState,
+    st: &PorousState,
+    pairs: &Pairs,
     dt: f64,
     settings: &ImplicitSettings,
-) -> ImplicitStats {
-    update_pressures(ctx, st);
-    let n = ctx.len();
+) -> (ImplicitStats, Vec<f64>) {
+    rayon::scope(|_| solve_inner(ctx, st, pairs, dt, settings))
+}
+
+fn solve_inner(
+    ctx: &PorousContext,
+    st: &PorousState,
+    pairs: &Pairs,
+    dt: f64,
+    settings: &ImplicitSettings,
+) -> (ImplicitStats, Vec<f64>) {
     let rho = ctx.fluid_density;
-    let node: Vec<bool> = (0..n).map(|i| ctx.is_porous(i)).collect();
-    let active: Vec<bool> = (0..n).map(|i| node[i] && !st.fixed[i]).collect();
-    let pore_mass: Vec<f64> = (0..n)
-        .map(|i| {
-            if node[i] {
-                rho * st.pore_volume(i)
-            } else {
-                0.0
-            }
-        })
-        .collect();
-    let t = {
-        let st = &*st;
-        limiter::per_edge(ctx.neighbors, |i, j| {
-            if node[i] && node[j] && (active[i] || active[j]) {
-                let (mi, mj) = (
-                    &ctx.materials[st.material[i] as usize],
-                    &ctx.materials[st.material[j] as usize],
-                );
-                transmissibility(
-                    ctx,
-                    i,
-                    j,
-                    &st.permeability[i],
-                    &st.permeability[j],
-                    mi.liquid_viscosity,
-                    mj.liquid_viscosity,
-                    st.volume[i],
-                    st.volume[j],
-                    &st.second_moment[i],
-                    &st.second_moment[j],
-                )
-            } else {
-                0.0
-            }
-        })
-    };
+    let node = |k: usize| pairs.nodes[k] as usize;
+    let n = pairs.len();
+    let material = |k: usize| &ctx.materials[st.material[node(k)] as usize];
     let sys = System {
         ctx,
-        active,
-        node,
-        pore_mass,
-        s_old: st.saturation.clone(),
-        t,
+        st,
+        pairs,
+        active: (0..n).map(|k| !st.fixed[node(k)]).collect(),
+        pore_mass: (0..n).map(|k| rho * st.pore_volume(node(k))).collect(),
+        s_old: (0..n).map(|k| st.saturation[node(k)]).collect(),
+        beta: (0..n)
+            .map(|k| material(k).relative_permeability_exponent)
+            .collect(),
         dt,
     };
-    let mut psi = st.potential.clone();
+    let mut psi: Vec<f64> = (0..n).map(|k| st.potential[node(k)]).collect();
     let mut stats = ImplicitStats::default();
-    let mut s = sys.saturation(st, &psi);
-    let mut lam = sys.lambda(st, &psi, &s);
-    let nl = ctx.neighbors;
+    let (mut s, mut kr) = (Vec::with_capacity(n), Vec::with_capacity(n));
+    sys.saturation(&psi, &mut s, &mut kr);
+    let mut r = Vec::with_capacity(n);
+    let mut norm = sys.residual(&psi, &s, &kr, &mut r);
     let mut delta = vec![0.0; n];
-    let mut r = sys.residual(&psi, &s, &lam);
-    let mut norm = sys.norm(&r);
-    let beta: Vec<f64> = (0..n)
-        .map(|i| {
-            if sys.node[i] {
-                ctx.materials[st.material[i] as usize].relative_permeability_exponent
-            } else {
-                0.0
-            }
-        })
-        .collect();
+    let mut jac = Jacobian {
+        diag: vec![0.0; n],
+        len: vec![0; n],
+        cols: vec![0; pairs.t.len()],
+        vals: vec![0.0; pairs.t.len()],
+    };
+    let (mut s_t, mut kr_t, mut r_t) = (Vec::new(), Vec::new(), Vec::new());
+    let mut trial = vec![0.0; n];
     for it in 0..=settings.max_iterations {
-        // dS/dΨ of every active particle at the iterate.
+        // dS/dΨ of every free node at the iterate.
         let slope: Vec<f64> = (0..n)
             .into_par_iter()
-            .map(|i| {
-                if !sys.active[i] {
+            .with_min_len(ROW_CHUNK)
+            .map(|k| {
+                if !sys.active[k] {
                     return 0.0;
                 }
-                let m = &ctx.materials[st.material[i] as usize];
-                let p = psi[i] - ctx.gravity_potential(i) - st.pore_pressure[i];
+                let i = node(k);
+                let m = material(k);
+                let p = psi[k] - ctx.gravity_potential(i) - st.pore_pressure[i];
                 law::saturation_slope(
                     p,
                     m.capillary_pressure,
@@ -458,8 +549,8 @@ pub fn exchange_porous(
         // Residual as a potential error |R_i| / (ρ_f φV dS/dΨ) (Pa): in saturated zones a
         // saturation residual δS is a pressure error K_w δS.
         let norm_psi = (0..n)
-            .filter(|&i| sys.active[i])
-            .map(|i| (r[i] / (sys.pore_mass[i] * slope[i])).abs())
+            .filter(|&k| sys.active[k])
+            .map(|k| (r[k] / (sys.pore_mass[k] * slope[k])).abs())
             .fold(0.0, f64::max);
         stats.residual = norm;
         stats.potential_residual = norm_psi;
@@ -471,60 +562,77 @@ pub fn exchange_porous(
         if it == settings.max_iterations {
             break;
         }
-        // dk_r/dΨ of the upwind particle (Newton in k_r), 0 in Picard mode.
+        // dk_r/dΨ of every free node (Newton in k_r), 0 in Picard mode.
         let dkr: Vec<f64> = (0..n)
-            .into_par_iter()
-            .map(|i| {
-                if !sys.active[i]
+            .map(|k| {
+                if !sys.active[k]
                     || !settings.newton_relative_permeability
-                    || s[i] >= 1.0
-                    || s[i] <= 0.0
+                    || s[k] >= 1.0
+                    || s[k] <= 0.0
                 {
                     return 0.0;
                 }
-                beta[i] * s[i].powf(beta[i] - 1.0) * slope[i]
+                sys.beta[k] * s[k].powf(sys.beta[k] - 1.0) * slope[k]
             })
             .collect();
-        // Off-diagonal a_e (J_ij = −a_e) and the diagonal.
-        let offdiag: Vec<f64> = limiter::per_edge_indexed(nl, |i, e, j| {
-            let t = sys.t[e];
-            if t == 0.0 {
-                return 0.0;
-            }
-            let base = dt * t * lam[e];
-            if psi[j] > psi[i] {
-                base + dt * t * (psi[j] - psi[i]) * dkr[j]
-            } else {
-                base
-            }
-        });
-        let diag: Vec<f64> = (0..n)
+        // Off-diagonal a_e (J_kj = −a_e) of every pair and the diagonal, row by row; the
+        // upwind k_r's derivative enters row k through the pairs k is upwind of (diagonal)
+        // and through those j is upwind of (off-diagonal).
+        let Jacobian {
+            diag,
+            len,
+            cols,
+            vals,
+        } = &mut jac;
+        pairs
+            .blocks(cols)
             .into_par_iter()
-            .map(|i| {
-                if !sys.active[i] {
-                    return 0.0;
-                }
-                let (a, b) = (nl.offsets[i] as usize, nl.offsets[i + 1] as usize);
-                let mut d = sys.pore_mass[i] * slope[i];
-                for e in a..b {
-                    if sys.t[e] == 0.0 {
+            .zip(pairs.blocks(vals))
+            .zip(diag.par_chunks_mut(ROW_CHUNK))
+            .zip(len.par_chunks_mut(ROW_CHUNK))
+            .enumerate()
+            .for_each(|(b, (((cols, vals), diag), len))| {
+                let k0 = b * ROW_CHUNK;
+                let base = pairs.list.offsets[k0] as usize;
+                for (k, (d_k, len_k)) in (k0..).zip(diag.iter_mut().zip(len.iter_mut())) {
+                    *len_k = 0;
+                    if !sys.active[k] {
+                        *d_k = 0.0;
                         continue;
                     }
-                    let j = nl.indices[e] as usize;
-                    d += dt * sys.t[e] * lam[e];
-                    if psi[i] > psi[j] {
-                        d += dt * sys.t[e] * (psi[i] - psi[j]) * dkr[i];
+                    let storage = sys.pore_mass[k] * slope[k];
+                    // Dropped couplings are below that fraction of the storage term, which is
+                    // at most the diagonal.
+                    let drop = NEGLIGIBLE_COUPLING * storage;
+                    let mut d = storage;
+                    let start = pairs.list.offsets[k] as usize - base;
+                    let mut kept = start;
+                    for e in pairs.row(k) {
+                        let t = pairs.t[e];
+                        let j = pairs.list.indices[e] as usize;
+                        // Ψ_j − Ψ_k is exactly −dpsi, and the terms of the end that is not
+                        // upwind are exact zeros.
+                        let dpsi = psi[k] - psi[j];
+                        let lam = upwind(dpsi, kr[k], kr[j]);
+                        let a = dt * t * lam;
+                        d += a;
+                        d += dt * t * dpsi.max(0.0) * dkr[k];
+                        let a = a + dt * t * (-dpsi).max(0.0) * dkr[j];
+                        if sys.active[j] && a.abs() > drop {
+                            cols[kept] = j as u32;
+                            vals[kept] = a;
+                            kept += 1;
+                        }
                     }
+                    *d_k = d;
+                    *len_k = (kept - start) as u32;
                 }
-                d
-            })
-            .collect();
+            });
         let rhs: Vec<f64> = r.iter().map(|v| -v).collect();
         stats.cg_iterations += if settings.newton_relative_permeability {
             bicgstab(
                 &sys,
-                &diag,
-                &offdiag,
+                &jac,
                 &rhs,
                 &mut delta,
                 settings.max_cg_iterations,
@@ -533,8 +641,7 @@ pub fn exchange_porous(
         } else {
             pcg(
                 &sys,
-                &diag,
-                &offdiag,
+                &jac,
                 &rhs,
                 &mut delta,
                 settings.max_cg_iterations,
@@ -543,7 +650,6 @@ pub fn exchange_porous(
         };
         // Backtracking line search on the residual.
         let mut omega = 1.0;
-        let mut trial = psi.clone();
         let mut accepted = None;
         for k in 0..=settings.line_search_steps {
             for i in 0..n {
@@ -553,75 +659,109 @@ pub fn exchange_porous(
                     psi[i]
                 };
             }
-            let s_t = sys.saturation(st, &trial);
-            let lam_t = sys.lambda(st, &trial, &s_t);
-            let r_t = sys.residual(&trial, &s_t, &lam_t);
-            let norm_t = sys.norm(&r_t);
+            sys.saturation(&trial, &mut s_t, &mut kr_t);
+            let norm_t = sys.residual(&trial, &s_t, &kr_t, &mut r_t);
             if norm_t < norm || norm_t <= settings.tolerance || k == settings.line_search_steps {
-                accepted = Some((s_t, lam_t, r_t, norm_t));
+                accepted = Some(norm_t);
                 break;
             }
             omega *= 0.5;
         }
-        let Some((s_t, lam_t, r_t, norm_t)) = accepted else {
+        let Some(norm_t) = accepted else {
             break;
         };
-        psi.copy_from_slice(&trial);
-        s = s_t;
-        lam = lam_t;
-        r = r_t;
+        std::mem::swap(&mut psi, &mut trial);
+        std::mem::swap(&mut s, &mut s_t);
+        std::mem::swap(&mut kr, &mut kr_t);
+        std::mem::swap(&mut r, &mut r_t);
         norm = norm_t;
     }
     // Final mass update from the antisymmetric pair fluxes at the last iterate.
-    let flow: Vec<f64> = (0..n)
-        .into_par_iter()
-        .flat_map_iter(|i| {
-            let (a, b) = (nl.offsets[i] as usize, nl.offsets[i + 1] as usize);
-            let (sys, psi, lam) = (&sys, &psi, &lam);
-            (a..b).map(move |e| {
-                if sys.t[e] == 0.0 {
-                    0.0
-                } else {
-                    let j = nl.indices[e] as usize;
-                    dt * (sys.t[e] * lam[e]) * (psi[i] - psi[j])
-                }
-            })
-        })
-        .collect();
-    let lo: Vec<f64> = (0..n)
-        .map(|i| {
-            if sys.active[i] {
-                0.0
-            } else {
-                f64::NEG_INFINITY
+    let mut flow = vec![0.0; pairs.t.len()];
+    let unlimited = pairs.map_rows(&mut flow, |k, row| {
+        // Net change −Σ_j F_kj in CSR order (as `limiter::apply` sums), and whether k gives
+        // (receives) anything.
+        let (mut d, mut gives, mut takes) = (0.0, false, false);
+        for (f, e) in row.iter_mut().zip(pairs.row(k)) {
+            let j = pairs.list.indices[e] as usize;
+            let dpsi = psi[k] - psi[j];
+            *f = dt * (pairs.t[e] * upwind(dpsi, kr[k], kr[j])) * dpsi;
+            if *f != 0.0 {
+                d -= *f;
             }
-        })
-        .collect();
-    let hi: Vec<f64> = (0..n)
-        .map(|i| {
-            if sys.active[i] {
-                st.capacity(i, rho)
-            } else {
-                f64::INFINITY
-            }
-        })
-        .collect();
-    let lim = limiter::limit(nl, &flow, &st.absorbed_mass, &lo, &hi);
-    let dm = limiter::apply(nl, &flow, &lim.factor);
-    stats.limited_particles = lim.limited_particles;
-    stats.boundary_inflow = -reduce::sum_f64(n, |i| {
-        if sys.node[i] && !sys.active[i] {
-            dm[i]
-        } else {
-            0.0
+            gives |= *f > 0.0;
+            takes |= *f < 0.0;
         }
+        (d, gives, takes)
     });
-    for i in 0..n {
-        if sys.active[i] {
-            st.absorbed_mass[i] += dm[i];
+    let mass: Vec<f64> = (0..n).map(|k| st.absorbed_mass[node(k)]).collect();
+    let lo = |k: usize| {
+        if sys.active[k] {
+            0.0
+        } else {
+            f64::NEG_INFINITY
+        }
+    };
+    let hi = |k: usize| {
+        if sys.active[k] {
+            st.capacity(node(k), rho)
+        } else {
+            f64::INFINITY
+        }
+    };
+    // The limiter leaves every pair unscaled when no particle would leave its bounds: check
+    // that first, with the limiter's own test.
+    let within = unlimited.iter().enumerate().all(|(k, &(d, gives, takes))| {
+        let new = mass[k] + d;
+        let below = new < lo(k).min(mass[k]) && gives;
+        let above = new > hi(k).max(mass[k]) && takes;
+        !(below || above)
+    });
+    let dm: Vec<f64> = if within {
+        unlimited.iter().map(|u| u.0).collect()
+    } else {
+        let lo: Vec<f64> = (0..n).map(lo).collect();
+        let hi: Vec<f64> = (0..n).map(hi).collect();
+        let lim = limiter::limit(&pairs.list, &flow, &mass, &lo, &hi);
+        stats.limited_particles = lim.limited_particles;
+        limiter::apply(&pairs.list, &flow, &lim.factor)
+    };
+    stats.boundary_inflow = -reduce::sum_f64(n, |k| if sys.active[k] { 0.0 } else { dm[k] });
+    (stats, dm)
+}
+
+/// Adds the mass changes `dm` of a solve on `nodes` to the free nodes' absorbed mass.
+fn apply_mass(st: &mut PorousState, nodes: &[u32], dm: &[f64]) {
+    for (&i, &d) in nodes.iter().zip(dm) {
+        let i = i as usize;
+        if !st.fixed[i] {
+            st.absorbed_mass[i] += d;
         }
     }
-    update_pressures(ctx, st);
+}
+
+/// Porous particles of the context, ascending.
+fn porous_nodes(ctx: &PorousContext) -> Vec<u32> {
+    (0..ctx.len() as u32)
+        .filter(|&i| ctx.is_porous(i as usize))
+        .collect()
+}
+
+/// One backward-Euler step of porous–porous Darcy exchange over `dt` (s) (multi-rate: the
+/// caller passes k·Δt every k fluid substeps). Refreshes the pressures before and after;
+/// call [`super::state::update_density`] first when positions changed.
+pub fn exchange_porous(
+    ctx: &PorousContext,
+    st: &mut PorousState,
+    dt: f64,
+    settings: &ImplicitSettings,
+) -> ImplicitStats {
+    let nodes = porous_nodes(ctx);
+    update_pressures_at(ctx, st, &nodes);
+    let pairs = Pairs::build(ctx, st, nodes);
+    let (stats, dm) = solve(ctx, st, &pairs, dt, settings);
+    apply_mass(st, &pairs.nodes, &dm);
+    update_pressures_at(ctx, st, &pairs.nodes);
     stats
 }
 
@@ -648,8 +788,8 @@ pub struct WetRegion {
 /// step spreads vanishing amounts, 1e−30 and less, over the whole body: they are not a wet
 /// region). Exact as long as the outermost ring stays dry
 /// (S < [`DRY_SATURATION`]); otherwise the step is redone on the whole context. Mass is
-/// conserved either way (only pair fluxes inside the region move liquid). The solve runs on a
-/// compact porous-only copy of the region with only its interacting pairs.
+/// conserved either way (only pair fluxes inside the region move liquid). The solve runs on
+/// the region's nodes and their interacting pairs only.
 pub fn exchange_porous_wet(
     ctx: &PorousContext,
     st: &mut PorousState,
@@ -657,7 +797,6 @@ pub fn exchange_porous_wet(
     settings: &ImplicitSettings,
     rings: usize,
 ) -> (ImplicitStats, WetRegion) {
-    use super::zone::Zone;
     let n = ctx.len();
     let nl = ctx.neighbors;
     let porous = (0..n).filter(|&i| ctx.is_porous(i)).count();
@@ -685,54 +824,39 @@ pub fn exchange_porous_wet(
     let region: Vec<u32> = (0..n as u32)
         .filter(|&i| ring[i as usize] != usize::MAX)
         .collect();
-    // The solve runs on a compact porous-only system: members of the region, pairs that
-    // interact (dW/dr ≠ 0: the Verlet list's skin pairs and the non-porous neighbours dropped).
-    let solve = |members: Vec<u32>, st: &PorousState| {
-        let zone = Zone::build(ctx.as_zone_parent(), members, |i, j| {
-            ctx.is_porous(j) && {
-                let r = ctx.delta(i, j).1;
-                ctx.kernel.dw_dr_sym(r, ctx.h[i], ctx.h[j]) != 0.0
-            }
-        });
-        let sub_ctx = zone.context(
-            ctx.periodic,
-            ctx.kernel,
-            ctx.gravity,
-            ctx.fluid_density,
-            ctx.materials,
-        );
-        let mut sub = st.select(&zone.slots);
-        let stats = exchange_porous(&sub_ctx, &mut sub, dt, settings);
-        (zone, sub, stats)
-    };
     let whole_region = region.len() == porous;
-    let (zone, sub, stats) = solve(region, st);
+    update_pressures_at(ctx, st, &region);
+    let pairs = Pairs::build(ctx, st, region);
+    let (stats, dm) = solve(ctx, st, &pairs, dt, settings);
+    let rho = ctx.fluid_density;
     let crossed = !whole_region
-        && zone
-            .slots
-            .iter()
-            .enumerate()
-            .any(|(k, &i)| ring[i as usize] == rings && sub.saturation[k] >= DRY_SATURATION);
+        && pairs.nodes.iter().zip(&dm).any(|(&i, &d)| {
+            let i = i as usize;
+            let m = if st.fixed[i] {
+                st.absorbed_mass[i]
+            } else {
+                st.absorbed_mass[i] + d
+            };
+            ring[i] == rings
+                && law::saturation(m, rho, st.porosity[i], st.volume[i]) >= DRY_SATURATION
+        });
     if crossed {
-        let all = (0..n as u32)
-            .filter(|&i| ctx.is_porous(i as usize))
-            .collect();
-        let (zone, sub, stats) = solve(all, st);
-        st.assign_exchanged(&sub, &zone.slots);
+        let stats = exchange_porous(ctx, st, dt, settings);
         return (
             stats,
             WetRegion {
-                solved: zone.len(),
+                solved: porous,
                 porous,
                 widened: true,
             },
         );
     }
-    st.assign_exchanged(&sub, &zone.slots);
+    apply_mass(st, &pairs.nodes, &dm);
+    update_pressures_at(ctx, st, &pairs.nodes);
     (
         stats,
         WetRegion {
-            solved: zone.len(),
+            solved: pairs.len(),
             porous,
             widened: false,
         },

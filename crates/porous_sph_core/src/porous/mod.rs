@@ -117,10 +117,6 @@ pub mod constitutive;
 )]
 pub mod darcy;
 pub mod emission;
-#[expect(
-    clippy::needless_range_loop,
-    reason = "index loops over CSR rows and parallel per-particle arrays are the clearest form here"
-)]
 pub mod implicit;
 #[expect(
     clippy::needless_range_loop,

@@ -368,59 +368,82 @@ pub fn moment_along(m: &[f64; 6], n: Vec3A) -> f64 {
 /// `Pressure` stage: S (Eq 2), P^c (Eq 4), P^p (Eq 6), P^w, Ψ, bulk rest density (Eq 11) and
 /// wetness (Eq 13) from the current absorbed masses. O(N), no neighbour sums.
 pub fn update_pressures(ctx: &PorousContext, st: &mut PorousState) {
-    let rho_f = ctx.fluid_density;
     let st_ro = &*st;
     let derived: Vec<[f64; 7]> = (0..ctx.len())
         .into_par_iter()
         .with_min_len(PRESSURE_CHUNK)
         .map(|i| {
-            if !ctx.is_porous(i) {
-                return [0.0; 7];
-            }
-            let st = st_ro;
-            let m = &ctx.materials[st.material[i] as usize];
-            // [LAD08] Eq 2.
-            let s = law::saturation(st.absorbed_mass[i], rho_f, st.porosity[i], st.volume[i]);
-            // [LAD08] Eq 4.
-            let pc = law::capillary_pressure(m.capillary_pressure, m.capillary_exponent, s);
-            // [LAD08] Eq 6 (S clamped: overfill is carried by the pore-water term).
-            let pp = law::pore_pressure(
-                m.pore_pressure_stiffness,
-                m.pore_pressure_exponent,
-                s.min(1.0),
-                st.solid_density[i],
-                st.rest_solid_density[i],
-            );
-            let pw = if st.fixed[i] {
-                pp + st.fixed_pressure[i]
+            if ctx.is_porous(i) {
+                derived_pressures(ctx, st_ro, i)
             } else {
-                pp + law::overfill_pressure(m.pore_water_modulus, s)
-            };
-            [
-                s,
-                pc,
-                pp,
-                pw,
-                pw - pc + ctx.gravity_potential(i),
-                // [LAD08] Eq 11 with the particle's own dry rest density ρ^s_0,i.
-                law::bulk_rest_density(st.rest_solid_density[i], s, st.porosity[i], rho_f),
-                // [LAD08] Eq 13.
-                law::wetness(s, st.porosity[i]),
-            ]
+                [0.0; 7]
+            }
         })
         .collect();
     for (i, d) in derived.into_iter().enumerate() {
-        if !ctx.is_porous(i) {
-            continue;
+        if ctx.is_porous(i) {
+            store_pressures(st, i, &d);
         }
-        st.saturation[i] = d[0];
-        st.capillary_pressure[i] = d[1];
-        st.pore_pressure[i] = d[2];
-        st.pore_water_pressure[i] = d[3];
-        st.potential[i] = d[4];
-        st.bulk_rest_density[i] = d[5];
-        st.wetness[i] = d[6];
     }
+}
+
+/// [`update_pressures`] on the porous particles `idx` only (the others are left as they are).
+pub fn update_pressures_at(ctx: &PorousContext, st: &mut PorousState, idx: &[u32]) {
+    let st_ro = &*st;
+    let derived: Vec<[f64; 7]> = idx
+        .par_iter()
+        .with_min_len(PRESSURE_CHUNK)
+        .map(|&i| derived_pressures(ctx, st_ro, i as usize))
+        .collect();
+    for (&i, d) in idx.iter().zip(&derived) {
+        store_pressures(st, i as usize, d);
+    }
+}
+
+/// S, P^c, P^p, P^w, Ψ, bulk rest density and wetness of porous particle `i`.
+#[inline]
+fn derived_pressures(ctx: &PorousContext, st: &PorousState, i: usize) -> [f64; 7] {
+    let rho_f = ctx.fluid_density;
+    let m = &ctx.materials[st.material[i] as usize];
+    // [LAD08] Eq 2.
+    let s = law::saturation(st.absorbed_mass[i], rho_f, st.porosity[i], st.volume[i]);
+    // [LAD08] Eq 4.
+    let pc = law::capillary_pressure(m.capillary_pressure, m.capillary_exponent, s);
+    // [LAD08] Eq 6 (S clamped: overfill is carried by the pore-water term).
+    let pp = law::pore_pressure(
+        m.pore_pressure_stiffness,
+        m.pore_pressure_exponent,
+        s.min(1.0),
+        st.solid_density[i],
+        st.rest_solid_density[i],
+    );
+    let pw = if st.fixed[i] {
+        pp + st.fixed_pressure[i]
+    } else {
+        pp + law::overfill_pressure(m.pore_water_modulus, s)
+    };
+    [
+        s,
+        pc,
+        pp,
+        pw,
+        pw - pc + ctx.gravity_potential(i),
+        // [LAD08] Eq 11 with the particle's own dry rest density ρ^s_0,i.
+        law::bulk_rest_density(st.rest_solid_density[i], s, st.porosity[i], rho_f),
+        // [LAD08] Eq 13.
+        law::wetness(s, st.porosity[i]),
+    ]
+}
+
+#[inline]
+fn store_pressures(st: &mut PorousState, i: usize, d: &[f64; 7]) {
+    st.saturation[i] = d[0];
+    st.capillary_pressure[i] = d[1];
+    st.pore_pressure[i] = d[2];
+    st.pore_water_pressure[i] = d[3];
+    st.potential[i] = d[4];
+    st.bulk_rest_density[i] = d[5];
+    st.wetness[i] = d[6];
 }
 
 /// Smallest number of particles per parallel task of [`update_pressures`] (below it the
