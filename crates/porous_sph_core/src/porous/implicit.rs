@@ -272,9 +272,10 @@ impl Jacobian {
             .with_min_len(ROW_CHUNK)
             .map(|k| {
                 let a = pairs.list.offsets[k] as usize;
+                let b = a + self.len[k] as usize;
                 let mut y = self.diag[k] * v[k];
-                for e in a..a + self.len[k] as usize {
-                    y -= self.vals[e] * v[self.cols[e] as usize];
+                for (&c, &col) in self.vals[a..b].iter().zip(&self.cols[a..b]) {
+                    y -= c * v[col as usize];
                 }
                 y
             })
@@ -293,6 +294,24 @@ impl Jacobian {
             })
             .collect()
     }
+}
+
+/// Ψ and k_r of a node, side by side: the pair loops read both for every neighbour.
+#[derive(Debug, Clone, Copy, Default)]
+struct PsiKr {
+    psi: f64,
+    kr: f64,
+}
+
+/// What the Jacobian assembly reads of a neighbour: Ψ, k_r, dk_r/dΨ and whether it is free,
+/// in one cache line.
+#[derive(Debug, Clone, Copy, Default)]
+#[repr(align(32))]
+struct NodeLinear {
+    psi: f64,
+    kr: f64,
+    dkr: f64,
+    free: bool,
 }
 
 /// Per-node data of one solve (node index k, context index `pairs.nodes[k]`).
@@ -315,10 +334,10 @@ impl System<'_> {
         self.pairs.len()
     }
 
-    /// S(Ψ_k) (fixed nodes keep theirs) and k_r = S^β of every node.
-    fn saturation(&self, psi: &[f64], s: &mut Vec<f64>, kr: &mut Vec<f64>) {
+    /// S(Ψ_k) (fixed nodes keep theirs) and (Ψ_k, k_r = S^β) of every node.
+    fn saturation(&self, psi: &[f64], s: &mut Vec<f64>, pk: &mut Vec<PsiKr>) {
         let (ctx, st) = (self.ctx, self.st);
-        let both: Vec<(f64, f64)> = (0..self.n())
+        let both: Vec<(f64, PsiKr)> = (0..self.n())
             .into_par_iter()
             .with_min_len(ROW_CHUNK)
             .map(|k| {
@@ -328,19 +347,20 @@ impl System<'_> {
                 } else {
                     st.saturation[i]
                 };
-                (s, law::relative_permeability(s, self.beta[k]))
+                let kr = law::relative_permeability(s, self.beta[k]);
+                (s, PsiKr { psi: psi[k], kr })
             })
             .collect();
         s.clear();
-        kr.clear();
+        pk.clear();
         for (a, b) in both {
             s.push(a);
-            kr.push(b);
+            pk.push(b);
         }
     }
 
     /// R_k (kg) of every node (0 for fixed nodes) and max_k |R_k| / (ρ_f φV).
-    fn residual(&self, psi: &[f64], s: &[f64], kr: &[f64], r: &mut Vec<f64>) -> f64 {
+    fn residual(&self, s: &[f64], pk: &[PsiKr], r: &mut Vec<f64>) -> f64 {
         let p = self.pairs;
         (0..self.n())
             .into_par_iter()
@@ -349,11 +369,13 @@ impl System<'_> {
                 if !self.active[k] {
                     return 0.0;
                 }
+                let me = pk[k];
                 let mut flux = 0.0;
-                for e in p.row(k) {
-                    let j = p.list.indices[e] as usize;
-                    let dpsi = psi[k] - psi[j];
-                    flux += p.t[e] * upwind(dpsi, kr[k], kr[j]) * dpsi;
+                let row = p.row(k);
+                for (&t, &j) in p.t[row.clone()].iter().zip(&p.list.indices[row]) {
+                    let other = pk[j as usize];
+                    let dpsi = me.psi - other.psi;
+                    flux += t * upwind(dpsi, me.kr, other.kr) * dpsi;
                 }
                 self.pore_mass[k] * (s[k] - self.s_old[k]) + self.dt * flux
             })
@@ -513,10 +535,10 @@ fn solve_inner(
     };
     let mut psi: Vec<f64> = (0..n).map(|k| st.potential[node(k)]).collect();
     let mut stats = ImplicitStats::default();
-    let (mut s, mut kr) = (Vec::with_capacity(n), Vec::with_capacity(n));
-    sys.saturation(&psi, &mut s, &mut kr);
+    let (mut s, mut pk) = (Vec::with_capacity(n), Vec::with_capacity(n));
+    sys.saturation(&psi, &mut s, &mut pk);
     let mut r = Vec::with_capacity(n);
-    let mut norm = sys.residual(&psi, &s, &kr, &mut r);
+    let mut norm = sys.residual(&s, &pk, &mut r);
     let mut delta = vec![0.0; n];
     let mut jac = Jacobian {
         diag: vec![0.0; n],
@@ -524,7 +546,7 @@ fn solve_inner(
         cols: vec![0; pairs.t.len()],
         vals: vec![0.0; pairs.t.len()],
     };
-    let (mut s_t, mut kr_t, mut r_t) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut s_t, mut pk_t, mut r_t) = (Vec::new(), Vec::new(), Vec::new());
     let mut trial = vec![0.0; n];
     for it in 0..=settings.max_iterations {
         // dS/dΨ of every free node at the iterate.
@@ -563,16 +585,24 @@ fn solve_inner(
             break;
         }
         // dk_r/dΨ of every free node (Newton in k_r), 0 in Picard mode.
-        let dkr: Vec<f64> = (0..n)
+        let lin: Vec<NodeLinear> = (0..n)
             .map(|k| {
-                if !sys.active[k]
+                let free = sys.active[k];
+                let dkr = if !free
                     || !settings.newton_relative_permeability
                     || s[k] >= 1.0
                     || s[k] <= 0.0
                 {
-                    return 0.0;
+                    0.0
+                } else {
+                    sys.beta[k] * s[k].powf(sys.beta[k] - 1.0) * slope[k]
+                };
+                NodeLinear {
+                    psi: pk[k].psi,
+                    kr: pk[k].kr,
+                    dkr,
+                    free,
                 }
-                sys.beta[k] * s[k].powf(sys.beta[k] - 1.0) * slope[k]
             })
             .collect();
         // Off-diagonal a_e (J_kj = −a_e) of every pair and the diagonal, row by row; the
@@ -607,22 +637,22 @@ fn solve_inner(
                     let mut d = storage;
                     let start = pairs.list.offsets[k] as usize - base;
                     let mut kept = start;
-                    for e in pairs.row(k) {
-                        let t = pairs.t[e];
-                        let j = pairs.list.indices[e] as usize;
+                    let me = lin[k];
+                    let row = pairs.row(k);
+                    for (&t, &j) in pairs.t[row.clone()].iter().zip(&pairs.list.indices[row]) {
+                        let other = lin[j as usize];
                         // Ψ_j − Ψ_k is exactly −dpsi, and the terms of the end that is not
                         // upwind are exact zeros.
-                        let dpsi = psi[k] - psi[j];
-                        let lam = upwind(dpsi, kr[k], kr[j]);
+                        let dpsi = me.psi - other.psi;
+                        let lam = upwind(dpsi, me.kr, other.kr);
                         let a = dt * t * lam;
                         d += a;
-                        d += dt * t * dpsi.max(0.0) * dkr[k];
-                        let a = a + dt * t * (-dpsi).max(0.0) * dkr[j];
-                        if sys.active[j] && a.abs() > drop {
-                            cols[kept] = j as u32;
-                            vals[kept] = a;
-                            kept += 1;
-                        }
+                        d += dt * t * dpsi.max(0.0) * me.dkr;
+                        let a = a + dt * t * (-dpsi).max(0.0) * other.dkr;
+                        // Branch-free compaction: the slot is overwritten unless kept.
+                        cols[kept] = j;
+                        vals[kept] = a;
+                        kept += usize::from(other.free && a.abs() > drop);
                     }
                     *d_k = d;
                     *len_k = (kept - start) as u32;
@@ -659,8 +689,8 @@ fn solve_inner(
                     psi[i]
                 };
             }
-            sys.saturation(&trial, &mut s_t, &mut kr_t);
-            let norm_t = sys.residual(&trial, &s_t, &kr_t, &mut r_t);
+            sys.saturation(&trial, &mut s_t, &mut pk_t);
+            let norm_t = sys.residual(&s_t, &pk_t, &mut r_t);
             if norm_t < norm || norm_t <= settings.tolerance || k == settings.line_search_steps {
                 accepted = Some(norm_t);
                 break;
@@ -672,7 +702,7 @@ fn solve_inner(
         };
         std::mem::swap(&mut psi, &mut trial);
         std::mem::swap(&mut s, &mut s_t);
-        std::mem::swap(&mut kr, &mut kr_t);
+        std::mem::swap(&mut pk, &mut pk_t);
         std::mem::swap(&mut r, &mut r_t);
         norm = norm_t;
     }
@@ -682,10 +712,11 @@ fn solve_inner(
         // Net change −Σ_j F_kj in CSR order (as `limiter::apply` sums), and whether k gives
         // (receives) anything.
         let (mut d, mut gives, mut takes) = (0.0, false, false);
+        let me = pk[k];
         for (f, e) in row.iter_mut().zip(pairs.row(k)) {
-            let j = pairs.list.indices[e] as usize;
-            let dpsi = psi[k] - psi[j];
-            *f = dt * (pairs.t[e] * upwind(dpsi, kr[k], kr[j])) * dpsi;
+            let other = pk[pairs.list.indices[e] as usize];
+            let dpsi = me.psi - other.psi;
+            *f = dt * (pairs.t[e] * upwind(dpsi, me.kr, other.kr)) * dpsi;
             if *f != 0.0 {
                 d -= *f;
             }
