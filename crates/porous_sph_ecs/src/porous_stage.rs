@@ -13,10 +13,11 @@
 //! porous components into [`PorousFlow::state`] (zone order); `Density` computes ρ^s, φ (Eq 5)
 //! and V when the geometry changed (list rebuild, or every substep for deformable bodies), then
 //! S (Eq 2) and the pressures (Eq 4, 6, pore water); `PorousFlow` runs the implicit
-//! porous–porous solve and Eq 7 every `porous_dt` (multi-rate), the explicit fluid–porous
-//! exchange on the interface every substep (absorption and emission into touching fluid) with
-//! the volume floor (despawn requests), and seepage-face emission (spawn requests); `Scatter`
-//! writes absorbed mass and saturation back.
+//! porous–porous solve (pair transmissibilities cached by particle id across list rebuilds)
+//! and Eq 7 every `porous_dt` (multi-rate), the explicit fluid–porous exchange on the
+//! interface every substep (absorption and emission into touching fluid) with the volume floor
+//! (despawn requests), and seepage-face emission (spawn requests); `Scatter` writes absorbed
+//! mass and saturation back.
 
 use crate::components::{AbsorbedMass, Particle, Porous, Saturation};
 use crate::resources::{SpawnParticle, SphConfig, SphLedger, SphRequests, SphState, SphStats};
@@ -26,7 +27,7 @@ use glam::Vec3A;
 use porous_sph_core::porous::darcy::{exchange_fluid, FluidArrays};
 use porous_sph_core::porous::emission::{absorption_floor, seepage_spawns, EmissionSettings};
 use porous_sph_core::porous::implicit::{
-    exchange_porous_wet, ImplicitSettings, ImplicitStats, WetRegion,
+    exchange_porous_wet_cached, ImplicitSettings, ImplicitStats, TransmissibilityCache, WetRegion,
 };
 use porous_sph_core::porous::state::{
     pore_velocity, rest_solid_density, update_density, update_pressures, PorousContext,
@@ -82,6 +83,9 @@ pub struct PorousFlow {
     pub geometry_by_id: Vec<[f64; 9]>,
     /// Geometry evaluations (ρ^s, φ, V, second moments) so far (diagnostics).
     pub geometry_updates: u64,
+    /// Pair transmissibilities of the implicit solve by particle id, kept across list
+    /// rebuilds while the particles' geometry is unchanged (it checks that itself).
+    pub transmissibilities: TransmissibilityCache,
     /// Zone builds so far (diagnostics).
     pub zone_builds: u64,
     /// Time accumulated since the last implicit solve (s).
@@ -95,8 +99,8 @@ pub struct PorousFlow {
 }
 
 /// Rings of dry porous particles around the wet ones that the implicit solve includes
-/// ([`exchange_porous_wet`]): the front moves far less than one spacing per porous step in
-/// practice, and a solve whose front reaches the outer ring is redone on the whole body.
+/// ([`exchange_porous_wet_cached`]): the front moves far less than one spacing per porous step
+/// in practice, and a solve whose front reaches the outer ring is redone on the whole body.
 pub const WET_REGION_RINGS: usize = 2;
 
 impl Default for PorousFlow {
@@ -118,6 +122,7 @@ impl Default for PorousFlow {
             geometry_dirty: true,
             geometry_by_id: Vec::new(),
             geometry_updates: 0,
+            transmissibilities: TransmissibilityCache::default(),
             zone_builds: 0,
             pending_dt: 0.0,
             last_implicit: ImplicitStats::default(),
@@ -342,12 +347,14 @@ pub fn exchange_pore_mass(
         DiffusionModel::Darcy => {
             pf.pending_dt += dt;
             if pf.pending_dt >= pf.porous_dt {
-                let (stats, region) = exchange_porous_wet(
+                let (stats, region) = exchange_porous_wet_cached(
                     &zctx,
                     &mut pf.state,
                     pf.pending_dt,
                     &pf.implicit,
                     WET_REGION_RINGS,
+                    &pf.zone_ids,
+                    &mut pf.transmissibilities,
                 );
                 pf.last_implicit = stats;
                 pf.last_wet_region = region;

@@ -29,9 +29,13 @@
 
 use super::constitutive as law;
 use super::limiter;
+use super::material::Permeability;
 use super::state::{transmissibility, update_pressures_at, PorousContext, PorousState};
+use crate::kernel::Kernel;
 use crate::neighbors::NeighborList;
+use crate::periodic::Periodicity;
 use crate::reduce;
+use glam::Vec3A;
 use rayon::prelude::*;
 
 /// Settings of the implicit porous–porous solve.
@@ -98,6 +102,9 @@ const ROW_CHUNK: usize = 128;
 /// Elements per parallel task of the element-wise vector updates of the Krylov solvers.
 const VECTOR_CHUNK: usize = 4096;
 
+/// The pairs of a block of consecutive rows: columns, T_ij, and the length of each row.
+type RowBlock = (Vec<u32>, Vec<f64>, Vec<u32>);
+
 /// The compact pair system of one solve: its nodes and their interacting pairs.
 struct Pairs {
     /// Context index of every node (porous particles taking part), ascending.
@@ -117,7 +124,7 @@ impl Pairs {
             local[i as usize] = k as u32;
         }
         let nl = ctx.neighbors;
-        let blocks: Vec<(Vec<u32>, Vec<f64>, Vec<u32>)> = nodes
+        let blocks: Vec<RowBlock> = nodes
             .par_chunks(ROW_CHUNK)
             .map(|rows| {
                 let (mut cols, mut ts, mut lens) = (Vec::new(), Vec::new(), Vec::new());
@@ -140,6 +147,11 @@ impl Pairs {
                 (cols, ts, lens)
             })
             .collect();
+        Self::assemble(nodes, blocks)
+    }
+
+    /// Concatenates per-block rows (columns, T, row lengths) into the CSR of `nodes`.
+    fn assemble(nodes: Vec<u32>, blocks: Vec<RowBlock>) -> Self {
         let edges: usize = blocks.iter().map(|b| b.0.len()).sum();
         let mut offsets = Vec::with_capacity(nodes.len() + 1);
         let mut indices = Vec::with_capacity(edges);
@@ -231,6 +243,228 @@ fn pair_transmissibility(ctx: &PorousContext, st: &PorousState, i: usize, j: usi
         &st.second_moment[i],
         &st.second_moment[j],
     )
+}
+
+/// What T_ij depends on, per particle ([`transmissibility`]): a cached pair is reused only
+/// while both of its particles still have exactly these inputs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct PairInputs {
+    pos: Vec3A,
+    h: f32,
+    permeability: Permeability,
+    viscosity: f64,
+    volume: f64,
+    second_moment: [f64; 6],
+}
+
+impl PairInputs {
+    fn of(ctx: &PorousContext, st: &PorousState, i: usize) -> Self {
+        Self {
+            pos: ctx.pos[i],
+            h: ctx.h[i],
+            permeability: st.permeability[i],
+            viscosity: ctx.materials[st.material[i] as usize].liquid_viscosity,
+            volume: st.volume[i],
+            second_moment: st.second_moment[i],
+        }
+    }
+}
+
+/// The context constants T_ij depends on.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct PairConstants {
+    kernel: Kernel,
+    periodic: Periodicity,
+    fluid_density: f64,
+}
+
+/// T_ij of every interacting porous pair, by stable particle id, kept across solves
+/// ([`exchange_porous_wet_cached`]). Positions are frozen during a solve and, for fixed and
+/// rigid bodies, between geometry updates, so T_ij (a pure function of the two particles'
+/// positions, h, permeability, viscosity, volume and second moment) is the same step after
+/// step, while the neighbour list and the particle order change at every list rebuild. A
+/// solve reuses the cache when every solved particle still has the inputs recorded at the
+/// build, compared exactly (so nothing can go stale: a moved, deformed or re-parametrised
+/// particle, or one unknown to the cache, rebuilds it). Rows keep the neighbour order of the
+/// context they were built on.
+#[derive(Debug, Clone, Default)]
+pub struct TransmissibilityCache {
+    /// `offsets[id]..offsets[id + 1]` is the row of particle `id` in `neighbors` and `t`.
+    offsets: Vec<u32>,
+    /// Neighbour ids.
+    neighbors: Vec<u64>,
+    /// T_ij (kg/(s·Pa)), aligned with `neighbors`.
+    t: Vec<f64>,
+    /// Inputs of every id at the build (`None`: not a porous particle of that context).
+    inputs: Vec<Option<PairInputs>>,
+    constants: Option<PairConstants>,
+    builds: u64,
+}
+
+impl TransmissibilityCache {
+    /// Times the cache was (re)built.
+    pub fn builds(&self) -> u64 {
+        self.builds
+    }
+
+    /// Records T_ij of every interacting pair of porous particles of `ctx` (`ids`: the stable
+    /// id of every context particle).
+    fn rebuild(&mut self, ctx: &PorousContext, st: &PorousState, ids: &[u64]) {
+        let porous = porous_nodes(ctx);
+        let nl = ctx.neighbors;
+        let rows: Vec<(Vec<u64>, Vec<f64>, Vec<u32>)> = porous
+            .par_chunks(ROW_CHUNK)
+            .map(|chunk| {
+                let (mut nbr, mut ts, mut lens) = (Vec::new(), Vec::new(), Vec::new());
+                for &i in chunk {
+                    let i = i as usize;
+                    let before = nbr.len();
+                    for &j in nl.of(i) {
+                        let j = j as usize;
+                        if !ctx.is_porous(j) {
+                            continue;
+                        }
+                        let t = pair_transmissibility(ctx, st, i, j);
+                        if t != 0.0 {
+                            nbr.push(ids[j]);
+                            ts.push(t);
+                        }
+                    }
+                    lens.push((nbr.len() - before) as u32);
+                }
+                (nbr, ts, lens)
+            })
+            .collect();
+        let size = porous
+            .iter()
+            .map(|&i| ids[i as usize] as usize + 1)
+            .max()
+            .unwrap_or(0);
+        let mut len = vec![0u32; size + 1];
+        let mut start = vec![0usize; porous.len()];
+        let mut k = 0;
+        let mut at = 0;
+        for (_, _, lens) in &rows {
+            for &l in lens {
+                len[ids[porous[k] as usize] as usize] = l;
+                start[k] = at;
+                at += l as usize;
+                k += 1;
+            }
+        }
+        self.offsets.clear();
+        self.offsets.push(0);
+        let mut end = 0;
+        for &l in &len[..size] {
+            end += l;
+            self.offsets.push(end);
+        }
+        let (all_nbr, all_t): (Vec<u64>, Vec<f64>) = rows
+            .into_iter()
+            .flat_map(|(nbr, ts, _)| nbr.into_iter().zip(ts))
+            .unzip();
+        self.neighbors = vec![0; at];
+        self.t = vec![0.0; at];
+        self.inputs = vec![None; size];
+        for (k, &i) in porous.iter().enumerate() {
+            let i = i as usize;
+            let id = ids[i] as usize;
+            let (a, l) = (self.offsets[id] as usize, len[id] as usize);
+            self.neighbors[a..a + l].copy_from_slice(&all_nbr[start[k]..start[k] + l]);
+            self.t[a..a + l].copy_from_slice(&all_t[start[k]..start[k] + l]);
+            self.inputs[id] = Some(PairInputs::of(ctx, st, i));
+        }
+        self.constants = Some(PairConstants {
+            kernel: ctx.kernel,
+            periodic: *ctx.periodic,
+            fluid_density: ctx.fluid_density,
+        });
+        self.builds += 1;
+    }
+
+    /// The pairs of `nodes` ([`Pairs::build`]) from the cache, or `None` when some node's
+    /// inputs differ from those recorded (or it is unknown).
+    fn pairs(
+        &self,
+        ctx: &PorousContext,
+        st: &PorousState,
+        ids: &[u64],
+        nodes: &[u32],
+    ) -> Option<Pairs> {
+        let constants = PairConstants {
+            kernel: ctx.kernel,
+            periodic: *ctx.periodic,
+            fluid_density: ctx.fluid_density,
+        };
+        if self.constants != Some(constants) {
+            return None;
+        }
+        let size = self.inputs.len();
+        // Context index of every cached id present in the context, and node index of every
+        // context particle.
+        let mut index = vec![u32::MAX; size];
+        for (i, &id) in ids.iter().enumerate() {
+            if ctx.is_porous(i) && (id as usize) < size {
+                index[id as usize] = i as u32;
+            }
+        }
+        let mut local = vec![u32::MAX; ctx.len()];
+        for (k, &i) in nodes.iter().enumerate() {
+            local[i as usize] = k as u32;
+        }
+        let blocks: Option<Vec<RowBlock>> = nodes
+            .par_chunks(ROW_CHUNK)
+            .map(|rows| {
+                let (mut cols, mut ts, mut lens) = (Vec::new(), Vec::new(), Vec::new());
+                for &i in rows {
+                    let i = i as usize;
+                    let id = ids[i] as usize;
+                    if id >= size || self.inputs[id] != Some(PairInputs::of(ctx, st, i)) {
+                        return None;
+                    }
+                    let before = cols.len();
+                    let row = self.offsets[id] as usize..self.offsets[id + 1] as usize;
+                    for (&nid, &t) in self.neighbors[row.clone()].iter().zip(&self.t[row]) {
+                        // A neighbour no longer in the context has no pair any more.
+                        let j = index[nid as usize];
+                        if j == u32::MAX {
+                            continue;
+                        }
+                        let lj = local[j as usize];
+                        if lj == u32::MAX || (st.fixed[i] && st.fixed[j as usize]) {
+                            continue;
+                        }
+                        cols.push(lj);
+                        ts.push(t);
+                    }
+                    lens.push((cols.len() - before) as u32);
+                }
+                Some((cols, ts, lens))
+            })
+            .collect();
+        Some(Pairs::assemble(nodes.to_vec(), blocks?))
+    }
+}
+
+/// The pairs of `nodes` from `cache` when given (rebuilt when stale), else computed.
+fn pairs_of(
+    ctx: &PorousContext,
+    st: &PorousState,
+    nodes: Vec<u32>,
+    cache: Option<(&[u64], &mut TransmissibilityCache)>,
+) -> Pairs {
+    let Some((ids, cache)) = cache else {
+        return Pairs::build(ctx, st, nodes);
+    };
+    assert_eq!(ids.len(), ctx.len(), "one id per context particle");
+    if let Some(p) = cache.pairs(ctx, st, ids, &nodes) {
+        return p;
+    }
+    cache.rebuild(ctx, st, ids);
+    // Inputs that never compare equal (NaN) cannot be cached.
+    cache
+        .pairs(ctx, st, ids, &nodes)
+        .unwrap_or_else(|| Pairs::build(ctx, st, nodes))
 }
 
 /// k_r of the upwind (higher-Ψ) end of pair (k, j) with Ψ_k − Ψ_j = `dpsi`; the larger one
@@ -787,9 +1021,19 @@ pub fn exchange_porous(
     dt: f64,
     settings: &ImplicitSettings,
 ) -> ImplicitStats {
+    exchange_all(ctx, st, dt, settings, None)
+}
+
+fn exchange_all(
+    ctx: &PorousContext,
+    st: &mut PorousState,
+    dt: f64,
+    settings: &ImplicitSettings,
+    cache: Option<(&[u64], &mut TransmissibilityCache)>,
+) -> ImplicitStats {
     let nodes = porous_nodes(ctx);
     update_pressures_at(ctx, st, &nodes);
-    let pairs = Pairs::build(ctx, st, nodes);
+    let pairs = pairs_of(ctx, st, nodes, cache);
     let (stats, dm) = solve(ctx, st, &pairs, dt, settings);
     apply_mass(st, &pairs.nodes, &dm);
     update_pressures_at(ctx, st, &pairs.nodes);
@@ -828,6 +1072,33 @@ pub fn exchange_porous_wet(
     settings: &ImplicitSettings,
     rings: usize,
 ) -> (ImplicitStats, WetRegion) {
+    exchange_wet(ctx, st, dt, settings, rings, None)
+}
+
+/// [`exchange_porous_wet`] with the pair transmissibilities taken from `cache` (rebuilt
+/// whenever some solved particle's inputs changed, see [`TransmissibilityCache`]); `ids` is
+/// the stable id of every context particle. Same results up to the summation order of each
+/// particle's pairs (the cache keeps the neighbour order of the context it was built on).
+pub fn exchange_porous_wet_cached(
+    ctx: &PorousContext,
+    st: &mut PorousState,
+    dt: f64,
+    settings: &ImplicitSettings,
+    rings: usize,
+    ids: &[u64],
+    cache: &mut TransmissibilityCache,
+) -> (ImplicitStats, WetRegion) {
+    exchange_wet(ctx, st, dt, settings, rings, Some((ids, cache)))
+}
+
+fn exchange_wet(
+    ctx: &PorousContext,
+    st: &mut PorousState,
+    dt: f64,
+    settings: &ImplicitSettings,
+    rings: usize,
+    mut cache: Option<(&[u64], &mut TransmissibilityCache)>,
+) -> (ImplicitStats, WetRegion) {
     let n = ctx.len();
     let nl = ctx.neighbors;
     let porous = (0..n).filter(|&i| ctx.is_porous(i)).count();
@@ -857,7 +1128,12 @@ pub fn exchange_porous_wet(
         .collect();
     let whole_region = region.len() == porous;
     update_pressures_at(ctx, st, &region);
-    let pairs = Pairs::build(ctx, st, region);
+    let pairs = pairs_of(
+        ctx,
+        st,
+        region,
+        cache.as_mut().map(|(ids, c)| (*ids, &mut **c)),
+    );
     let (stats, dm) = solve(ctx, st, &pairs, dt, settings);
     let rho = ctx.fluid_density;
     let crossed = !whole_region
@@ -872,7 +1148,7 @@ pub fn exchange_porous_wet(
                 && law::saturation(m, rho, st.porosity[i], st.volume[i]) >= DRY_SATURATION
         });
     if crossed {
-        let stats = exchange_porous(ctx, st, dt, settings);
+        let stats = exchange_all(ctx, st, dt, settings, cache);
         return (
             stats,
             WetRegion {
@@ -892,4 +1168,115 @@ pub fn exchange_porous_wet(
             widened: false,
         },
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::phase::Phase;
+    use crate::porous::cases::{lattice, PorousScene};
+    use crate::porous::PorousMaterial;
+
+    /// A 12 × 4 × 4 bar of foam (dx = 2.5 mm), dry, with a fixed S = 1 source layer at x < 0
+    /// and gravity along −z: a front soaks in along x within a few steps.
+    fn bar() -> PorousScene {
+        let dx = 0.0025f32;
+        let pos = lattice([13, 4, 4], dx, Vec3A::new(-dx, 0.0, 0.0));
+        let n = pos.len();
+        let mat = PorousMaterial {
+            porosity: 0.7,
+            permeability: Permeability::isotropic(1e-8),
+            capillary_pressure: 1000.0,
+            capillary_exponent: 0.5,
+            relative_permeability_exponent: 3.0,
+            liquid_viscosity: 1e-3,
+            pore_pressure_stiffness: 0.0,
+            ..PorousMaterial::default()
+        };
+        let mut sc = PorousScene::new(
+            pos,
+            vec![Phase::Porous; n],
+            vec![0; n],
+            vec![0; n],
+            vec![mat],
+            dx,
+            Periodicity::none(),
+            Vec3A::new(0.0, 0.0, -9.81),
+        );
+        for i in 0..n {
+            if sc.pos[i].x < 0.0 {
+                sc.state.fixed[i] = true;
+                sc.state.set_saturation(i, 1.0, 1000.0);
+            }
+        }
+        let (ctx, st) = sc.split();
+        update_pressures_at(&ctx, st, &porous_nodes(&ctx));
+        sc
+    }
+
+    fn max_difference(a: &PorousState, b: &PorousState) -> f64 {
+        (0..a.absorbed_mass.len())
+            .map(|i| (a.absorbed_mass[i] - b.absorbed_mass[i]).abs() / (1000.0 * a.pore_volume(i)))
+            .fold(0.0, f64::max)
+    }
+
+    /// The cached solve is built once and reused while nothing changes, follows the particles
+    /// by id when the context is reordered (a list rebuild), is rebuilt when an input changes,
+    /// and agrees with the direct solve to round-off (1e−12 of ρ_f φV) at every step.
+    #[test]
+    fn cached_transmissibilities_follow_ids_rebuild_on_change_and_match_the_direct_solve() {
+        let settings = ImplicitSettings::default();
+        let (mut direct, mut cached) = (bar(), bar());
+        let n = direct.pos.len();
+        let mut ids: Vec<u64> = (0..n as u64).collect();
+        let mut cache = TransmissibilityCache::default();
+        let step = |sc: &mut PorousScene, cache: Option<(&[u64], &mut TransmissibilityCache)>| {
+            let (ctx, st) = sc.split();
+            match cache {
+                Some((ids, c)) => exchange_porous_wet_cached(&ctx, st, 2e-3, &settings, 2, ids, c),
+                None => exchange_porous_wet(&ctx, st, 2e-3, &settings, 2),
+            }
+        };
+        for _ in 0..3 {
+            step(&mut direct, None);
+            step(&mut cached, Some((&ids, &mut cache)));
+            assert!(max_difference(&direct.state, &cached.state) < 1e-12);
+        }
+        assert_eq!(cache.builds(), 1, "nothing changed: one build");
+        // Reorder the cached scene (reversed), as a list rebuild does; ids follow particles.
+        let perm: Vec<u32> = (0..n as u32).rev().collect();
+        let state = cached.state.select(&perm);
+        let pos: Vec<Vec3A> = perm.iter().map(|&i| cached.pos[i as usize]).collect();
+        let mut reordered = PorousScene::new(
+            pos,
+            vec![Phase::Porous; n],
+            vec![0; n],
+            vec![0; n],
+            cached.materials.clone(),
+            0.0025,
+            Periodicity::none(),
+            cached.gravity,
+        );
+        reordered.state = state;
+        ids = perm.iter().map(|&i| i as u64).collect();
+        for _ in 0..3 {
+            step(&mut direct, None);
+            step(&mut reordered, Some((&ids, &mut cache)));
+            let back = direct.state.select(&perm);
+            assert!(max_difference(&back, &reordered.state) < 1e-12);
+        }
+        assert_eq!(cache.builds(), 1, "reordering alone keeps the cache");
+        // A changed permeability rebuilds it.
+        let k = Permeability::isotropic(2e-8);
+        direct.state.permeability[n / 2] = k;
+        reordered.state.permeability[n - 1 - n / 2] = k;
+        step(&mut direct, None);
+        step(&mut reordered, Some((&ids, &mut cache)));
+        assert_eq!(cache.builds(), 2, "a changed input rebuilds the cache");
+        assert!(max_difference(&direct.state.select(&perm), &reordered.state) < 1e-12);
+        let wet = (0..n)
+            .filter(|&i| !direct.state.fixed[i] && direct.state.saturation[i] > 0.01)
+            .count();
+        assert!(wet > 16, "the front did not soak in ({wet} wet particles)");
+    }
 }
