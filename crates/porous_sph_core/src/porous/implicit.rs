@@ -279,14 +279,14 @@ struct PairConstants {
 }
 
 /// T_ij of every interacting porous pair, by stable particle id, kept across solves
-/// ([`exchange_porous_wet_cached`]). Positions are frozen during a solve and, for fixed and
-/// rigid bodies, between geometry updates, so T_ij (a pure function of the two particles'
-/// positions, h, permeability, viscosity, volume and second moment) is the same step after
-/// step, while the neighbour list and the particle order change at every list rebuild. A
-/// solve reuses the cache when every solved particle still has the inputs recorded at the
-/// build, compared exactly (so nothing can go stale: a moved, deformed or re-parametrised
-/// particle, or one unknown to the cache, rebuilds it). Rows keep the neighbour order of the
-/// context they were built on.
+/// ([`exchange_porous_wet_cached`]). For a body at rest T_ij (a pure function of the two
+/// particles' positions, h, permeability, viscosity, volume and second moment) is the same
+/// step after step, while the neighbour list and the particle order change at every list
+/// rebuild. A solve reuses the cache when every solved particle still has the inputs recorded
+/// at the build, compared exactly, so nothing can go stale: a moved, deformed or
+/// re-parametrised particle, or one unknown to the cache, makes it rebuild (for bodies that
+/// keep moving, only at the 1st, 2nd, 4th, … stale solve in a row; the others compute their
+/// pairs directly). Rows keep the neighbour order of the context they were built on.
 #[derive(Debug, Clone, Default)]
 pub struct TransmissibilityCache {
     /// `offsets[id]..offsets[id + 1]` is the row of particle `id` in `neighbors` and `t`.
@@ -299,6 +299,8 @@ pub struct TransmissibilityCache {
     inputs: Vec<Option<PairInputs>>,
     constants: Option<PairConstants>,
     builds: u64,
+    /// Solves in a row that found the cache stale.
+    misses: u64,
 }
 
 impl TransmissibilityCache {
@@ -458,7 +460,15 @@ fn pairs_of(
     };
     assert_eq!(ids.len(), ctx.len(), "one id per context particle");
     if let Some(p) = cache.pairs(ctx, st, ids, &nodes) {
+        cache.misses = 0;
         return p;
+    }
+    // A body that moves or deforms changes its inputs at every solve: rebuilding the cache
+    // (all porous particles) each time would cost more than computing the solved pairs, so
+    // after a miss it is rebuilt only at the 1st, 2nd, 4th, 8th, … miss in a row.
+    cache.misses += 1;
+    if !cache.misses.is_power_of_two() {
+        return Pairs::build(ctx, st, nodes);
     }
     cache.rebuild(ctx, st, ids);
     // Inputs that never compare equal (NaN) cannot be cached.
@@ -1221,8 +1231,9 @@ mod tests {
     }
 
     /// The cached solve is built once and reused while nothing changes, follows the particles
-    /// by id when the context is reordered (a list rebuild), is rebuilt when an input changes,
-    /// and agrees with the direct solve to round-off (1e−12 of ρ_f φV) at every step.
+    /// by id when the context is reordered (a list rebuild), is rebuilt when an input changes
+    /// (with the back-off for a particle that keeps moving), and agrees with the direct solve
+    /// to round-off (1e−12 of ρ_f φV) at every step.
     #[test]
     fn cached_transmissibilities_follow_ids_rebuild_on_change_and_match_the_direct_solve() {
         let settings = ImplicitSettings::default();
@@ -1274,6 +1285,27 @@ mod tests {
         step(&mut reordered, Some((&ids, &mut cache)));
         assert_eq!(cache.builds(), 2, "a changed input rebuilds the cache");
         assert!(max_difference(&direct.state.select(&perm), &reordered.state) < 1e-12);
+        // A particle that keeps moving: the cache is rebuilt at the 1st and 2nd stale solve
+        // in a row, not the 3rd; once it is at rest, at the 4th, and then reused.
+        step(&mut direct, None);
+        step(&mut reordered, Some((&ids, &mut cache)));
+        assert_eq!(cache.builds(), 2, "reused after the rebuild");
+        let (moving, moving_reordered) = (n / 2 + 1, n - 2 - n / 2);
+        for (step_index, builds) in [(0, 3), (1, 4), (2, 4), (3, 5), (4, 5)] {
+            if step_index < 3 {
+                let shift = Vec3A::new(0.0, 0.0, 1e-5);
+                direct.pos[moving] += shift;
+                reordered.pos[moving_reordered] += shift;
+            }
+            step(&mut direct, None);
+            step(&mut reordered, Some((&ids, &mut cache)));
+            assert_eq!(
+                cache.builds(),
+                builds,
+                "step {step_index} of the moving particle"
+            );
+            assert!(max_difference(&direct.state.select(&perm), &reordered.state) < 1e-12);
+        }
         let wet = (0..n)
             .filter(|&i| !direct.state.fixed[i] && direct.state.saturation[i] > 0.01)
             .count();
