@@ -155,10 +155,13 @@ fn stage_breakdown(w: &World, before: &SphStats) -> String {
 /// The porous overhead: whole substeps of the sponge pour (8000 porous particles, dx = 2.5 mm,
 /// after 0.3 s of pouring: the stream has landed and soaks in) against the same scene with a
 /// solid boundary cube instead of the sponge; the implicit porous–porous solve of that state on
-/// the wet region and on the whole body; the explicit fluid–porous exchange alone.
+/// the wet region (with the run's transmissibility cache, as the ECS runs it, and without) and
+/// on the whole body; the explicit fluid–porous exchange alone.
 fn porous(c: &mut Criterion) {
     use porous_sph::core::porous::darcy::{exchange_fluid, FluidArrays};
-    use porous_sph::core::porous::implicit::{exchange_porous, exchange_porous_wet};
+    use porous_sph::core::porous::implicit::{
+        exchange_porous, exchange_porous_wet, exchange_porous_wet_cached,
+    };
     use porous_sph::ecs::porous_stage::{PorousFlow, WET_REGION_RINGS};
     let mut g = c.benchmark_group("porous");
     g.sample_size(10);
@@ -189,7 +192,32 @@ fn porous(c: &mut Criterion) {
         pf.last_wet_region,
         pf.last_implicit
     );
+    // As the ECS runs it: pair transmissibilities from the run's cache (valid: the sponge is
+    // at rest), then without the cache.
+    let mut cache = pf.transmissibilities.clone();
     g.bench_function("implicit_solve/wet_region", |b| {
+        b.iter_batched(
+            || pf.state.clone(),
+            |mut st| {
+                exchange_porous_wet_cached(
+                    &ctx,
+                    &mut st,
+                    pf.porous_dt,
+                    &pf.implicit,
+                    WET_REGION_RINGS,
+                    &pf.zone_ids,
+                    &mut cache,
+                )
+            },
+            criterion::BatchSize::LargeInput,
+        )
+    });
+    eprintln!(
+        "transmissibility cache builds: {} in the run, {} in the bench",
+        pf.transmissibilities.builds(),
+        cache.builds() - pf.transmissibilities.builds()
+    );
+    g.bench_function("implicit_solve/wet_region_uncached", |b| {
         b.iter_batched(
             || pf.state.clone(),
             |mut st| {
