@@ -102,6 +102,10 @@ const ROW_CHUNK: usize = 128;
 /// Elements per parallel task of the element-wise vector updates of the Krylov solvers.
 const VECTOR_CHUNK: usize = 4096;
 
+/// Shortest vector whose Krylov updates and dot products run in parallel: below it one pass
+/// (a few µs) costs less than handing it to a second thread and back.
+const PARALLEL_VECTOR: usize = 4 * VECTOR_CHUNK;
+
 /// The pairs of a block of consecutive rows: columns, T_ij, and the length of each row.
 type RowBlock = (Vec<u32>, Vec<f64>, Vec<u32>);
 
@@ -540,15 +544,8 @@ impl Jacobian {
     }
 }
 
-/// Ψ and k_r of a node, side by side: the pair loops read both for every neighbour.
-#[derive(Debug, Clone, Copy, Default)]
-struct PsiKr {
-    psi: f64,
-    kr: f64,
-}
-
-/// What the Jacobian assembly reads of a neighbour: Ψ, k_r, dk_r/dΨ and whether it is free,
-/// in one cache line.
+/// What the pair loops read of a neighbour: Ψ, k_r, dk_r/dΨ and whether it is free, in one
+/// cache line.
 #[derive(Debug, Clone, Copy, Default)]
 #[repr(align(32))]
 struct NodeLinear {
@@ -578,65 +575,180 @@ impl System<'_> {
         self.pairs.len()
     }
 
-    /// S(Ψ_k) (fixed nodes keep theirs) and (Ψ_k, k_r = S^β) of every node.
-    fn saturation(&self, psi: &[f64], s: &mut Vec<f64>, pk: &mut Vec<PsiKr>) {
-        let (ctx, st) = (self.ctx, self.st);
-        let both: Vec<(f64, PsiKr)> = (0..self.n())
+    /// Evaluates the iterate `it.psi`: S, k_r, dS/dΨ and dk_r/dΨ of every node, then in one
+    /// pass over the pairs the residual R_k (kg; 0 for fixed nodes), its norms, and the
+    /// Jacobian `jac` at that Ψ (assembled here, before the iterate is accepted or the solve
+    /// has converged, because it shares every per-pair term with the residual).
+    fn evaluate(&self, settings: &ImplicitSettings, it: &mut Iterate, jac: &mut Jacobian) {
+        let (ctx, st, p, dt) = (self.ctx, self.st, self.pairs, self.dt);
+        let psi = &it.psi;
+        let nodes: Vec<(f64, f64, NodeLinear)> = (0..self.n())
             .into_par_iter()
             .with_min_len(ROW_CHUNK)
             .map(|k| {
-                let i = self.pairs.nodes[k] as usize;
-                let s = if self.active[k] {
+                let i = p.nodes[k] as usize;
+                let free = self.active[k];
+                let s = if free {
                     st.saturation_at_potential(ctx, i, psi[k])
                 } else {
                     st.saturation[i]
                 };
                 let kr = law::relative_permeability(s, self.beta[k]);
-                (s, PsiKr { psi: psi[k], kr })
+                let (slope, dkr) = if free {
+                    let m = &ctx.materials[st.material[i] as usize];
+                    let pr = psi[k] - ctx.gravity_potential(i) - st.pore_pressure[i];
+                    let slope = law::saturation_slope(
+                        pr,
+                        m.capillary_pressure,
+                        m.capillary_exponent,
+                        m.pore_water_modulus,
+                    );
+                    // d(S^β)/dΨ (Newton in k_r), 0 in Picard mode and where k_r is flat.
+                    let dkr = if settings.newton_relative_permeability && s > 0.0 && s < 1.0 {
+                        self.beta[k] * s.powf(self.beta[k] - 1.0) * slope
+                    } else {
+                        0.0
+                    };
+                    (slope, dkr)
+                } else {
+                    (0.0, 0.0)
+                };
+                let lin = NodeLinear {
+                    psi: psi[k],
+                    kr,
+                    dkr,
+                    free,
+                };
+                (s, slope, lin)
             })
             .collect();
-        s.clear();
-        pk.clear();
-        for (a, b) in both {
-            s.push(a);
-            pk.push(b);
+        it.s.clear();
+        it.slope.clear();
+        it.lin.clear();
+        for (s, slope, lin) in nodes {
+            it.s.push(s);
+            it.slope.push(slope);
+            it.lin.push(lin);
         }
-    }
-
-    /// R_k (kg) of every node (0 for fixed nodes) and max_k |R_k| / (ρ_f φV).
-    fn residual(&self, s: &[f64], pk: &[PsiKr], r: &mut Vec<f64>) -> f64 {
-        let p = self.pairs;
-        (0..self.n())
+        let (lin, s, slope) = (&it.lin, &it.s, &it.slope);
+        it.r.resize(self.n(), 0.0);
+        // Row k: R_k = ρ_f φV (S_k − S^n_k) + Δt Σ_j T_kj λ_kj (Ψ_k − Ψ_j), and the Jacobian's
+        // off-diagonal a_e (J_kj = −a_e) of every pair and its diagonal; the upwind k_r's
+        // derivative enters row k through the pairs k is upwind of (diagonal) and through those
+        // j is upwind of (off-diagonal).
+        let Jacobian {
+            diag,
+            len,
+            cols,
+            vals,
+        } = jac;
+        p.blocks(cols)
             .into_par_iter()
-            .with_min_len(ROW_CHUNK)
-            .map(|k| {
-                if !self.active[k] {
-                    return 0.0;
+            .zip(p.blocks(vals))
+            .zip(diag.par_chunks_mut(ROW_CHUNK))
+            .zip(len.par_chunks_mut(ROW_CHUNK))
+            .zip(it.r.par_chunks_mut(ROW_CHUNK))
+            .enumerate()
+            .for_each(|(b, ((((cols, vals), diag), len), r))| {
+                let k0 = b * ROW_CHUNK;
+                let base = p.list.offsets[k0] as usize;
+                let rows = diag.iter_mut().zip(len.iter_mut()).zip(r.iter_mut());
+                for (k, ((d_k, len_k), r_k)) in (k0..).zip(rows) {
+                    *len_k = 0;
+                    if !self.active[k] {
+                        *d_k = 0.0;
+                        *r_k = 0.0;
+                        continue;
+                    }
+                    let storage = self.pore_mass[k] * slope[k];
+                    // Dropped couplings are below that fraction of the storage term, which is
+                    // at most the diagonal.
+                    let drop = NEGLIGIBLE_COUPLING * storage;
+                    let mut d = storage;
+                    let mut flux = 0.0;
+                    let start = p.list.offsets[k] as usize - base;
+                    let mut kept = start;
+                    let me = lin[k];
+                    let row = p.row(k);
+                    for (&t, &j) in p.t[row.clone()].iter().zip(&p.list.indices[row]) {
+                        let other = lin[j as usize];
+                        // Ψ_j − Ψ_k is exactly −dpsi, and the terms of the end that is not
+                        // upwind are exact zeros.
+                        let dpsi = me.psi - other.psi;
+                        let lam = upwind(dpsi, me.kr, other.kr);
+                        flux += t * lam * dpsi;
+                        let a = dt * t * lam;
+                        d += a;
+                        d += dt * t * dpsi.max(0.0) * me.dkr;
+                        let a = a + dt * t * (-dpsi).max(0.0) * other.dkr;
+                        // Branch-free compaction: the slot is overwritten unless kept.
+                        cols[kept] = j;
+                        vals[kept] = a;
+                        kept += usize::from(other.free && a.abs() > drop);
+                    }
+                    *d_k = d;
+                    *len_k = (kept - start) as u32;
+                    *r_k = self.pore_mass[k] * (s[k] - self.s_old[k]) + dt * flux;
                 }
-                let me = pk[k];
-                let mut flux = 0.0;
-                let row = p.row(k);
-                for (&t, &j) in p.t[row.clone()].iter().zip(&p.list.indices[row]) {
-                    let other = pk[j as usize];
-                    let dpsi = me.psi - other.psi;
-                    flux += t * upwind(dpsi, me.kr, other.kr) * dpsi;
-                }
-                self.pore_mass[k] * (s[k] - self.s_old[k]) + self.dt * flux
-            })
-            .collect_into_vec(r);
-        (0..self.n())
-            .filter(|&k| self.active[k])
+            });
+        let r = &it.r;
+        let free = || (0..self.n()).filter(|&k| self.active[k]);
+        it.norm = free()
             .map(|k| (r[k] / self.pore_mass[k]).abs())
-            .fold(0.0, f64::max)
+            .fold(0.0, f64::max);
+        // Residual as a potential error |R_k| / (ρ_f φV dS/dΨ) (Pa): in saturated zones a
+        // saturation residual δS is a pressure error K_w δS.
+        it.norm_psi = free()
+            .map(|k| (r[k] / (self.pore_mass[k] * slope[k])).abs())
+            .fold(0.0, f64::max);
     }
 }
 
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    reduce::sum_f64(a.len(), |i| a[i] * b[i])
+/// A nonlinear iterate and what [`System::evaluate`] derives from it.
+#[derive(Default)]
+struct Iterate {
+    psi: Vec<f64>,
+    s: Vec<f64>,
+    /// dS/dΨ (0 on fixed nodes).
+    slope: Vec<f64>,
+    lin: Vec<NodeLinear>,
+    /// R_k (kg).
+    r: Vec<f64>,
+    /// max_k |R_k| / (ρ_f φV) (saturation units).
+    norm: f64,
+    /// max_k |R_k| / (ρ_f φV dS/dΨ) (Pa).
+    norm_psi: f64,
 }
 
-/// out_i = f(i) element-wise, in parallel chunks.
+/// a·b, deterministic: [`reduce::sum_f64`], or the same chunked sum on this thread for short
+/// vectors (bit-identical either way).
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let n = a.len();
+    if n >= PARALLEL_VECTOR {
+        return reduce::sum_f64(n, |i| a[i] * b[i]);
+    }
+    let partial: Vec<f64> = (0..n.div_ceil(reduce::REDUCE_CHUNK))
+        .map(|c| {
+            let lo = c * reduce::REDUCE_CHUNK;
+            let hi = (lo + reduce::REDUCE_CHUNK).min(n);
+            let mut s = 0.0;
+            for i in lo..hi {
+                s += a[i] * b[i];
+            }
+            s
+        })
+        .collect();
+    partial.iter().sum()
+}
+
+/// out_i = f(i, out_i) element-wise, in parallel chunks for long vectors.
 fn update(out: &mut [f64], f: impl Fn(usize, f64) -> f64 + Sync) {
+    if out.len() < PARALLEL_VECTOR {
+        for (k, v) in out.iter_mut().enumerate() {
+            *v = f(k, *v);
+        }
+        return;
+    }
     out.par_chunks_mut(VECTOR_CHUNK)
         .enumerate()
         .for_each(|(c, chunk)| {
@@ -777,132 +889,36 @@ fn solve_inner(
             .collect(),
         dt,
     };
-    let mut psi: Vec<f64> = (0..n).map(|k| st.potential[node(k)]).collect();
     let mut stats = ImplicitStats::default();
-    let (mut s, mut pk) = (Vec::with_capacity(n), Vec::with_capacity(n));
-    sys.saturation(&psi, &mut s, &mut pk);
-    let mut r = Vec::with_capacity(n);
-    let mut norm = sys.residual(&s, &pk, &mut r);
-    let mut delta = vec![0.0; n];
     let mut jac = Jacobian {
         diag: vec![0.0; n],
         len: vec![0; n],
         cols: vec![0; pairs.t.len()],
         vals: vec![0.0; pairs.t.len()],
     };
-    let (mut s_t, mut pk_t, mut r_t) = (Vec::new(), Vec::new(), Vec::new());
-    let mut trial = vec![0.0; n];
+    let mut cur = Iterate {
+        psi: (0..n).map(|k| st.potential[node(k)]).collect(),
+        ..Iterate::default()
+    };
+    sys.evaluate(settings, &mut cur, &mut jac);
+    let mut trial = Iterate {
+        psi: vec![0.0; n],
+        ..Iterate::default()
+    };
+    let mut delta = vec![0.0; n];
     for it in 0..=settings.max_iterations {
-        // dS/dΨ of every free node at the iterate.
-        let slope: Vec<f64> = (0..n)
-            .into_par_iter()
-            .with_min_len(ROW_CHUNK)
-            .map(|k| {
-                if !sys.active[k] {
-                    return 0.0;
-                }
-                let i = node(k);
-                let m = material(k);
-                let p = psi[k] - ctx.gravity_potential(i) - st.pore_pressure[i];
-                law::saturation_slope(
-                    p,
-                    m.capillary_pressure,
-                    m.capillary_exponent,
-                    m.pore_water_modulus,
-                )
-            })
-            .collect();
-        // Residual as a potential error |R_i| / (ρ_f φV dS/dΨ) (Pa): in saturated zones a
-        // saturation residual δS is a pressure error K_w δS.
-        let norm_psi = (0..n)
-            .filter(|&k| sys.active[k])
-            .map(|k| (r[k] / (sys.pore_mass[k] * slope[k])).abs())
-            .fold(0.0, f64::max);
-        stats.residual = norm;
-        stats.potential_residual = norm_psi;
+        stats.residual = cur.norm;
+        stats.potential_residual = cur.norm_psi;
         stats.iterations = it;
-        if norm <= settings.tolerance && norm_psi <= settings.potential_tolerance {
+        if cur.norm <= settings.tolerance && cur.norm_psi <= settings.potential_tolerance {
             stats.converged = true;
             break;
         }
         if it == settings.max_iterations {
             break;
         }
-        // dk_r/dΨ of every free node (Newton in k_r), 0 in Picard mode.
-        let lin: Vec<NodeLinear> = (0..n)
-            .map(|k| {
-                let free = sys.active[k];
-                let dkr = if !free
-                    || !settings.newton_relative_permeability
-                    || s[k] >= 1.0
-                    || s[k] <= 0.0
-                {
-                    0.0
-                } else {
-                    sys.beta[k] * s[k].powf(sys.beta[k] - 1.0) * slope[k]
-                };
-                NodeLinear {
-                    psi: pk[k].psi,
-                    kr: pk[k].kr,
-                    dkr,
-                    free,
-                }
-            })
-            .collect();
-        // Off-diagonal a_e (J_kj = −a_e) of every pair and the diagonal, row by row; the
-        // upwind k_r's derivative enters row k through the pairs k is upwind of (diagonal)
-        // and through those j is upwind of (off-diagonal).
-        let Jacobian {
-            diag,
-            len,
-            cols,
-            vals,
-        } = &mut jac;
-        pairs
-            .blocks(cols)
-            .into_par_iter()
-            .zip(pairs.blocks(vals))
-            .zip(diag.par_chunks_mut(ROW_CHUNK))
-            .zip(len.par_chunks_mut(ROW_CHUNK))
-            .enumerate()
-            .for_each(|(b, (((cols, vals), diag), len))| {
-                let k0 = b * ROW_CHUNK;
-                let base = pairs.list.offsets[k0] as usize;
-                for (k, (d_k, len_k)) in (k0..).zip(diag.iter_mut().zip(len.iter_mut())) {
-                    *len_k = 0;
-                    if !sys.active[k] {
-                        *d_k = 0.0;
-                        continue;
-                    }
-                    let storage = sys.pore_mass[k] * slope[k];
-                    // Dropped couplings are below that fraction of the storage term, which is
-                    // at most the diagonal.
-                    let drop = NEGLIGIBLE_COUPLING * storage;
-                    let mut d = storage;
-                    let start = pairs.list.offsets[k] as usize - base;
-                    let mut kept = start;
-                    let me = lin[k];
-                    let row = pairs.row(k);
-                    for (&t, &j) in pairs.t[row.clone()].iter().zip(&pairs.list.indices[row]) {
-                        let other = lin[j as usize];
-                        // Ψ_j − Ψ_k is exactly −dpsi, and the terms of the end that is not
-                        // upwind are exact zeros.
-                        let dpsi = me.psi - other.psi;
-                        let lam = upwind(dpsi, me.kr, other.kr);
-                        let a = dt * t * lam;
-                        d += a;
-                        d += dt * t * dpsi.max(0.0) * me.dkr;
-                        let a = a + dt * t * (-dpsi).max(0.0) * other.dkr;
-                        // Branch-free compaction: the slot is overwritten unless kept.
-                        cols[kept] = j;
-                        vals[kept] = a;
-                        kept += usize::from(other.free && a.abs() > drop);
-                    }
-                    *d_k = d;
-                    *len_k = (kept - start) as u32;
-                }
-            });
-        let rhs: Vec<f64> = r.iter().map(|v| -v).collect();
+        // `jac` is the Jacobian at `cur` (assembled with its residual).
+        let rhs: Vec<f64> = cur.r.iter().map(|v| -v).collect();
         stats.cg_iterations += if settings.newton_relative_permeability {
             bicgstab(
                 &sys,
@@ -922,43 +938,35 @@ fn solve_inner(
                 settings.cg_tolerance,
             )
         };
-        // Backtracking line search on the residual.
+        // Backtracking line search on the residual; the last trial is taken whatever its
+        // residual, so `jac` (overwritten by each trial) ends at the accepted iterate.
         let mut omega = 1.0;
-        let mut accepted = None;
         for k in 0..=settings.line_search_steps {
-            for i in 0..n {
-                trial[i] = if sys.active[i] {
-                    psi[i] + omega * delta[i]
-                } else {
-                    psi[i]
-                };
+            let steps = cur.psi.iter().zip(&delta).zip(&sys.active);
+            for (t, ((&p, &d), &free)) in trial.psi.iter_mut().zip(steps) {
+                *t = if free { p + omega * d } else { p };
             }
-            sys.saturation(&trial, &mut s_t, &mut pk_t);
-            let norm_t = sys.residual(&s_t, &pk_t, &mut r_t);
-            if norm_t < norm || norm_t <= settings.tolerance || k == settings.line_search_steps {
-                accepted = Some(norm_t);
+            sys.evaluate(settings, &mut trial, &mut jac);
+            if trial.norm < cur.norm
+                || trial.norm <= settings.tolerance
+                || k == settings.line_search_steps
+            {
                 break;
             }
             omega *= 0.5;
         }
-        let Some(norm_t) = accepted else {
-            break;
-        };
-        std::mem::swap(&mut psi, &mut trial);
-        std::mem::swap(&mut s, &mut s_t);
-        std::mem::swap(&mut pk, &mut pk_t);
-        std::mem::swap(&mut r, &mut r_t);
-        norm = norm_t;
+        std::mem::swap(&mut cur, &mut trial);
     }
+    let lin = &cur.lin;
     // Final mass update from the antisymmetric pair fluxes at the last iterate.
     let mut flow = vec![0.0; pairs.t.len()];
     let unlimited = pairs.map_rows(&mut flow, |k, row| {
         // Net change −Σ_j F_kj in CSR order (as `limiter::apply` sums), and whether k gives
         // (receives) anything.
         let (mut d, mut gives, mut takes) = (0.0, false, false);
-        let me = pk[k];
+        let me = lin[k];
         for (f, e) in row.iter_mut().zip(pairs.row(k)) {
-            let other = pk[pairs.list.indices[e] as usize];
+            let other = lin[pairs.list.indices[e] as usize];
             let dpsi = me.psi - other.psi;
             *f = dt * (pairs.t[e] * upwind(dpsi, me.kr, other.kr)) * dpsi;
             if *f != 0.0 {
