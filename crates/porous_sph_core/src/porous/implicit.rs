@@ -406,22 +406,21 @@ impl TransmissibilityCache {
             return None;
         }
         let size = self.inputs.len();
-        // Context index of every cached id present in the context, and node index of every
-        // context particle.
-        let mut index = vec![u32::MAX; size];
-        for (i, &id) in ids.iter().enumerate() {
-            if ctx.is_porous(i) && (id as usize) < size {
-                index[id as usize] = i as u32;
+        // Node index of every cached id among the nodes, and whether that node is fixed.
+        let mut slot = vec![u32::MAX; size];
+        for (k, &i) in nodes.iter().enumerate() {
+            let id = ids[i as usize] as usize;
+            if id < size {
+                slot[id] = k as u32;
             }
         }
-        let mut local = vec![u32::MAX; ctx.len()];
-        for (k, &i) in nodes.iter().enumerate() {
-            local[i as usize] = k as u32;
-        }
+        let fixed: Vec<bool> = nodes.iter().map(|&i| st.fixed[i as usize]).collect();
         let blocks: Option<Vec<RowBlock>> = nodes
             .par_chunks(ROW_CHUNK)
             .map(|rows| {
-                let (mut cols, mut ts, mut lens) = (Vec::new(), Vec::new(), Vec::new());
+                let mut lens = Vec::with_capacity(rows.len());
+                let mut cols = Vec::new();
+                let mut ts = Vec::new();
                 for &i in rows {
                     let i = i as usize;
                     let id = ids[i] as usize;
@@ -430,14 +429,13 @@ impl TransmissibilityCache {
                     }
                     let before = cols.len();
                     let row = self.offsets[id] as usize..self.offsets[id + 1] as usize;
+                    cols.reserve(row.len());
+                    ts.reserve(row.len());
+                    let fixed_i = st.fixed[i];
                     for (&nid, &t) in self.neighbors[row.clone()].iter().zip(&self.t[row]) {
-                        // A neighbour no longer in the context has no pair any more.
-                        let j = index[nid as usize];
-                        if j == u32::MAX {
-                            continue;
-                        }
-                        let lj = local[j as usize];
-                        if lj == u32::MAX || (st.fixed[i] && st.fixed[j as usize]) {
+                        // Neighbours outside the nodes (or no longer in the context) drop out.
+                        let lj = slot[nid as usize];
+                        if lj == u32::MAX || (fixed_i && fixed[lj as usize]) {
                             continue;
                         }
                         cols.push(lj);
