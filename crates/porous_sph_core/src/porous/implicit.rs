@@ -14,18 +14,28 @@
 //! The final update applies the limited, antisymmetric pair fluxes at the last iterate, so mass
 //! is exact whatever the residual.
 //!
-//! Cost. Every solve runs on a compact system of its nodes (the porous particles taking part)
-//! and their interacting pairs only (T_ij ≠ 0), in CSR form over node indices, with T_ij
-//! computed once per solve; k_r is kept per node and upwinded where a pair is used. Each
-//! Jacobian keeps only the couplings that can change a Krylov step
-//! (`NEGLIGIBLE_COUPLING`; in the sponge-pour bench 60 % of the pairs are dropped, 35 % of them
-//! exactly zero because both ends are at S = 0),
-//! so a matrix–vector product costs a fraction of a residual evaluation. The flux limiter runs
-//! only when some particle would leave its bounds (otherwise its factors are all 1). Per-pair
-//! passes are parallel over rows, each row summed in CSR order, and reductions use fixed
-//! chunks, so results do not depend on the thread count; the whole solve runs inside the rayon
-//! pool ([`rayon::scope`]), so its many short parallel passes do not each pay a hand-off from
-//! the calling thread.
+//! # Cost
+//! - Every solve runs on a compact system: its nodes (the porous particles taking part) and
+//!   their interacting pairs (T_ij ≠ 0) in CSR form over node indices. T_ij is computed once
+//!   per solve, or taken from a [`TransmissibilityCache`] kept across solves by particle id
+//!   ([`exchange_porous_wet_cached`], what the ECS runs).
+//! - One pass over the pairs per evaluated iterate gives its residual and its Jacobian
+//!   together (k_r per node, upwinded where a pair is used); the Jacobian of the accepted
+//!   line-search trial is the next iteration's.
+//! - The Krylov matrix keeps only the couplings that can change a step (`NEGLIGIBLE_COUPLING`;
+//!   in the sponge-pour bench 60 % of the pairs are left out, 35 % of all pairs being exactly
+//!   zero because both ends are at S = 0), so a matrix–vector product costs a fraction of an
+//!   evaluation.
+//! - The flux limiter runs only when some particle would leave its bounds (otherwise all its
+//!   factors are 1).
+//! - Results do not depend on the thread count: per-pair passes are parallel over rows, each
+//!   row summed in CSR order, and sums use fixed chunks. The solve runs inside the rayon pool
+//!   ([`rayon::scope`]) so that its many short parallel passes do not each pay a hand-off from
+//!   the calling thread, and short vectors are updated on one thread.
+//!
+//! Measured on the sponge-pour bench state (5272 nodes, 255 k pairs; 5 Newton and 34 BiCGStab
+//! iterations), one thread: about 21 ms a solve, half of it in the six evaluations, a third in
+//! the Krylov solves, 6 % in the pair setup (cached) and 8 % in the final flux update.
 
 use super::constitutive as law;
 use super::limiter;
