@@ -147,9 +147,11 @@ fn context<'a>(
 }
 
 /// Pore-water pressure of a fixed particle that stands for a reservoir with its free surface
-/// at `water_level` (height along −g): hydrostatic P^w = ρ_f |g| (level − height) below the
-/// surface, 0 above it or without gravity (Pa). Ψ = P^w − P^c − ρ_f g·x is then the same
-/// constant ρ_f |g| level at every submerged reservoir particle, as in still water.
+/// at `water_level` (height along −g): P^w = ρ_f |g| (level − height), hydrostatic below the
+/// surface, 0 without gravity (Pa). Ψ = P^w − P^c − ρ_f g·x is then the same constant
+/// ρ_f |g| level at every reservoir particle, as in still water; a reservoir particle above
+/// its level keeps that Ψ too (clamping P^w at 0 there raised the head by about dx/2 when a
+/// reservoir's top layer stuck out above its level: +1.3 % on the two-layer Darcy column).
 fn reservoir_pressure(c: &Porous, x: Vec3A, config: &SphConfig) -> f64 {
     let (Some(level), true) = (c.water_level, c.fixed) else {
         return 0.0;
@@ -160,7 +162,7 @@ fn reservoir_pressure(c: &Porous, x: Vec3A, config: &SphConfig) -> f64 {
         return 0.0;
     }
     let height = -(g.dot(x) as f64) / g_len;
-    config.fluid.rest_density as f64 * g_len * (level - height).max(0.0)
+    config.fluid.rest_density as f64 * g_len * (level - height)
 }
 
 /// `Neighbors` (after the list is built): rebuilds the porous zone and its interface when the

@@ -244,13 +244,20 @@ pub fn build_scene(scene: &Scene, dir: &Path) -> Result<SceneBuild, SpawnError> 
         None => Periodicity::none(),
     };
     let mut fluid = Vec::new();
+    // Heights along −g (along z without gravity) for the expected fall speed.
+    let up = if g.length() > 0.0 {
+        -g / g.length()
+    } else {
+        Vec3A::Z
+    };
+    let height = |p: &Vec3A| up.dot(*p);
     let mut z_lo = f32::MAX;
     let mut z_hi = f32::MIN;
     for b in &scene.fluid_blocks {
         let pts = sample_shape(&b.shape, dx, dir)?;
         for p in &pts {
-            z_lo = z_lo.min(p.z);
-            z_hi = z_hi.max(p.z);
+            z_lo = z_lo.min(height(p));
+            z_hi = z_hi.max(height(p));
         }
         fluid.push((pts, Vec3::from(v3(b.velocity))));
     }
@@ -281,7 +288,7 @@ pub fn build_scene(scene: &Scene, dir: &Path) -> Result<SceneBuild, SpawnError> 
             ),
         };
         for p in &pts {
-            z_lo = z_lo.min(p.z);
+            z_lo = z_lo.min(height(p));
         }
         boundaries.push((format!("boundary_{k}"), pts, b.motion.as_ref().map(motion)));
     }
@@ -300,8 +307,11 @@ pub fn build_scene(scene: &Scene, dir: &Path) -> Result<SceneBuild, SpawnError> 
             .unwrap_or(0);
         let mat = &porous_materials[material].1;
         let points = sample_shape(&b.shape, dx, dir)?;
+        // Liquid can leave a porous body anywhere (seepage, dripping): it may fall from the
+        // body's top.
         for p in &points {
-            z_lo = z_lo.min(p.z);
+            z_lo = z_lo.min(height(p));
+            z_hi = z_hi.max(height(p));
         }
         let permeability = points
             .iter()
@@ -340,8 +350,8 @@ pub fn build_scene(scene: &Scene, dir: &Path) -> Result<SceneBuild, SpawnError> 
             travelled: 0.0,
         })
         .collect();
-    // Largest expected speed: free fall over the liquid's height, emitter jets falling to the
-    // lowest solid.
+    // Largest expected speed: free fall over the height of the liquid and of the porous bodies
+    // (which can release it), emitter jets falling to the lowest solid; heights along −g.
     let gmag = g.length() as f64;
     let mut v_ref = if z_hi > z_lo {
         (2.0 * gmag * (z_hi - z_lo) as f64).sqrt()
@@ -349,7 +359,8 @@ pub fn build_scene(scene: &Scene, dir: &Path) -> Result<SceneBuild, SpawnError> 
         0.0
     };
     for e in &scene.emitters {
-        let drop = (e.position[2] - z_lo.min(e.position[2] as f32) as f64).max(0.0);
+        let e_height = height(&v3(e.position));
+        let drop = (e_height - z_lo.min(e_height)).max(0.0) as f64;
         v_ref = v_ref.max((e.speed * e.speed + 2.0 * gmag * drop).sqrt());
     }
     for (pts, v) in &fluid {

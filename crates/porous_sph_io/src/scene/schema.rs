@@ -472,8 +472,9 @@ pub struct Body {
     #[serde(default)]
     pub fixed_saturation: bool,
     /// Free-surface height (m, along −g) of the water the fixed particles stand for: their
-    /// pore-water pressure is hydrostatic below it, P^w = ρ_f |g| (level − height), 0 above
-    /// (DESIGN §3: a reservoir continuous with the body). Default `None`: P^w = 0. Needs
+    /// pore-water pressure is hydrostatic, P^w = ρ_f |g| (level − height), so every one of
+    /// them has the potential Ψ = ρ_f |g| level of still water at that level (DESIGN §3: a
+    /// reservoir continuous with the body). Default `None`: P^w = 0. Needs
     /// `fixed_saturation: true` and saturation 1; finite.
     #[serde(default)]
     pub water_level: Option<f64>,
