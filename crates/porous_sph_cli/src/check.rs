@@ -11,6 +11,9 @@ use std::path::Path;
 /// # Errors
 /// A mesh that cannot be read, or a scene larger than the machine's memory.
 pub fn check_summary(scene: &Scene, dir: &Path) -> Result<String> {
+    if let Some(avail) = available_memory() {
+        porous_sph_io::spawn::precheck_memory(scene, avail)?;
+    }
     let build = build_scene(scene, dir)?;
     let c = build.counts();
     let mem = build.memory_estimate(scene.duration);

@@ -76,6 +76,9 @@ pub fn world_for(build: &SceneBuild) -> World {
 /// the stage and the particle; frames written so far are kept).
 pub fn run(opts: &RunOptions) -> Result<String> {
     let (scene, dir) = load(opts)?;
+    if let Some(avail) = available_memory() {
+        porous_sph_io::spawn::precheck_memory(&scene, avail)?;
+    }
     let build = build_scene(&scene, &dir)?;
     if let Some(avail) = available_memory() {
         build.check_memory(scene.duration, avail)?;

@@ -232,6 +232,84 @@ fn container(
         .collect()
 }
 
+/// Particle count of `scene` estimated from its shapes' volumes and areas before anything is
+/// sampled (meshes count 0: their volume needs the file), plus what emitters add over the
+/// duration: a scene far too large for the machine is refused by [`precheck_memory`] before
+/// its particles take the memory.
+pub fn estimate_particles(scene: &Scene) -> u64 {
+    let dx = scene.spacing;
+    let cell = dx * dx * dx;
+    let volume = |shape: &Shape| -> f64 {
+        match shape {
+            Shape::Box { min, max } => (0..3).map(|a| (max[a] - min[a]).max(0.0)).product(),
+            Shape::Sphere { radius, .. } => 4.0 / 3.0 * std::f64::consts::PI * radius.powi(3),
+            Shape::Cylinder { axis, radius, .. } => {
+                std::f64::consts::PI
+                    * radius
+                    * radius
+                    * (axis[0] * axis[0] + axis[1] * axis[1] + axis[2] * axis[2]).sqrt()
+            }
+            Shape::Mesh { .. } => 0.0,
+        }
+    };
+    let mut particles = 0.0;
+    for b in &scene.fluid_blocks {
+        particles += volume(&b.shape) / cell;
+    }
+    for b in &scene.bodies {
+        particles += volume(&b.shape) / cell;
+    }
+    for b in &scene.boundaries {
+        let thickness = b.layers as f64 * dx;
+        particles += match &b.shape {
+            BoundaryShape::Container { min, max, open_top } => {
+                let mut e: Vec<f64> = (0..3).map(|a| max[a] - min[a] + 2.0 * thickness).collect();
+                if *open_top {
+                    e[2] -= thickness;
+                }
+                let inner: f64 = (0..3).map(|a| max[a] - min[a]).product();
+                (e[0] * e[1] * e[2] - inner).max(0.0) / cell
+            }
+            BoundaryShape::Solid { shape } => volume(shape) / cell,
+            BoundaryShape::Plane { half_extent, .. } => {
+                4.0 * half_extent * half_extent * thickness / cell
+            }
+            BoundaryShape::Funnel {
+                top_radius,
+                bottom_radius,
+                height,
+                ..
+            } => {
+                let slant = ((top_radius - bottom_radius).powi(2) + height * height).sqrt();
+                std::f64::consts::PI * (top_radius + bottom_radius) * slant * thickness / cell
+            }
+        };
+    }
+    for e in &scene.emitters {
+        let active = (e.stop.unwrap_or(f64::INFINITY).min(scene.duration) - e.start).max(0.0);
+        particles += std::f64::consts::PI * e.radius * e.radius * e.speed * active / cell;
+    }
+    particles.round() as u64
+}
+
+/// Refuses `scene` when its estimated particle count ([`estimate_particles`]) needs more than
+/// `available` bytes, before any particle is sampled.
+///
+/// # Errors
+/// [`SpawnError::TooLarge`].
+pub fn precheck_memory(scene: &Scene, available: u64) -> Result<(), SpawnError> {
+    let particles = estimate_particles(scene);
+    let need = particles.saturating_mul(BYTES_PER_PARTICLE);
+    if need > available {
+        return Err(SpawnError::TooLarge {
+            particles,
+            needed_mib: need >> 20,
+            available_mib: available >> 20,
+        });
+    }
+    Ok(())
+}
+
 /// Samples the scene and derives the solver configuration. `dir` resolves mesh paths.
 ///
 /// # Errors
