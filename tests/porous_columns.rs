@@ -37,6 +37,21 @@ fn layer_means(points: &[(f64, f64)], origin: f64, dx: f64) -> Vec<(f64, f64)> {
         .collect()
 }
 
+/// |g| of the scene (m/s²).
+fn gravity(scene: &porous_sph::io::scene::Scene) -> f64 {
+    scene.gravity.iter().map(|c| c * c).sum::<f64>().sqrt()
+}
+
+/// RMS over the layers of (S − exact(z)).
+fn rms_against(profile: &[(f64, f64)], exact: impl Fn(f64) -> f64) -> f64 {
+    (profile
+        .iter()
+        .map(|&(z, s)| (s - exact(z)).powi(2))
+        .sum::<f64>()
+        / profile.len() as f64)
+        .sqrt()
+}
+
 /// First position where the layer profile crosses `level` going along the axis (linear).
 fn crossing(profile: &[(f64, f64)], level: f64) -> Option<f64> {
     profile.windows(2).find_map(|w| {
@@ -66,7 +81,7 @@ fn t6_scene_reaches_the_capillary_equilibrium_profile() {
         mat.capillary_pressure,
         mat.capillary_alpha,
     );
-    let g = scene.gravity.iter().map(|c| c * c).sum::<f64>().sqrt();
+    let g = gravity(&scene);
     advance(&mut w, scene.duration - 20.0).expect("T6 run");
     let before = frame_metrics(&mut w, 1, 0.0, Some(&base)).0.bodies[0].saturation_mean;
     advance(&mut w, 20.0).expect("T6 run");
@@ -74,12 +89,7 @@ fn t6_scene_reaches_the_capillary_equilibrium_profile() {
     let profile = layer_means(&body_saturation(&mut w, "column", 2), 0.0, dx);
     let z_max: f64 = kc / (rho * g);
     let exact = |z: f64| (1.0 - (z / z_max).max(0.0).powf(1.0 / alpha)).max(0.0);
-    let rms = (profile
-        .iter()
-        .map(|&(z, s)| (s - exact(z)).powi(2))
-        .sum::<f64>()
-        / profile.len() as f64)
-        .sqrt();
+    let rms = rms_against(&profile, exact);
     let z_half = crossing(&profile, 0.5).expect("S = 0.5 inside the column");
     let column = &m.bodies[0];
     println!(
@@ -289,7 +299,7 @@ fn darcy_expected_flux(scene: &porous_sph::io::scene::Scene) -> f64 {
         .find(|b| b.name == "pond")
         .expect("pond");
     let head = pond.water_level.expect("pond water level") - max[2];
-    let g = scene.gravity.iter().map(|c| c * c).sum::<f64>().sqrt();
+    let g = gravity(scene);
     k_eff / mat.liquid_viscosity * scene.fluid.density * g * (1.0 + head / length)
 }
 
@@ -343,7 +353,7 @@ fn sponge_drain_scene_reaches_the_capillary_equilibrium_above_its_face() {
         mat.capillary_pressure,
         mat.capillary_alpha,
     );
-    let g = scene.gravity.iter().map(|c| c * c).sum::<f64>().sqrt();
+    let g = gravity(&scene);
     advance(&mut w, scene.duration - 1.0).expect("drain run");
     let before = frame_metrics(&mut w, 1, 0.0, Some(&base)).0.bodies[0].saturation_mean;
     advance(&mut w, 1.0).expect("drain run");
@@ -351,12 +361,7 @@ fn sponge_drain_scene_reaches_the_capillary_equilibrium_above_its_face() {
     let profile = layer_means(&body_saturation(&mut w, "sponge", 2), min[2], scene.spacing);
     let z_max = kc / (rho * g);
     let exact = |z: f64| (1.0 - ((z - min[2]) / z_max).max(0.0).powf(1.0 / alpha)).max(0.0);
-    let rms = (profile
-        .iter()
-        .map(|&(z, s)| (s - exact(z)).powi(2))
-        .sum::<f64>()
-        / profile.len() as f64)
-        .sqrt();
+    let rms = rms_against(&profile, exact);
     let s_mean = m.bodies[0].saturation_mean;
     let pending: f64 = w.query::<&Porous>().iter(&w).map(|p| p.seep_pending).sum();
     let lost = m0.bodies[0].absorbed_mass - m.bodies[0].absorbed_mass;
