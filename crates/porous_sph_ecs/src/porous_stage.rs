@@ -16,8 +16,9 @@
 //! porous–porous solve (pair transmissibilities cached by particle id across list rebuilds)
 //! and Eq 7 every `porous_dt` (multi-rate), the explicit fluid–porous exchange on the
 //! interface every substep (absorption and emission into touching fluid) with the volume floor
-//! (despawn requests), and seepage-face emission (spawn requests); `Scatter` writes absorbed
-//! mass and saturation back.
+//! (despawn requests), and seepage-face emission (spawn requests), all on a rayon worker (so
+//! that their many short parallel passes are not each handed over from the ECS thread);
+//! `Scatter` writes absorbed mass and saturation back.
 
 use crate::components::{AbsorbedMass, Particle, Porous, Saturation};
 use crate::resources::{SpawnParticle, SphConfig, SphLedger, SphRequests, SphState, SphStats};
@@ -340,9 +341,26 @@ pub fn exchange_pore_mass(
     let t0 = Instant::now();
     let pf = &mut *pf;
     let s = &mut *state;
+    let ledger = &mut *ledger;
+    let requests = &mut *requests;
+    let config = &*config;
+    rayon::scope(|_| exchange_on_zones(s, config, pf, ledger, requests));
+    stats.last.porous_flow += t0.elapsed();
+}
+
+/// The body of [`exchange_pore_mass`], run on a rayon worker: the kernels it calls make many
+/// short parallel passes, each of which would otherwise be handed from the ECS thread to the
+/// pool and back.
+fn exchange_on_zones(
+    s: &mut SphState,
+    config: &SphConfig,
+    pf: &mut PorousFlow,
+    ledger: &mut SphLedger,
+    requests: &mut SphRequests,
+) {
     let dt = s.dt as f64;
     let nominal = config.nominal_fluid_mass();
-    let zctx = context(&pf.zone, &config, &pf.materials);
+    let zctx = context(&pf.zone, config, &pf.materials);
     match pf.model {
         DiffusionModel::Darcy => {
             pf.pending_dt += dt;
@@ -376,7 +394,7 @@ pub fn exchange_pore_mass(
                 let mass_before: Vec<f64> = global.iter().map(|&g| s.particles.mass[g]).collect();
                 let pressure: Vec<f32> = global.iter().map(|&g| s.particles.pressure[g]).collect();
                 let mut mass = mass_before.clone();
-                let ictx = context(iz, &config, &pf.materials);
+                let ictx = context(iz, config, &pf.materials);
                 let ex = exchange_fluid(
                     &ictx,
                     &mut sub,
@@ -468,7 +486,6 @@ pub fn exchange_pore_mass(
             }
         }
     }
-    stats.last.porous_flow += t0.elapsed();
 }
 
 /// `Scatter`: absorbed mass, saturation, rest density and pending seepage back to components.
