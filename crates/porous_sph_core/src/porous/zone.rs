@@ -30,6 +30,10 @@ use crate::neighbors::NeighborList;
 use crate::periodic::Periodicity;
 use crate::phase::Phase;
 use glam::Vec3A;
+use rayon::prelude::*;
+
+/// Members per parallel task when a zone's neighbour list is built.
+const MEMBER_CHUNK: usize = 256;
 
 /// Borrowed geometry of a parent system (the packed arrays or another zone).
 #[derive(Debug, Clone, Copy)]
@@ -87,7 +91,7 @@ impl Zone {
     pub fn build(
         parent: ZoneParent,
         members: Vec<u32>,
-        keep: impl Fn(usize, usize) -> bool,
+        keep: impl Fn(usize, usize) -> bool + Sync,
     ) -> Self {
         debug_assert!(members.windows(2).all(|w| w[0] < w[1]), "members ascending");
         let n_parent = parent.pos.len();
@@ -95,18 +99,37 @@ impl Zone {
         for (k, &s) in members.iter().enumerate() {
             local[s as usize] = k as u32;
         }
-        let mut offsets = Vec::with_capacity(members.len() + 1);
-        let mut indices = Vec::new();
-        offsets.push(0u32);
-        for &s in &members {
-            let i = s as usize;
-            for &j in parent.neighbors.of(i) {
-                let lj = local[j as usize];
-                if lj != u32::MAX && keep(i, j as usize) {
-                    indices.push(lj);
+        // Blocks of members in parallel, concatenated in order (the list does not depend on
+        // the thread count).
+        let blocks: Vec<(Vec<u32>, Vec<u32>)> = members
+            .par_chunks(MEMBER_CHUNK)
+            .map(|chunk| {
+                let mut indices = Vec::new();
+                let mut lens = Vec::with_capacity(chunk.len());
+                for &s in chunk {
+                    let i = s as usize;
+                    let before = indices.len();
+                    for &j in parent.neighbors.of(i) {
+                        let lj = local[j as usize];
+                        if lj != u32::MAX && keep(i, j as usize) {
+                            indices.push(lj);
+                        }
+                    }
+                    lens.push((indices.len() - before) as u32);
                 }
+                (indices, lens)
+            })
+            .collect();
+        let mut offsets = Vec::with_capacity(members.len() + 1);
+        let mut indices = Vec::with_capacity(blocks.iter().map(|b| b.0.len()).sum());
+        offsets.push(0u32);
+        for (block, lens) in blocks {
+            let mut end = indices.len() as u32;
+            for len in lens {
+                end += len;
+                offsets.push(end);
             }
-            offsets.push(indices.len() as u32);
+            indices.extend_from_slice(&block);
         }
         let gather = |k: usize| members[k] as usize;
         let m = members.len();
@@ -140,21 +163,24 @@ impl Zone {
 
     /// The fluid–porous interface of this zone: fluid members with a porous neighbour and
     /// porous members with a fluid neighbour, keeping fluid–porous and fluid–fluid pairs.
-    /// Its `slots` index this zone.
+    /// Its `slots` index this zone, whose neighbour list must be symmetric (the porous zone's
+    /// is).
     pub fn interface(&self) -> Self {
         let nl = &self.neighbors;
         let n = self.len();
-        let members = (0..n as u32)
-            .filter(|&i| {
-                let i = i as usize;
-                let want = match self.phase[i] {
-                    Phase::Fluid => Phase::Porous,
-                    Phase::Porous => Phase::Fluid,
-                    _ => return false,
-                };
-                nl.of(i).iter().any(|&j| self.phase[j as usize] == want)
-            })
-            .collect();
+        // Scanned from the fluid side only (the list is symmetric): a porous member is in
+        // the interface when a fluid member lists it. Most members are porous and touch no
+        // fluid, so this visits a fraction of the pairs.
+        let mut member = vec![false; n];
+        for i in (0..n).filter(|&i| self.phase[i] == Phase::Fluid) {
+            for &j in nl.of(i) {
+                if self.phase[j as usize] == Phase::Porous {
+                    member[i] = true;
+                    member[j as usize] = true;
+                }
+            }
+        }
+        let members = (0..n as u32).filter(|&i| member[i as usize]).collect();
         let phase = &self.phase;
         Self::build(self.as_parent(), members, |i, j| {
             phase[i] == Phase::Fluid || phase[j] == Phase::Fluid
