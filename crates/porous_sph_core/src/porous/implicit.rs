@@ -123,7 +123,8 @@ type RowBlock = (Vec<u32>, Vec<f64>, Vec<u32>);
 struct Pairs {
     /// Context index of every node (porous particles taking part), ascending.
     nodes: Vec<u32>,
-    /// Pairs with T_ij ≠ 0 in node indices, each row in the context's neighbour order.
+    /// Pairs with T_ij ≠ 0 in node indices, each row in the neighbour order of the context
+    /// (or of the context the transmissibility cache was built on).
     list: NeighborList,
     /// T_ij of every pair (kg/(s·Pa)), aligned with `list.indices`.
     t: Vec<f64>,
