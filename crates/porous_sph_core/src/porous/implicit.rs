@@ -34,8 +34,10 @@
 //!   the calling thread, and short vectors are updated on one thread.
 //!
 //! Measured on the sponge-pour bench state (5272 nodes, 255 k pairs; 5 Newton and 34 BiCGStab
-//! iterations), one thread: about 21 ms a solve, half of it in the six evaluations, a third in
-//! the Krylov solves, 6 % in the pair setup (cached) and 8 % in the final flux update.
+//! iterations): about 21 ms a solve on one thread (80 ms before this layout), half of it in the
+//! six evaluations, a third in the Krylov solves, 6 % in the pair setup (cached) and 8 % in the
+//! final flux update; 17–19 ms on two threads (the matrix–vector products are too short to
+//! gain much from the second).
 
 use super::constitutive as law;
 use super::limiter;
