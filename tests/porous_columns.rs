@@ -333,6 +333,23 @@ fn darcy_column_scene_two_layers_harmonic_mean_within_5_percent() {
     );
 }
 
+/// An anisotropic, rotated permeability (principal 1e-9, 1e-9, 1e-10 m² on axes turned 0.5 rad
+/// about x) through the pipeline: the vertical flux is Darcy's with K_zz (3.0686e-10 m²) within
+/// 2 %, as the isotropic column (VALIDATION.md). The pair law is the lattice fit of
+/// `porous::anisotropy`; the projection nᵀKn gives 1.77× in the continuum.
+#[test]
+fn darcy_column_scene_anisotropic_rotated_k_flux_within_2_percent() {
+    let (q, expected) = darcy_scene_flux("darcy_column_anisotropic");
+    assert!(
+        (expected - 4.5155e-4).abs() < 1e-7,
+        "expected flux {expected}"
+    );
+    assert!(
+        (q / expected - 1.0).abs() < 0.02,
+        "q = {q}, expected {expected}"
+    );
+}
+
 /// A saturated sponge held in air drains through its bottom face (seepage emission) to the
 /// capillary equilibrium above that face, S(z) = 1 − (ρ g (z − z_face)/k_c)^(1/α), zero above
 /// z_max = k_c/(ρg) (VALIDATION.md: a sponge drains only below z_max). Tolerances as T6: RMS of

@@ -4,17 +4,22 @@
 use porous_sph_core::porous::cases::{lattice, PorousScene};
 use porous_sph_core::porous::implicit::{exchange_porous, ImplicitSettings};
 use porous_sph_core::porous::state::{gradient_difference_form, transmissibility};
-use porous_sph_core::porous::{paper, PorousMaterial};
+use porous_sph_core::porous::{paper, Permeability, PorousMaterial};
 use porous_sph_core::{Periodicity, Phase, Vec3A};
 
 const DX: f32 = 0.01;
 
 fn cube(n: usize) -> PorousScene {
+    cube_with(n, Permeability::isotropic(1.0))
+}
+
+fn cube_with(n: usize, permeability: Permeability) -> PorousScene {
     let pos = lattice([n, n, n], DX, Vec3A::ZERO);
     let m = pos.len();
     let mat = PorousMaterial {
         liquid_viscosity: 1.0,
-        ..PorousMaterial::with_scalar_permeability(1.0)
+        permeability,
+        ..PorousMaterial::default()
     };
     PorousScene::new(
         pos,
@@ -53,8 +58,13 @@ fn divergence(sc: &mut PorousScene, psi: &[f64], i: usize) -> f64 {
 }
 
 fn interior(sc: &PorousScene, n: usize) -> Vec<usize> {
-    let lo = 3.0 * DX;
-    let hi = (n as f32 - 3.0) * DX;
+    interior_by(sc, n, 3.0)
+}
+
+/// Particles at least `margin` spacings inside the cube's faces.
+fn interior_by(sc: &PorousScene, n: usize, margin: f32) -> Vec<usize> {
+    let lo = margin * DX;
+    let hi = (n as f32 - margin) * DX;
     (0..sc.pos.len())
         .filter(|&i| {
             let p = sc.pos[i];
@@ -88,6 +98,72 @@ fn flux_divergence_of_linear_is_zero_and_of_quadratic_is_laplacian_within_5_perc
     // ~0 up to f32 positions and kernel values (relative round-off ≈ 1e-7 per term, 60 terms).
     assert!(worst_lin < 2e-3);
     assert!(worst_quad < 0.05);
+}
+
+/// Anisotropic K (principal values 1, 1, 0.1 and 1, 0.1, 0.1 on axes rotated off the lattice;
+/// 1, 1, 0.01 on the lattice axes): the flux divergence of Ψ = ½ xᵀHx at interior particles is
+/// K:H within 0.1 % ([`porous_sph_core::porous::anisotropy`]); the projection nᵀKn pair law
+/// that DESIGN §3 names gives (tr K·I + 2K)/5 in the continuum and is off by more than 5 %.
+/// Interior: two supports (5 dx) inside the faces, so that every neighbour has a full moment
+/// (next to a surface the ±x_ij pairs no longer cancel the first-order term exactly).
+#[test]
+fn flux_divergence_with_anisotropic_k_is_k_colon_hessian_within_0_1_percent() {
+    let n = 14;
+    let c = (0.5f64).cos();
+    let s = (0.5f64).sin();
+    // Rotation by 0.5 rad about x, then the principal axes are its columns.
+    let rotated = [[1.0, 0.0, 0.0], [0.0, c, s], [0.0, -s, c]];
+    let cases = [
+        ([1.0, 1.0, 0.1], rotated),
+        ([1.0, 0.1, 0.1], rotated),
+        (
+            [1.0, 1.0, 0.01],
+            [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+        ),
+    ];
+    // H = diag(2, 4, 6) + off-diagonal 1 (xy), 0.5 (yz).
+    let hess = [[2.0, 1.0, 0.0], [1.0, 4.0, 0.5], [0.0, 0.5, 6.0]];
+    for (k, axes) in cases {
+        let tensor = Permeability::from_principal(k, axes);
+        let k_h: f64 = (0..3)
+            .flat_map(|r| (0..3).map(move |c| (r, c)))
+            .map(|(r, c)| tensor.tensor[r][c] * hess[r][c])
+            .sum();
+        let mut worst = [0.0f64; 2];
+        for (law, w) in worst.iter_mut().enumerate() {
+            let mut sc = cube_with(n, tensor);
+            if law == 1 {
+                for p in sc.state.permeability.iter_mut() {
+                    *p = Permeability::new(p.tensor);
+                }
+            }
+            let inner = interior_by(&sc, n, 5.0);
+            assert!(!inner.is_empty());
+            let psi: Vec<f64> = sc
+                .pos
+                .iter()
+                .map(|p| {
+                    let x = [p.x as f64, p.y as f64, p.z as f64];
+                    let mut q = 0.0;
+                    for r in 0..3 {
+                        for c in 0..3 {
+                            q += 0.5 * x[r] * hess[r][c] * x[c];
+                        }
+                    }
+                    q
+                })
+                .collect();
+            for &i in &inner {
+                *w = w.max((divergence(&mut sc, &psi, i) / k_h - 1.0).abs());
+            }
+        }
+        println!(
+            "K {k:?}: K:H = {k_h:.4}; fitted pair law max error {:.2e}, projection {:.2e}",
+            worst[0], worst[1]
+        );
+        assert!(worst[0] < 1e-3, "K {k:?}: fitted {}", worst[0]);
+        assert!(worst[1] > 0.05, "K {k:?}: projection {}", worst[1]);
+    }
 }
 
 #[test]

@@ -97,6 +97,9 @@ pub struct PorousFlow {
     pub implicit_solves: u64,
     /// Wet region of the last implicit solve.
     pub last_wet_region: WetRegion,
+    /// Anisotropic permeabilities fitted to the lattice so far, by (tensor, h bits)
+    /// ([`porous_sph_core::porous::anisotropy`]): a body has a handful of distinct tensors.
+    pub permeability_fits: Vec<([[f64; 3]; 3], u32, Permeability)>,
 }
 
 /// Rings of dry porous particles around the wet ones that the implicit solve includes
@@ -129,6 +132,7 @@ impl Default for PorousFlow {
             last_implicit: ImplicitStats::default(),
             implicit_solves: 0,
             last_wet_region: WetRegion::default(),
+            permeability_fits: Vec::new(),
         }
     }
 }
@@ -164,6 +168,30 @@ fn reservoir_pressure(c: &Porous, x: Vec3A, config: &SphConfig) -> f64 {
     }
     let height = -(g.dot(x) as f64) / g_len;
     config.fluid.rest_density as f64 * g_len * (level - height)
+}
+
+/// The permeability of a particle with tensor `tensor` (m²) and smoothing length `h` (m) with
+/// its pair law: isotropic as is, anisotropic fitted to the scene's lattice once per distinct
+/// (tensor, h) and looked up in `fits` after that.
+fn pair_permeability(
+    fits: &mut Vec<([[f64; 3]; 3], u32, Permeability)>,
+    tensor: [[f64; 3]; 3],
+    h: f32,
+    config: &SphConfig,
+) -> Permeability {
+    let k = Permeability::new(tensor);
+    if k.is_isotropic() {
+        return k;
+    }
+    if let Some((_, _, fit)) = fits
+        .iter()
+        .find(|(t, hb, _)| *hb == h.to_bits() && *t == tensor)
+    {
+        return *fit;
+    }
+    let fit = k.fitted_to_lattice(config.kernel, h, config.spacing);
+    fits.push((tensor, h.to_bits(), fit));
+    fit
 }
 
 /// `Neighbors` (after the list is built): rebuilds the porous zone and its interface when the
@@ -209,6 +237,7 @@ pub fn gather_porous(
     let v0 = (config.spacing as f64).powi(3);
     let st = &mut pf.state;
     let zone_of_slot = &pf.zone_of_slot;
+    let fits = &mut pf.permeability_fits;
     let mut changed = stale;
     for (particle, c, m) in &q {
         let Some(slot) = state.slot_of(particle.id) else {
@@ -227,7 +256,7 @@ pub fn gather_porous(
         st.absorbed_mass[k] = m.0;
         st.rest_solid_density[k] = c.rest_solid_density;
         st.rest_volume[k] = v0;
-        st.permeability[k] = Permeability(c.permeability);
+        st.permeability[k] = pair_permeability(fits, c.permeability, p.h[slot], &config);
         st.fixed[k] = c.fixed;
         let fixed_pressure = reservoir_pressure(c, p.pos[slot], &config);
         changed |= st.fixed_pressure[k] != fixed_pressure;

@@ -451,10 +451,7 @@ pub fn build_scene(scene: &Scene, dir: &Path) -> Result<SceneBuild, SpawnError> 
     } else {
         (SOUND_SPEED_FACTOR * v_ref).max(1.0)
     };
-    let kernel = Kernel::new(match scene.solver.kernel {
-        scene::KernelChoice::CubicSpline => KernelKind::CubicSpline,
-        scene::KernelChoice::WendlandC2 => KernelKind::WendlandC2,
-    });
+    let kernel = kernel_of(scene.solver.kernel);
     let config = SphConfig {
         kernel,
         fluid: FluidParams {
@@ -657,11 +654,19 @@ impl SceneBuild {
     }
 }
 
+/// The numeric kernel of a scene's kernel choice.
+pub fn kernel_of(choice: scene::KernelChoice) -> Kernel {
+    Kernel::new(match choice {
+        scene::KernelChoice::CubicSpline => KernelKind::CubicSpline,
+        scene::KernelChoice::WendlandC2 => KernelKind::WendlandC2,
+    })
+}
+
 /// The numeric material of a scene's porous material.
 pub fn core_material(m: &scene::PorousMaterial) -> PorousMaterial {
     PorousMaterial {
         porosity: m.porosity,
-        permeability: Permeability(m.permeability.matrix()),
+        permeability: Permeability::new(m.permeability.matrix()),
         capillary_pressure: m.capillary_pressure,
         capillary_exponent: m.capillary_alpha,
         relative_permeability_exponent: m.beta,

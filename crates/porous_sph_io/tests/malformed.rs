@@ -109,6 +109,16 @@ const CASES: &[Case] = &[
          got (1e-9, 0, 1e-9)",
     ),
     case(
+        "tensor_too_anisotropic_for_lattice.ron",
+        12,
+        27,
+        "materials[\"foam\"].permeability",
+        "this tensor (anisotropy 100:1) is too anisotropic for its orientation on the particle \
+         lattice: the pair weights would carry the flux along its weakest axis 137.351 % off (at \
+         most 1 % is accepted). Turn its principal axes onto the x, y, z axes (any anisotropy \
+         works there) or keep the anisotropy below about 10:1",
+    ),
+    case(
         "tensor_axes_not_orthonormal.ron",
         12,
         23,

@@ -70,13 +70,16 @@ impl PorousScene {
         let n = pos.len();
         let h = vec![SMOOTHING_RATIO * dx; n];
         let neighbors = brute_force(&pos, &h, 2.0, &periodic);
+        let kernel = Kernel::new(KernelKind::WendlandC2);
         let mut state = PorousState::new(n);
         for i in 0..n {
             if phase[i] == Phase::Porous {
                 state.solid_mass[i] = CASE_SOLID_DENSITY * (dx as f64).powi(3);
                 state.rest_volume[i] = (dx as f64).powi(3);
                 state.material[i] = material[i];
-                state.permeability[i] = materials[material[i] as usize].permeability;
+                state.permeability[i] = materials[material[i] as usize]
+                    .permeability
+                    .fitted_to_lattice(kernel, h[i], dx);
             }
         }
         let mut scene = Self {
@@ -87,7 +90,7 @@ impl PorousScene {
             body,
             neighbors,
             periodic,
-            kernel: Kernel::new(KernelKind::WendlandC2),
+            kernel,
             gravity,
             fluid_density: 1000.0,
             materials,
@@ -852,13 +855,14 @@ pub fn darcy_column(p: &DarcyColumnParams) -> DarcyColumnResult {
         scene.state.set_saturation(i, 1.0, rho);
         if z > length || z < 0.0 {
             let k = scene.materials[scene.state.material[i] as usize].permeability;
-            let mut big = k;
-            for row in big.0.iter_mut() {
+            let mut big = k.tensor;
+            for row in big.iter_mut() {
                 for v in row.iter_mut() {
                     *v *= p.reservoir_permeability_ratio;
                 }
             }
-            scene.state.permeability[i] = big;
+            scene.state.permeability[i] =
+                Permeability::new(big).fitted_to_lattice(scene.kernel, scene.h[i], dx);
         }
         if z > length {
             scene.state.fixed[i] = true;

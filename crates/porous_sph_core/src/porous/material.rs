@@ -1,14 +1,24 @@
 //! Porous material parameters (\[LAD08\] §3.1–3.3, §5) and the permeability tensor.
 
 use glam::Vec3A;
+
+use super::anisotropy::{fit_lattice_weights, LatticeFit};
+use crate::kernel::Kernel;
 use serde::{Deserialize, Serialize};
 
 /// Bulk modulus of liquid water at 20 °C (Pa): the default [`PorousMaterial::pore_water_modulus`].
 pub const WATER_BULK_MODULUS: f64 = 2.2e9;
 
-/// Symmetric permeability tensor K (m²), \[LAD08\] §3.1 ("K is a second-order symmetric tensor").
+/// Symmetric permeability tensor K (m²), \[LAD08\] §3.1 ("K is a second-order symmetric tensor"),
+/// with the pair law the two-point flux uses ([`Permeability::pair`]).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct Permeability(pub [[f64; 3]; 3]);
+pub struct Permeability {
+    /// K (m²), symmetric, row-major.
+    pub tensor: [[f64; 3]; 3],
+    /// Pair weights fitted to the particle lattice ([`super::anisotropy`]); `None`: the
+    /// projection nᵀKn, exact for an isotropic K only.
+    pub lattice_fit: Option<LatticeFit>,
+}
 
 impl Default for Permeability {
     fn default() -> Self {
@@ -19,7 +29,50 @@ impl Default for Permeability {
 impl Permeability {
     /// Isotropic K = k I (m²).
     pub const fn isotropic(k: f64) -> Self {
-        Self([[k, 0.0, 0.0], [0.0, k, 0.0], [0.0, 0.0, k]])
+        Self::new([[k, 0.0, 0.0], [0.0, k, 0.0], [0.0, 0.0, k]])
+    }
+
+    /// K from its row-major matrix (m²), pair law the projection (not fitted).
+    pub const fn new(tensor: [[f64; 3]; 3]) -> Self {
+        Self {
+            tensor,
+            lattice_fit: None,
+        }
+    }
+
+    /// True when K = k I exactly (no fit needed: the projection nᵀKn = k is exact).
+    pub fn is_isotropic(&self) -> bool {
+        let k = &self.tensor;
+        k[0][1] == 0.0
+            && k[0][2] == 0.0
+            && k[1][0] == 0.0
+            && k[1][2] == 0.0
+            && k[2][0] == 0.0
+            && k[2][1] == 0.0
+            && k[0][0] == k[1][1]
+            && k[1][1] == k[2][2]
+    }
+
+    /// This K with its pair law fitted to the cubic lattice of spacing `dx` (m) at smoothing
+    /// length `h` (m) and `kernel` ([`super::anisotropy`]); an isotropic K is returned as is.
+    pub fn fitted_to_lattice(&self, kernel: Kernel, h: f32, dx: f32) -> Self {
+        if self.is_isotropic() {
+            return Self::new(self.tensor);
+        }
+        Self {
+            tensor: self.tensor,
+            lattice_fit: Some(fit_lattice_weights(&self.tensor, kernel, h, dx)),
+        }
+    }
+
+    /// Directional permeability a(n) (m²) of a pair along the unit vector `n`: the lattice fit
+    /// when there is one, else nᵀKn. Its lattice moment is K ([`super::anisotropy`]).
+    #[inline]
+    pub fn pair(&self, n: Vec3A) -> f64 {
+        match &self.lattice_fit {
+            Some(f) => f.along(n),
+            None => self.along(n),
+        }
     }
 
     /// K = Σ_a k_a e_a e_aᵀ from principal values `k` (m²) and principal axes `axes`
@@ -35,14 +88,14 @@ impl Permeability {
                 }
             }
         }
-        Self(m)
+        Self::new(m)
     }
 
     /// nᵀ K n (m²) for a unit vector `n`: the permeability along a pair direction.
     #[inline]
     pub fn along(&self, n: Vec3A) -> f64 {
         let v = [n.x as f64, n.y as f64, n.z as f64];
-        let k = &self.0;
+        let k = &self.tensor;
         let mut s = 0.0;
         for (r, row) in k.iter().enumerate() {
             s += v[r] * (row[0] * v[0] + row[1] * v[1] + row[2] * v[2]);
@@ -53,7 +106,7 @@ impl Permeability {
     /// K v for a vector `v` (returns m² · unit of v).
     #[inline]
     pub fn apply(&self, v: Vec3A) -> Vec3A {
-        let k = &self.0;
+        let k = &self.tensor;
         let (x, y, z) = (v.x as f64, v.y as f64, v.z as f64);
         Vec3A::new(
             (k[0][0] * x + k[0][1] * y + k[0][2] * z) as f32,
@@ -65,12 +118,12 @@ impl Permeability {
     /// Mean principal value tr(K)/3 (m²).
     #[inline]
     pub fn mean(&self) -> f64 {
-        (self.0[0][0] + self.0[1][1] + self.0[2][2]) / 3.0
+        (self.tensor[0][0] + self.tensor[1][1] + self.tensor[2][2]) / 3.0
     }
 
     /// True when K is symmetric and positive definite (Sylvester's criterion).
     pub fn is_positive_definite(&self) -> bool {
-        let k = &self.0;
+        let k = &self.tensor;
         let sym_tol = 1e-12 * self.mean().abs().max(f64::MIN_POSITIVE);
         let symmetric = (k[0][1] - k[1][0]).abs() <= sym_tol
             && (k[0][2] - k[2][0]).abs() <= sym_tol

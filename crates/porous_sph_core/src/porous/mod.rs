@@ -54,8 +54,10 @@
 //!
 //! F_ij = ρ_f (2 K_ij k_r / μ) V_i V_j (Ψ_i − Ψ_j) |x_ij·∇_iW_ij| / (r² + 0.01 h̄²) · c_ij,
 //!
-//! K_ij the harmonic mean of nᵀK_i n and nᵀK_j n (n = x_ij/r; a fluid particle takes its porous
-//! neighbour's K), k_r = S^β of the upwind (higher-Ψ) particle, 1 for a fluid donor. Dividing by
+//! K_ij the harmonic mean of the two particles' pair permeabilities a_i(n), a_j(n) (n = x_ij/r;
+//! a fluid particle takes its porous neighbour's K): a(n) = k for an isotropic K, and for an
+//! anisotropic K the positive lattice-fitted law of [`anisotropy`] whose pair moment is K
+//! (the projection nᵀKn would give (tr K·I + 2K)/5), k_r = S^β of the upwind (higher-Ψ) particle, 1 for a fluid donor. Dividing by
 //! V_i gives Σ_j V_j 2K (Ψ_j − Ψ_i) |x·∇W|/r², which is Cleary & Monaghan's SPH ∇·(K∇Ψ).
 //! c_ij = 2/(nᵀM_i n + nᵀM_j n) renormalises with the second moment
 //! M_i = −Σ_j V_j (x_ij·∇_iW_ij)/(r² + 0.01h̄²) x_ij⊗x_ij (= I in the continuum, 0.92 I on a
@@ -105,6 +107,7 @@
 //!    interface, then [`emission::seepage_spawns`] on the zone.
 //! 3. `Topology`: despawn and spawn the requests.
 
+pub mod anisotropy;
 #[expect(
     clippy::needless_range_loop,
     reason = "index loops over CSR rows and parallel per-particle arrays are the clearest form here"

@@ -594,7 +594,7 @@ pub fn transmissibility(
         return 0.0;
     }
     let n = xij / r;
-    let (a, b) = (ki.along(n), kj.along(n));
+    let (a, b) = (ki.pair(n), kj.pair(n));
     // Products are formed so that swapping i and j gives bit-identical results.
     let k_hm = if a + b > 0.0 {
         2.0 * (a * b) / (a + b)

@@ -455,3 +455,51 @@ fn unknown_fields_inside_variants_are_refused() {
     assert_eq!(e.field, "solver.eos.gama");
     assert!(e.message.contains("expected `gamma`"), "{}", e.message);
 }
+
+/// A scene with one porous body of the given permeability (RON text).
+fn porous_scene_with(permeability: &str) -> String {
+    format!(
+        r#"(
+    version: 1,
+    name: "k",
+    duration: 1,
+    spacing: 0.01,
+    materials: {{ "foam": Porous(porosity: 0.7, permeability: {permeability}) }},
+    bodies: [(name: "b", shape: Box(min: (0, 0, 0), max: (0.05, 0.05, 0.05)), material: "foam")],
+)"#
+    )
+}
+
+/// Anisotropic tensors the lattice pair law represents are accepted (1000:1 on the lattice
+/// axes, 10:1 turned off them), one it cannot (100:1 turned 30° about z in a region) is refused
+/// with the region's path, whatever the field order.
+#[test]
+fn anisotropic_tensors_are_accepted_when_the_lattice_represents_them() {
+    let axes_on = "axes: ((1, 0, 0), (0, 1, 0), (0, 0, 1))";
+    let axes_off = "axes: ((0.8660254, 0.5, 0), (-0.5, 0.8660254, 0), (0, 0, 1))";
+    for ok in [
+        format!("Tensor(principal: (1e-9, 1e-9, 1e-12), {axes_on})"),
+        format!("Tensor(principal: (1e-9, 1e-10, 1e-10), {axes_off})"),
+    ] {
+        parse(&porous_scene_with(&ok)).unwrap_or_else(|e| panic!("{ok}: {e}"));
+    }
+    let region = format!(
+        r#"(
+    version: 1,
+    name: "k",
+    duration: 1,
+    spacing: 0.01,
+    materials: {{ "foam": Porous(porosity: 0.7, permeability: Isotropic(1e-9)) }},
+    bodies: [(name: "b", shape: Box(min: (0, 0, 0), max: (0.05, 0.05, 0.05)), material: "foam",
+              permeability_regions: [(region: Box(min: (0, 0, 0), max: (0.02, 0.05, 0.05)),
+                                      permeability: Tensor(principal: (1e-9, 1e-11, 1e-11), {axes_off}))])],
+)"#
+    );
+    let err = parse_err(&region).to_string();
+    assert!(
+        err.contains(
+            "bodies[0].permeability_regions[0].permeability: this tensor (anisotropy 100:1)"
+        ),
+        "{err}"
+    );
+}

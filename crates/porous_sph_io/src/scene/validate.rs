@@ -56,7 +56,10 @@ pub(crate) fn validate(scene: &Scene) -> Check {
             return fail(path, "material names must not be empty");
         }
         match material {
-            Material::Porous(porous) => porous_material(&path, porous)?,
+            Material::Porous(porous) => {
+                porous_material(&path, porous)?;
+                representable(&field(&path, "permeability"), &porous.permeability, scene)?;
+            }
         }
     }
     for (i, block) in scene.fluid_blocks.iter().enumerate() {
@@ -464,6 +467,48 @@ fn body(path: &str, b: &Body, scene: &Scene) -> Check {
             earlier,
         )?;
         permeability_region(&region_path, r)?;
+        representable(&field(&region_path, "permeability"), &r.permeability, scene)?;
+    }
+    Ok(())
+}
+
+/// Largest error of the anisotropic pair law's lattice moment accepted, relative to the
+/// tensor's smallest principal value (dimensionless): beyond it the flux along that axis
+/// would be off by more than this fraction.
+const MAX_ANISOTROPY_MOMENT_ERROR: f64 = 0.01;
+
+/// An anisotropic tensor must be representable by the positive pair weights of
+/// `porous::anisotropy` on the scene's lattice (spacing, kernel, smoothing ratio): any
+/// anisotropy whose axes are the lattice axes, about 10:1 in any orientation. Beyond, the two
+/// point flux cannot be both monotone and consistent, and the run would carry the wrong flux.
+fn representable(path: &str, p: &Permeability, scene: &Scene) -> Check {
+    let Permeability::Tensor { principal, .. } = p else {
+        return Ok(());
+    };
+    let kernel = crate::spawn::kernel_of(scene.solver.kernel);
+    let dx = scene.spacing as f32;
+    let h = (scene.solver.smoothing_ratio * scene.spacing) as f32;
+    let tensor = porous_sph_core::porous::Permeability::new(p.matrix());
+    let Some(fit) = tensor.fitted_to_lattice(kernel, h, dx).lattice_fit else {
+        return Ok(());
+    };
+    let k_min = principal.iter().copied().fold(f64::INFINITY, f64::min);
+    let error = fit.residual * fit.mean / k_min;
+    if error > MAX_ANISOTROPY_MOMENT_ERROR {
+        let k_max = principal.iter().copied().fold(0.0, f64::max);
+        return fail(
+            path,
+            format!(
+                "this tensor (anisotropy {}:1) is too anisotropic for its orientation on the \
+                 particle lattice: the pair weights would carry the flux along its weakest \
+                 axis {} % off (at most {} % is accepted). Turn its principal axes onto the \
+                 x, y, z axes (any anisotropy works there) or keep the anisotropy below about \
+                 10:1",
+                approx(k_max / k_min),
+                approx(100.0 * error),
+                approx(100.0 * MAX_ANISOTROPY_MOMENT_ERROR)
+            ),
+        );
     }
     Ok(())
 }
