@@ -35,6 +35,15 @@ pub enum SpawnError {
         /// What went wrong.
         message: String,
     },
+    /// A shape (fluid block, porous body or solid boundary) samples to no particle at the
+    /// scene's spacing.
+    #[error("{what} samples to no particle at spacing {spacing} m: it is thinner than one spacing or lies outside the domain; enlarge it or refine `spacing`")]
+    EmptyShape {
+        /// Which shape (`fluid_blocks[0]`, `body \`sponge\``, `boundaries[2]`).
+        what: String,
+        /// The scene's spacing (m).
+        spacing: f64,
+    },
     /// The scene would need more memory than the machine has.
     #[error("scene needs about {needed_mib} MiB for {particles} particles but only {available_mib} MiB are available")]
     TooLarge {
@@ -99,6 +108,15 @@ pub struct SceneBuild {
 
 fn v3(a: [f64; 3]) -> Vec3A {
     Vec3A::new(a[0] as f32, a[1] as f32, a[2] as f32)
+}
+
+/// Checks that `path` reads as an OBJ mesh with at least one triangle; the error says why not.
+pub(crate) fn check_mesh(path: &Path) -> Result<(), String> {
+    match load_mesh(path, 1.0, [0.0; 3]) {
+        Ok(_) => Ok(()),
+        Err(SpawnError::Mesh { message, .. }) => Err(message),
+        Err(e) => Err(e.to_string()),
+    }
 }
 
 fn load_mesh(path: &Path, scale: f64, offset: [f64; 3]) -> Result<TriMesh, SpawnError> {
@@ -331,8 +349,15 @@ pub fn build_scene(scene: &Scene, dir: &Path) -> Result<SceneBuild, SpawnError> 
     let height = |p: &Vec3A| up.dot(*p);
     let mut z_lo = f32::MAX;
     let mut z_hi = f32::MIN;
-    for b in &scene.fluid_blocks {
+    let empty = |what: String| SpawnError::EmptyShape {
+        what,
+        spacing: scene.spacing,
+    };
+    for (k, b) in scene.fluid_blocks.iter().enumerate() {
         let pts = sample_shape(&b.shape, dx, dir)?;
+        if pts.is_empty() {
+            return Err(empty(format!("fluid_blocks[{k}]")));
+        }
         for p in &pts {
             z_lo = z_lo.min(height(p));
             z_hi = z_hi.max(height(p));
@@ -365,6 +390,9 @@ pub fn build_scene(scene: &Scene, dir: &Path) -> Result<SceneBuild, SpawnError> 
                 b.layers,
             ),
         };
+        if pts.is_empty() {
+            return Err(empty(format!("boundaries[{k}]")));
+        }
         for p in &pts {
             z_lo = z_lo.min(height(p));
         }
@@ -385,6 +413,9 @@ pub fn build_scene(scene: &Scene, dir: &Path) -> Result<SceneBuild, SpawnError> 
             .unwrap_or(0);
         let mat = &porous_materials[material].1;
         let points = sample_shape(&b.shape, dx, dir)?;
+        if points.is_empty() {
+            return Err(empty(format!("body `{}`", b.name)));
+        }
         // Liquid can leave a porous body anywhere (seepage, dripping): it may fall from the
         // body's top.
         for p in &points {

@@ -190,6 +190,14 @@ const CASES: &[Case] = &[
         "mesh file `meshes/missing.obj` not found",
     ),
     case(
+        "mesh_without_triangles.ron",
+        16,
+        31,
+        "bodies[0].shape.path",
+        "mesh file `meshes/no_triangles.obj` cannot be used: the mesh has no triangles (an OBJ \
+         file with at least one triangle is needed)",
+    ),
+    case(
         "duplicate_body_names.ron",
         20,
         19,

@@ -252,7 +252,7 @@ pub fn parse_scene(source: &str, file: &Path) -> Result<Scene, SceneError> {
 /// # Errors
 ///
 /// A [`SceneError`] if the file cannot be read (at 1:1), for every problem [`parse_scene`]
-/// reports, and if a mesh file does not exist.
+/// reports, and if a mesh file does not exist or is not an OBJ mesh with triangles.
 pub fn load_scene(path: &Path) -> Result<Scene, SceneError> {
     let source = std::fs::read_to_string(path).map_err(|e| {
         let message = format!("cannot read the scene file: {e}");
@@ -460,6 +460,15 @@ fn resolve_mesh(shape: &mut Shape, path: &str, dir: &Path) -> Result<(), Invalid
                 "mesh file `{file}` not found (looked for `{}`); mesh paths are relative to the \
                  scene file's directory",
                 resolved.display()
+            ),
+        });
+    }
+    if let Err(why) = crate::spawn::check_mesh(&resolved) {
+        return Err(Invalid {
+            path: field,
+            message: format!(
+                "mesh file `{file}` cannot be used: {why} (an OBJ file with at least one \
+                 triangle is needed)"
             ),
         });
     }
