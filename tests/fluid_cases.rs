@@ -4,6 +4,7 @@
 use crate::common::*;
 use bevy_ecs::prelude::*;
 use glam::Vec3;
+use porous_sph::io::scene::Shape;
 use porous_sph::prelude::*;
 use std::f64::consts::PI;
 
@@ -115,42 +116,29 @@ fn t2_dam_break_with_shifting_keeps_the_front_within_16_percent() {
     );
 }
 
-#[derive(Resource)]
-struct GravityRamp {
-    g: Vec3,
-    ramp: f64,
-}
-
-/// Gravity ramp ½(sin((t/T − ½)π) + 1) of T1, as a user system in `First`.
-fn ramp_gravity(ramp: Res<GravityRamp>, state: Res<SphState>, mut config: ResMut<SphConfig>) {
-    let t = state.time;
-    let f = if t >= ramp.ramp {
-        1.0
-    } else {
-        0.5 * (((t / ramp.ramp) - 0.5) * PI).sin() + 0.5
-    };
-    config.fluid.gravity = (ramp.g * f as f32).into();
-}
-
-/// T1 hydrostatic tank (CI rung H = 0.3 m, dx = 1 cm, 3 s, 0.5 s ramp): L2 error of the
-/// pressure at probes on the centre line (SPH-interpolated, averaged over the last 0.25 s)
-/// < 2 % of ρgH; max speed < 1 % of √(gH) (2× the 0.5 % of the full case);
-/// density error within 2× of gH/c²; fluid kinetic energy after the ramp does not grow (hard
-/// case 6).
+/// T1 hydrostatic tank (VALIDATION.md; CI rung: H = 0.3 m instead of 0.9 m, dx = H/30, a
+/// slab), with the scene's gravity ramp (1 s) and duration (5 s): L2 error of the pressure at
+/// probes on the centre line (SPH-interpolated, averaged over the last 0.25 s) < 2 % of ρgH;
+/// max speed after 5 s < 0.5 % of √(gH); density error within 2× of gH/c²; fluid kinetic
+/// energy after the ramp does not grow (hard case 6). H, the centre line and the probes come
+/// from the scene's fluid block.
 #[test]
 fn t1_hydrostatic_pressure_l2_error_below_2_percent_of_rho_g_h() {
     let (scene, build, mut w) = load_validation("t1_hydrostatic");
-    let g = build.config.fluid.gravity;
-    w.insert_resource(GravityRamp {
-        g: g.into(),
-        ramp: 0.5,
-    });
-    w.schedule_scope(SphSchedule, |_, s| {
-        s.add_systems(ramp_gravity.in_set(SphStepSystems::First));
-    });
-    let (h_fill, rho0, c) = (0.3f64, 1000.0f64, build.config.fluid.sound_speed as f64);
-    let gm = 9.81f64;
-    advance(&mut w, 1.0).expect("stable");
+    let Shape::Box { min, max } = &scene.fluid_blocks[0].shape else {
+        panic!("T1's water is a box")
+    };
+    let (rho0, c) = (scene.fluid.density, build.config.fluid.sound_speed as f64);
+    let gm = build.config.full_gravity.length() as f64;
+    let h_fill = max[2] - min[2];
+    let dx = scene.spacing;
+    let centre = glam::Vec3A::new(
+        (0.5 * (min[0] + max[0])) as f32,
+        (0.5 * (min[1] + max[1])) as f32,
+        0.0,
+    );
+    assert!(scene.gravity_ramp > 0.0, "T1 ramps gravity in");
+    advance(&mut w, scene.gravity_ramp).expect("stable");
     let ke = |w: &mut World| {
         fluid_state(w)
             .iter()
@@ -158,11 +146,16 @@ fn t1_hydrostatic_pressure_l2_error_below_2_percent_of_rho_g_h() {
             .sum::<f64>()
     };
     let ke_mid = ke(&mut w);
-    advance(&mut w, scene.duration - 1.25).expect("stable");
-    // Pressure probes on the centre line (x = 0.15 m, mid-slab), interpolated from the fluid
-    // particles with the Shepard-normalised SPH sum p(x) = Σ V_j p_j W / Σ V_j W ([LAD08] Eq. 1),
-    // averaged over the last 0.25 s (five periods 4H/c of the tank's breathing mode).
-    let probes: Vec<f32> = (1..29).map(|k| k as f32 * 0.01).collect();
+    let settle = scene.duration - scene.gravity_ramp - 0.25;
+    advance(&mut w, settle).expect("stable");
+    // Pressure probes on the centre line, one per spacing from the bottom to one spacing below
+    // the surface, interpolated from the fluid particles with the Shepard-normalised SPH sum
+    // p(x) = Σ V_j p_j W / Σ V_j W ([LAD08] Eq. 1), averaged over the last 0.25 s (many periods
+    // 4H/c of the tank's breathing mode).
+    let layers = (h_fill / dx).round() as usize;
+    let probes: Vec<f32> = (1..layers - 1)
+        .map(|k| (min[2] + k as f64 * dx) as f32)
+        .collect();
     let mut sums = vec![0.0f64; probes.len()];
     let samples = 25;
     for _ in 0..samples {
@@ -171,7 +164,7 @@ fn t1_hydrostatic_pressure_l2_error_below_2_percent_of_rho_g_h() {
         let st = w.resource::<SphState>();
         let p = &st.particles;
         for (k, z) in probes.iter().enumerate() {
-            let x = glam::Vec3A::new(0.15, 0.025, *z);
+            let x = glam::Vec3A::new(centre.x, centre.y, *z);
             let (mut num, mut den) = (0.0f64, 0.0f64);
             for i in 0..p.len() {
                 if p.phase[i] == Phase::Fluid {
@@ -188,8 +181,8 @@ fn t1_hydrostatic_pressure_l2_error_below_2_percent_of_rho_g_h() {
     let mut se = 0.0f64;
     for (k, z) in probes.iter().enumerate() {
         let pm = sums[k] / samples as f64;
-        let exact = rho0 * gm * (h_fill - *z as f64);
-        println!("T1 probe z = {z:.2}: p = {pm:.1} Pa, exact {exact:.1} Pa");
+        let exact = rho0 * gm * (max[2] - *z as f64);
+        println!("T1 probe z = {z:.3}: p = {pm:.1} Pa, exact {exact:.1} Pa");
         se += (pm - exact).powi(2);
     }
     let n = probes.len();
@@ -207,7 +200,7 @@ fn t1_hydrostatic_pressure_l2_error_below_2_percent_of_rho_g_h() {
     let rho_ref = gm * h_fill / (c * c);
     println!("T1: L2(p) = {l2:.4} ρgH over {n} probes; vmax = {vmax:.2e} m/s ({:.3} % of √(gH)); density error {rho_err:.2e} (gH/c² = {rho_ref:.2e}); KE {ke_mid:.2e} → {ke_end:.2e} J", 100.0 * vmax / v_ref);
     assert!(l2 < 0.02, "L2 error of p = {l2:.4} of ρgH ≥ 2 %");
-    assert!(vmax < 0.01 * v_ref, "max speed {vmax} ≥ 1 % of √(gH)");
+    assert!(vmax < 0.005 * v_ref, "max speed {vmax} ≥ 0.5 % of √(gH)");
     assert!(
         rho_err > 0.5 * rho_ref && rho_err < 2.0 * rho_ref,
         "density error {rho_err} not within 2× of gH/c² = {rho_ref}"

@@ -48,6 +48,13 @@ pub struct SphConfig {
     /// the grid neighbour list is built with radius 2h + skin and kept over substeps until a
     /// particle has moved skin/2, or particles were spawned or despawned.
     pub verlet_skin_ratio: f32,
+    /// Gravity ramped in from zero over the first `gravity_ramp` seconds with
+    /// ½(sin((t/T − ½)π) + 1) (VALIDATION T1; Adami, Hu & Adams 2012), so a column at rest
+    /// does not start with an impulse; 0 (the default) applies it at once. `fluid.gravity` is
+    /// then the ramped value and [`SphConfig::full_gravity`] the target.
+    pub gravity_ramp: f64,
+    /// The gravity that `fluid.gravity` ramps to (m/s²); used only with `gravity_ramp > 0`.
+    pub full_gravity: Vec3A,
 }
 
 impl Default for SphConfig {
@@ -64,11 +71,23 @@ impl Default for SphConfig {
             seed: 0,
             max_substeps_per_advance: 1_000_000,
             verlet_skin_ratio: 0.2,
+            gravity_ramp: 0.0,
+            full_gravity: Vec3A::new(0.0, 0.0, -9.81),
         }
     }
 }
 
 impl SphConfig {
+    /// Gravity ramp factor ½(sin((t/T − ½)π) + 1) at time `t` (s) for a ramp of `duration`
+    /// seconds (1 from `duration` on, and for no ramp).
+    pub fn gravity_ramp_factor(duration: f64, t: f64) -> f64 {
+        if duration <= 0.0 || t >= duration {
+            1.0
+        } else {
+            0.5 * ((t / duration - 0.5) * std::f64::consts::PI).sin() + 0.5
+        }
+    }
+
     /// Nominal smoothing length h = ratio · dx (m).
     pub fn nominal_h(&self) -> f32 {
         self.smoothing_ratio * self.spacing
@@ -338,3 +357,21 @@ pub enum SphError {
 /// The first error a stage found in this substep (the driver returns it).
 #[derive(Resource, Debug, Default)]
 pub struct SphFault(pub Option<SphError>);
+
+#[cfg(test)]
+mod ramp_tests {
+    use super::SphConfig;
+
+    /// The T1 ramp ½(sin((t/T − ½)π) + 1): 0 at the start, ½ halfway, 1 from T on; no ramp
+    /// is 1 throughout.
+    #[test]
+    fn gravity_ramp_factor_goes_from_zero_to_one() {
+        let f = |t| SphConfig::gravity_ramp_factor(1.0, t);
+        assert!(f(0.0).abs() < 1e-12);
+        assert!((f(0.5) - 0.5).abs() < 1e-12);
+        assert!(f(0.25) < f(0.5) && f(0.5) < f(0.75));
+        assert_eq!(f(1.0), 1.0);
+        assert_eq!(f(3.0), 1.0);
+        assert_eq!(SphConfig::gravity_ramp_factor(0.0, 0.0), 1.0);
+    }
+}

@@ -30,7 +30,8 @@ pub enum SphSystems {
 /// `.after(SphStepSystems::A).before(SphStepSystems::B)`, or into `First`/`Last`.
 ///
 /// 1. `First` — empty hook.
-/// 2. `Timestep` — reads last substep's speeds and accelerations, writes `SphState::dt`; moves
+/// 2. `Timestep` — ramps gravity in (`SphConfig::gravity_ramp`); reads last substep's speeds
+///    and accelerations, writes `SphState::dt`; moves
 ///    scripted bodies (sets boundary velocities); emitters spawn inflow (commands).
 /// 3. `Gather` — components → `SphState::particles`, sorted by grid cell; `slot_of` valid.
 /// 4. `Neighbors` — `SphState::neighbors` (CSR) valid.
@@ -107,6 +108,7 @@ pub fn build_schedule(ambiguity: LogLevel) -> Schedule {
     );
     s.add_systems((
         (
+            stages::timestep::ramp_gravity,
             stages::timestep::choose_timestep,
             stages::timestep::move_scripted_bodies,
             stages::emit::emit_inflow,

@@ -526,6 +526,8 @@ pub fn build_scene(scene: &Scene, dir: &Path) -> Result<SceneBuild, SpawnError> 
         spacing: dx,
         smoothing_ratio: scene.solver.smoothing_ratio as f32,
         seed: scene.solver.seed,
+        gravity_ramp: scene.gravity_ramp,
+        full_gravity: g,
         ..Default::default()
     };
     Ok(SceneBuild {

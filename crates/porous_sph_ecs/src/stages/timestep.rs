@@ -6,6 +6,14 @@ use bevy_ecs::prelude::*;
 use porous_sph_core::integrate::choose_dt;
 use std::time::Instant;
 
+/// Ramps gravity in over `SphConfig::gravity_ramp` seconds (nothing to do without a ramp).
+pub fn ramp_gravity(state: Res<SphState>, mut config: ResMut<SphConfig>) {
+    if config.gravity_ramp > 0.0 {
+        let f = SphConfig::gravity_ramp_factor(config.gravity_ramp, state.time);
+        config.fluid.gravity = config.full_gravity * f as f32;
+    }
+}
+
 /// Chooses Δt (CFL on the smallest fluid h, force and viscous bounds, capped by `max_dt`) from
 /// the previous substep's state and shortens it to land on the driver's target time.
 pub fn choose_timestep(

@@ -42,6 +42,7 @@
 //!     frame_rate: 30,              // frames per s
 //!     spacing: 0.0025,             // particle spacing dx, m
 //!     gravity: (0, 0, -9.81),      // m/s²
+//!     gravity_ramp: 0.5,           // s: gravity ramped in from 0 (default 0: at once)
 //!     solver: (
 //!         kernel: WendlandC2,
 //!         smoothing_ratio: 1.2,    // h / dx

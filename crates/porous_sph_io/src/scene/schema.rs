@@ -30,6 +30,11 @@ pub struct Scene {
     /// Gravitational acceleration in m/s². Default (0, 0, -9.81); finite, |g| ≤ 1000 m/s².
     #[serde(default = "default_gravity")]
     pub gravity: [f64; 3],
+    /// Gravity is ramped in from zero over this many seconds with ½(sin((t/T − ½)π) + 1)
+    /// (VALIDATION T1: a column released from its lattice starts without an impulse).
+    /// Default 0 (gravity from the start); in [0, duration].
+    #[serde(default)]
+    pub gravity_ramp: f64,
     /// Solver settings. Default: every [`Solver`] field at its default.
     #[serde(default)]
     pub solver: Solver,

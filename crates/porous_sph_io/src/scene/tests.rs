@@ -503,3 +503,27 @@ fn anisotropic_tensors_are_accepted_when_the_lattice_represents_them() {
         "{err}"
     );
 }
+
+/// `gravity_ramp` defaults to 0, is read in seconds, and may not outlast the run.
+#[test]
+fn gravity_ramp_is_optional_and_bounded_by_the_duration() {
+    assert_eq!(
+        parse(MINIMAL)
+            .unwrap_or_else(|e| panic!("{e}"))
+            .gravity_ramp,
+        0.0
+    );
+    let ramped = MINIMAL.replace("duration: 1,", "duration: 1, gravity_ramp: 0.5,");
+    assert_eq!(
+        parse(&ramped)
+            .unwrap_or_else(|e| panic!("{e}"))
+            .gravity_ramp,
+        0.5
+    );
+    let long = MINIMAL.replace("duration: 1,", "duration: 1, gravity_ramp: 2,");
+    let err = parse_err(&long).to_string();
+    assert!(
+        err.contains("gravity_ramp must be in [0, 1] s, got 2"),
+        "{err}"
+    );
+}

@@ -48,6 +48,13 @@ pub(crate) fn validate(scene: &Scene) -> Check {
             ),
         );
     }
+    range(
+        "gravity_ramp",
+        scene.gravity_ramp,
+        Incl(0.0),
+        Incl(scene.duration),
+        "s",
+    )?;
     solver("solver", &scene.solver)?;
     fluid("fluid", &scene.fluid)?;
     for (name, material) in &scene.materials {
