@@ -97,22 +97,55 @@ pub struct CellGrid {
 /// Largest number of cells a grid may have per particle before cells are enlarged.
 const MAX_CELLS_PER_PARTICLE: i64 = 8;
 
+/// Particles per outlier that [`bulk_bounds`] may leave outside the grid's box on each side of
+/// each axis (the most extreme ⌊n/OUTLIER_FRACTION⌋ + 1).
+const OUTLIER_FRACTION: usize = 1000;
+
+/// The box the grid spans: per axis, the range of the particles without the few most extreme
+/// on each side ([`OUTLIER_FRACTION`]), grown by one cell. Particles outside are clamped into
+/// the edge cells; that keeps every pair within one cell of each other (clamping is monotone
+/// and never moves two coordinates apart), so the lists stay exact, while a stray drop falling
+/// far from the scene no longer stretches the box: with the plain bounding box the cells had
+/// to grow with the box to keep their count bounded, and every list build then compared each
+/// particle with hundreds of times more candidates.
+fn bulk_bounds(pos: &[Vec3A], cell: f32) -> (Vec3A, Vec3A) {
+    let n = pos.len();
+    if n == 0 {
+        return (Vec3A::ZERO, Vec3A::ZERO);
+    }
+    let k = (n / OUTLIER_FRACTION + 1).min((n - 1) / 2);
+    let (mut lo, mut hi) = (Vec3A::ZERO, Vec3A::ZERO);
+    let mut v: Vec<f32> = Vec::with_capacity(n);
+    for a in 0..3 {
+        v.clear();
+        v.extend(pos.iter().map(|p| p[a]));
+        let (_, &mut low, _) = v.select_nth_unstable_by(k, f32::total_cmp);
+        let (_, &mut high, _) = v.select_nth_unstable_by(n - 1 - k, f32::total_cmp);
+        let full = pos
+            .iter()
+            .fold((f32::MAX, f32::MIN), |(l, h), p| (l.min(p[a]), h.max(p[a])));
+        // Outliers only: a box that loses no particle keeps its exact extent.
+        lo[a] = if full.0 < low - cell {
+            low - cell
+        } else {
+            full.0
+        };
+        hi[a] = if full.1 > high + cell {
+            high + cell
+        } else {
+            full.1
+        };
+    }
+    (lo, hi)
+}
+
 impl CellGrid {
     /// Builds the grid over `pos` with cells no smaller than `min_cell` (m) and returns it with
     /// the permutation `perm` such that `pos[perm[k]]` is the k-th particle in cell order
     /// (stable counting sort). Along periodic axes the grid spans the periodic box exactly.
     pub fn build(pos: &[Vec3A], min_cell: f32, periodic: &Periodicity) -> (Self, Vec<u32>) {
         let n = pos.len();
-        let mut lo = Vec3A::splat(f32::MAX);
-        let mut hi = Vec3A::splat(f32::MIN);
-        for p in pos {
-            lo = lo.min(*p);
-            hi = hi.max(*p);
-        }
-        if n == 0 {
-            lo = Vec3A::ZERO;
-            hi = Vec3A::ZERO;
-        }
+        let (lo, hi) = bulk_bounds(pos, min_cell);
         let mut cell_len = min_cell.max(1e-9);
         let (mut origin, mut cell, mut dims);
         loop {
@@ -160,6 +193,11 @@ impl CellGrid {
         }
         grid.cell_start = start;
         (grid, perm)
+    }
+
+    /// Edge lengths of a cell (m).
+    pub fn cell_size(&self) -> Vec3A {
+        self.cell
     }
 
     #[inline]
@@ -530,6 +568,31 @@ mod tests {
         );
         assert_eq!(grid_list(&pos, &h, &none), brute);
         assert_eq!(kd_tree(&pos, &h, 2.0).sorted(), brute);
+    }
+
+    /// Stray particles far from the rest (a drop that fell through, one flung away) are
+    /// clamped into the edge cells: the list still equals brute force, including the pair of
+    /// strays next to each other, and the cells keep their size (with the plain bounding box
+    /// the cell-count cap doubled them to 1.92 m here: the whole 0.5 m cloud in one cell, each
+    /// particle compared with all 3000 instead of about 140).
+    #[test]
+    fn stray_particles_far_away_keep_the_cells_small_and_the_list_exact() {
+        let mut pos = cloud(3000, 13, 0.5);
+        pos.push(Vec3A::new(0.2, 0.3, -500.0));
+        pos.push(Vec3A::new(0.21, 0.3, -500.0));
+        pos.push(Vec3A::new(30.0, -7.0, 0.2));
+        let h = vec![0.03f32; pos.len()];
+        let none = Periodicity::none();
+        let brute = brute_force(&pos, &h, 2.0, &none).sorted();
+        assert_eq!(grid_list(&pos, &h, &none), brute);
+        let stray = brute.of(3000);
+        assert_eq!(stray, &[3001], "the two strays see each other");
+        let (grid, _) = CellGrid::build(&pos, 0.06, &none);
+        assert!(
+            grid.cell_size().max_element() <= 0.06 * 1.0001,
+            "cells grew to {}",
+            grid.cell_size()
+        );
     }
 
     #[test]
