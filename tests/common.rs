@@ -80,11 +80,31 @@ pub fn load_validation(
     (scene, build, w)
 }
 
-/// Total mechanical energy of the fluid, KE + PE (J).
+/// Total energy of the fluid, kinetic + potential + compression (J): the last is
+/// Σ m e(ρ) ([`porous_sph::core::fluid::Eos::internal_energy`], densities of the last substep),
+/// the energy a weakly compressible fluid stores when it is compressed (without it, KE + PE
+/// rises by ~5e-4 in the first 0.02 s of a dam break while the total falls).
 pub fn fluid_energy(w: &mut World) -> f64 {
-    let g = w.resource::<SphConfig>().fluid.gravity;
-    fluid_state(w)
+    let config = w.resource::<SphConfig>().clone();
+    let g = config.fluid.gravity;
+    let mechanical: f64 = fluid_state(w)
         .iter()
         .map(|(x, v, m)| 0.5 * m * v.length_squared() as f64 - m * g.dot((*x).into()) as f64)
-        .sum()
+        .sum();
+    let fp = &config.fluid;
+    let p = &w.resource::<SphState>().particles;
+    let internal: f64 = (0..p.len())
+        .filter(|&i| p.phase[i] == porous_sph::core::Phase::Fluid && p.density[i] > 0.0)
+        .map(|i| {
+            p.mass[i]
+                * fp.eos.internal_energy(
+                    p.density[i] as f64,
+                    fp.rest_density as f64,
+                    fp.sound_speed as f64,
+                    fp.background_pressure as f64,
+                    fp.clamp_negative_pressure,
+                )
+        })
+        .sum();
+    mechanical + internal
 }

@@ -93,6 +93,11 @@ pub struct FrameMetrics {
     /// Gravitational potential energy of all moving particles, relative to the reference height
     /// the caller chose (constant over a run).
     pub potential_energy: f64,
+    /// Compression energy of the weakly compressible fluid, Σ m e(ρ) in J
+    /// ([`porous_sph_core::fluid::Eos::internal_energy`]): kinetic + potential + internal is
+    /// what the fluid conserves (at an impact kinetic energy is stored in compression).
+    #[serde(default)]
+    pub internal_energy: f64,
     /// Largest particle speed.
     pub max_speed: f64,
     /// Largest relative fluid density error (ρ − ρ₀) / ρ₀.
@@ -127,6 +132,7 @@ impl FrameMetrics {
             ("absorbed_momentum[2]", self.absorbed_momentum[2]),
             ("kinetic_energy", self.kinetic_energy),
             ("potential_energy", self.potential_energy),
+            ("internal_energy", self.internal_energy),
             ("max_speed", self.max_speed),
             ("max_density_error", self.max_density_error),
         ];
@@ -277,6 +283,7 @@ mod tests {
             absorbed_momentum: [0.0, -1.5e-3 * t, 2.0],
             kinetic_energy: 0.75,
             potential_energy: -12.5,
+            internal_energy: 0.0,
             max_speed: 3.5,
             max_density_error: 0.0125,
             bodies: vec![BodyMetrics {
