@@ -91,20 +91,9 @@ pub fn fluid_energy(w: &mut World) -> f64 {
         .iter()
         .map(|(x, v, m)| 0.5 * m * v.length_squared() as f64 - m * g.dot((*x).into()) as f64)
         .sum();
-    let fp = &config.fluid;
-    let p = &w.resource::<SphState>().particles;
-    let internal: f64 = (0..p.len())
-        .filter(|&i| p.phase[i] == porous_sph::core::Phase::Fluid && p.density[i] > 0.0)
-        .map(|i| {
-            p.mass[i]
-                * fp.eos.internal_energy(
-                    p.density[i] as f64,
-                    fp.rest_density as f64,
-                    fp.sound_speed as f64,
-                    fp.background_pressure as f64,
-                    fp.clamp_negative_pressure,
-                )
-        })
-        .sum();
+    let internal = porous_sph::core::fluid::internal_energy(
+        &w.resource::<SphState>().particles,
+        &config.fluid,
+    );
     mechanical + internal
 }

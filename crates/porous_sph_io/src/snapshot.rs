@@ -106,7 +106,7 @@ pub fn frame_metrics(
     let rho0 = config.fluid.rest_density;
     let p = &state.particles;
     let fp = &config.fluid;
-    m.internal_energy = reduce_internal_energy(p, fp);
+    m.internal_energy = porous_sph_core::fluid::internal_energy(p, fp);
     m.max_density_error = (0..p.len())
         .filter(|&i| p.phase[i] == Phase::Fluid)
         .map(|i| ((p.density[i] - rho0) / rho0).max(0.0) as f64)
@@ -210,25 +210,4 @@ pub fn particle_frame(world: &mut World, porosity_of: impl Fn(u16) -> f32) -> Ow
         f.mass.push(r.6);
     }
     f
-}
-
-/// Σ m e(ρ) over the fluid particles of the packed state (J): their densities are those of the
-/// last substep's `Density` stage.
-fn reduce_internal_energy(
-    p: &porous_sph_core::state::ParticleArrays,
-    fp: &porous_sph_core::fluid::FluidParams,
-) -> f64 {
-    (0..p.len())
-        .filter(|&i| p.phase[i] == Phase::Fluid && p.density[i] > 0.0)
-        .map(|i| {
-            p.mass[i]
-                * fp.eos.internal_energy(
-                    p.density[i] as f64,
-                    fp.rest_density as f64,
-                    fp.sound_speed as f64,
-                    fp.background_pressure as f64,
-                    fp.clamp_negative_pressure,
-                )
-        })
-        .sum()
 }

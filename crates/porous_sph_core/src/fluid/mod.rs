@@ -76,5 +76,24 @@ impl Default for FluidParams {
     }
 }
 
+/// Σ m e(ρ) over the fluid particles of `p` (J): the compression energy of the weakly
+/// compressible fluid ([`Eos::internal_energy`] with `fp`'s law, sound speed, background
+/// pressure and clamping). Summed in index order (deterministic).
+pub fn internal_energy(p: &crate::state::ParticleArrays, fp: &FluidParams) -> f64 {
+    (0..p.len())
+        .filter(|&i| p.phase[i] == crate::Phase::Fluid && p.density[i] > 0.0)
+        .map(|i| {
+            p.mass[i]
+                * fp.eos.internal_energy(
+                    p.density[i] as f64,
+                    fp.rest_density as f64,
+                    fp.sound_speed as f64,
+                    fp.background_pressure as f64,
+                    fp.clamp_negative_pressure,
+                )
+        })
+        .sum()
+}
+
 /// Softening of 1/r² terms, as a fraction of h² (the classic 0.01 h² of [Mon92]).
 pub const R2_SOFTENING: f32 = 0.01;

@@ -180,33 +180,12 @@ fn fit_with(tensor: &[[f64; 3]; 3], kernel: Kernel, h: f32, dx: f32, reg: f64) -
 
 /// (ŵ_s, n_s) of every lattice site in the support: ŵ = w r²/m (module docs).
 fn lattice_sites(kernel: Kernel, h: f32, dx: f32) -> Vec<(f64, Vec3A)> {
-    let v0 = (dx as f64).powi(3);
-    let reach = (kernel.support(h) / dx).ceil() as i32;
-    let mut sites = Vec::new();
-    let mut m = 0.0;
-    for a in -reach..=reach {
-        for b in -reach..=reach {
-            for c in -reach..=reach {
-                if a == 0 && b == 0 && c == 0 {
-                    continue;
-                }
-                let x = Vec3A::new(a as f32, b as f32, c as f32) * dx;
-                let r = x.length();
-                let dw = kernel.dw_dr(r, h) as f64;
-                if dw == 0.0 {
-                    continue;
-                }
-                let r = r as f64;
-                let w = v0 * (r * dw.abs()) / (r * r + super::FLUX_EPS * (h as f64).powi(2));
-                m += w * (x.z as f64).powi(2);
-                sites.push((w * r * r, x.normalize()));
-            }
-        }
-    }
-    for s in &mut sites {
-        s.0 /= m;
-    }
+    let sites = super::emission::lattice_pair_weights(kernel, h, dx);
+    let m: f64 = sites.iter().map(|(x, w)| w * (x.z as f64).powi(2)).sum();
     sites
+        .into_iter()
+        .map(|(x, w)| (w * (x.length() as f64).powi(2) / m, x.normalize()))
+        .collect()
 }
 
 /// Solves the symmetric positive definite 6×6 system A x = b (Gaussian elimination with

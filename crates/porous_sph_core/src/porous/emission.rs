@@ -107,9 +107,21 @@ pub const MISSING_WEIGHT_FRACTION: f64 = 0.02;
 /// m = nᵀMn, the second moment of [`super::state::PorousState::second_moment`] along an axis
 /// (the same along every axis for a cubic lattice).
 pub fn full_lattice_weights(kernel: crate::kernel::Kernel, h: f32, dx: f32) -> (f64, f64) {
+    lattice_pair_weights(kernel, h, dx)
+        .iter()
+        .fold((0.0, 0.0), |(w_full, m), (x, w)| {
+            (w_full + w, m + w * (x.z as f64).powi(2))
+        })
+}
+
+/// Every site x ≠ 0 of the cubic lattice of spacing `dx` (m) inside the support of `kernel` at
+/// smoothing length `h`, with the two-point pair weight w = dx³ r|dW/dr|/(r² + 0.01 h²) a
+/// particle there would have (the weight of [`super::state::transmissibility`] without K, μ
+/// and the moment factor).
+pub fn lattice_pair_weights(kernel: crate::kernel::Kernel, h: f32, dx: f32) -> Vec<(Vec3A, f64)> {
     let v0 = (dx as f64).powi(3);
     let reach = (kernel.support(h) / dx).ceil() as i32;
-    let (mut w_full, mut m) = (0.0f64, 0.0f64);
+    let mut out = Vec::new();
     for a in -reach..=reach {
         for b in -reach..=reach {
             for c in -reach..=reach {
@@ -123,13 +135,14 @@ pub fn full_lattice_weights(kernel: crate::kernel::Kernel, h: f32, dx: f32) -> (
                     continue;
                 }
                 let r = r as f64;
-                let w = v0 * (r * dw.abs()) / (r * r + super::FLUX_EPS * (h as f64).powi(2));
-                w_full += w;
-                m += w * (x.z as f64).powi(2);
+                out.push((
+                    x,
+                    v0 * (r * dw.abs()) / (r * r + super::FLUX_EPS * (h as f64).powi(2)),
+                ));
             }
         }
     }
-    (w_full, m)
+    out
 }
 
 /// Outward unit normal −∇c/|∇c| and |∇c| h of porous particle `i`, c the colour field of
