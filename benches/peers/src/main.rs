@@ -8,6 +8,7 @@
 
 use bevy_ecs::prelude::*;
 use glam::Vec3A;
+use porous_sph::core::fluid::{IisphSettings, PressureSolver};
 use porous_sph::core::{Kernel, KernelKind};
 use porous_sph::io::scene::{BoundaryShape, Domain, Shape};
 use porous_sph::prelude::*;
@@ -54,6 +55,10 @@ struct Args {
     out: PathBuf,
     /// Which codes to run.
     codes: Vec<String>,
+    /// porous-sph pressure solvers to run: `wcsph`, `iisph`.
+    porous_solvers: Vec<String>,
+    /// porous-sph IISPH mean density error tolerances (fractions).
+    iisph_tol: Vec<f32>,
     /// Wall layers given to salva (1: the layer next to the fluid, Akinci's single-layer
     /// sampling that salva's boundary volumes are made for; 3: the same walls as porous-sph).
     salva_wall_layers: u32,
@@ -72,6 +77,8 @@ impl Default for Args {
             sample_rate: 500.0,
             out: Path::new(env!("CARGO_MANIFEST_DIR")).join("RESULTS.md"),
             codes: vec!["porous-sph".into(), "salva3d".into()],
+            porous_solvers: vec!["wcsph".into(), "iisph".into()],
+            iisph_tol: vec![0.001],
             salva_wall_layers: 1,
         }
     }
@@ -90,6 +97,8 @@ Options:
   --sample-rate HZ   density/front sampling rate (default 500)
   --salva-wall-layers N  wall layers given to salva: 1 (default) or 3 (porous-sph's walls)
   --codes A,B        which codes to run (default porous-sph,salva3d)
+  --porous-solvers A,B  porous-sph pressure solvers: wcsph, iisph (default wcsph,iisph)
+  --iisph-tol A,B    porous-sph IISPH mean density error tolerances, fractions (default 0.001)
   --out PATH         markdown output (default benches/peers/RESULTS.md)";
 
 fn parse_list<T: std::str::FromStr>(s: &str) -> Result<Vec<T>, String> {
@@ -122,6 +131,8 @@ fn parse_args() -> Result<Args, String> {
             "--sample-rate" => a.sample_rate = num(&v)?,
             "--out" => a.out = PathBuf::from(v),
             "--codes" => a.codes = parse_list(&v)?,
+            "--porous-solvers" => a.porous_solvers = parse_list(&v)?,
+            "--iisph-tol" => a.iisph_tol = parse_list(&v)?,
             "--salva-wall-layers" => a.salva_wall_layers = num(&v)? as u32,
             _ => return Err(format!("unknown option {k}\n\n{HELP}")),
         }
@@ -455,10 +466,11 @@ struct PorousSph {
 }
 
 impl PorousSph {
-    fn new(g: &Geometry) -> Self {
+    fn new(g: &Geometry, solver: PressureSolver) -> Self {
         let mut world = World::new();
         install(&mut world);
         g.build.spawn_into(&mut world);
+        world.resource_mut::<SphConfig>().fluid.pressure_solver = solver;
         Self { world }
     }
 }
@@ -802,22 +814,48 @@ fn main() {
             .build()
             .expect("thread pool");
         pool.install(|| {
-            let solver = format!(
-                "WCSPH Tait γ=7, c={:.1} m/s, CFL {}, Wendland C2 h=1.2dx",
-                g.sound_speed, g.build.config.timestep.cfl
-            );
+            let mut variants = Vec::new();
+            for s in &args.porous_solvers {
+                match s.as_str() {
+                    "wcsph" => variants.push((
+                        PressureSolver::Wcsph,
+                        format!(
+                            "WCSPH Tait γ=7, c={:.1} m/s, CFL {}, Wendland C2 h=1.2dx",
+                            g.sound_speed, g.build.config.timestep.cfl
+                        ),
+                    )),
+                    "iisph" => {
+                        for &tol in &args.iisph_tol {
+                            variants.push((
+                                PressureSolver::Iisph(IisphSettings {
+                                    tolerance: tol,
+                                    ..IisphSettings::default()
+                                }),
+                                format!(
+                                    "IISPH tol {} (avg), CFL {}, Wendland C2 h=1.2dx",
+                                    pct(tol as f64),
+                                    g.build.config.timestep.cfl
+                                ),
+                            ));
+                        }
+                    }
+                    other => panic!("unknown porous-sph solver {other:?} (wcsph, iisph)"),
+                }
+            }
             if args.codes.iter().any(|c| c == "porous-sph") {
-                let mut ps = PorousSph::new(&g);
-                results.push(run(
-                    &mut ps,
-                    "porous-sph",
-                    solver,
-                    threads,
-                    &g,
-                    &ests,
-                    &wall_grid,
-                    &args,
-                ));
+                for (pressure, solver) in &variants {
+                    let mut ps = PorousSph::new(&g, *pressure);
+                    results.push(run(
+                        &mut ps,
+                        "porous-sph",
+                        solver.clone(),
+                        threads,
+                        &g,
+                        &ests,
+                        &wall_grid,
+                        &args,
+                    ));
+                }
             }
             let salva_tols: &[f32] = if args.codes.iter().any(|c| c == "salva3d") {
                 &args.salva_tol

@@ -90,8 +90,20 @@ pub fn choose_dt(p: &ParticleArrays, fp: &FluidParams, tp: &TimestepParams) -> T
         };
     };
     let mut dt = tp.max_dt;
-    dt = dt.min(tp.cfl * hmin / (fp.sound_speed + vmax));
-    if amax > 0.0 {
+    // Weakly compressible: sound must be resolved. Incompressible: the flow speed alone.
+    let signal = if fp.pressure_solver.is_wcsph() {
+        fp.sound_speed + vmax
+    } else {
+        vmax
+    };
+    if signal > 0.0 {
+        dt = dt.min(tp.cfl * hmin / signal);
+    }
+    // The force bound keeps an explicit pressure stable; an implicit solve's pressure
+    // acceleration is whatever makes the step incompressible, so it only bounds the weakly
+    // compressible step (IISPH, Ihmsen et al. 2014, uses the CFL condition alone; on the T2
+    // dam break halving Δt by this bound did not reduce the energy drift, it doubled it).
+    if amax > 0.0 && fp.pressure_solver.is_wcsph() {
         dt = dt.min(tp.force_factor * (hmin / amax).sqrt());
     }
     if fp.kinematic_viscosity > 0.0 {

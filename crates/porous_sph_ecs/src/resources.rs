@@ -140,6 +140,9 @@ pub struct SphState {
     pub(crate) solid_volume_by_id: Vec<f32>,
     /// Number of solid particles when `solid_volume_by_id` was filled.
     pub(crate) solid_volume_count: usize,
+    /// Fluid pressure of the last implicit solve by particle id: its warm start, whatever
+    /// reordering or respawning happened since.
+    pub(crate) pressure_by_id: Vec<f32>,
     /// Solids with a fluid particle in their list (wall extrapolation rows).
     pub(crate) wall_rows: Vec<u32>,
     /// `list_builds` when `wall_rows` was computed.
@@ -269,6 +272,11 @@ pub struct SphStats {
     pub pairs: u64,
     /// Largest fluid speed of the last substep (m/s).
     pub max_speed: f32,
+    /// Relaxation sweeps of the implicit pressure solve summed over all substeps (0 with the
+    /// equation of state).
+    pub pressure_iterations: u64,
+    /// Mean predicted density error at the end of the last implicit pressure solve.
+    pub last_density_error: f32,
 }
 
 /// One `Duration` per pipeline stage.

@@ -121,6 +121,11 @@ pub fn frame_metrics(
         0.0
     };
     m.dt_min = stats.dt_min as f64;
+    m.pressure_iterations = if steps > 0 {
+        (stats.pressure_iterations - prev.pressure_iterations) as f64 / steps as f64
+    } else {
+        0.0
+    };
     for ((name, now), (_, before)) in stats.total.named().iter().zip(prev.total.named().iter()) {
         m.stage_ms
             .insert((*name).to_string(), (*now - *before).as_secs_f64() * 1e3);

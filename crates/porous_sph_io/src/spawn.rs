@@ -4,7 +4,7 @@
 use crate::scene::{self, BoundaryShape, Material, Region, Scene, Shape};
 use bevy_ecs::prelude::*;
 use glam::{Vec3, Vec3A};
-use porous_sph_core::fluid::{Eos, FluidParams, Shifting};
+use porous_sph_core::fluid::{Eos, FluidParams, IisphSettings, PressureSolver, Shifting};
 use porous_sph_core::integrate::TimestepParams;
 use porous_sph_core::porous::{DiffusionModel, Permeability, PorousMaterial};
 use porous_sph_core::sampling::{self, TriMesh};
@@ -508,6 +508,19 @@ pub fn build_scene(scene: &Scene, dir: &Path) -> Result<SceneBuild, SpawnError> 
                 scene::ParticleShifting::DeltaPlus { mach } => Some(Shifting {
                     mach: mach as f32,
                     correct_velocity: true,
+                }),
+            },
+            pressure_solver: match scene.solver.pressure_solver {
+                scene::PressureSolver::Wcsph => PressureSolver::Wcsph,
+                scene::PressureSolver::Iisph {
+                    tolerance,
+                    max_iterations,
+                    omega,
+                } => PressureSolver::Iisph(IisphSettings {
+                    tolerance: tolerance as f32,
+                    max_iterations,
+                    omega: omega as f32,
+                    ..IisphSettings::default()
                 }),
             },
         },

@@ -19,6 +19,9 @@ use rayon::prelude::*;
 ///   ghost velocity when `no_slip`;
 /// - cohesion a_i −= κ Σ_j V_j x_ij W_ij [BT07] Eq. 13 (with V_j = m_j/ρ_j);
 /// - gravity.
+///
+/// With [`super::PressureSolver::Iisph`] the pressure terms are left out: the pressure
+/// acceleration then comes from [`super::iisph::solve_pressure`], which needs the others.
 pub fn fluid_accelerations(
     p: &mut ParticleArrays,
     nl: &NeighborList,
@@ -42,7 +45,12 @@ pub fn fluid_accelerations(
     let alpha = fp.artificial_viscosity;
     let alpha_b = fp.boundary_friction;
     let nu = fp.kinematic_viscosity / fp.lattice_factor;
-    let inv_kappa = 1.0 / fp.lattice_factor;
+    // The pressure terms vanish when an implicit solve supplies them.
+    let inv_kappa = if fp.pressure_solver.is_wcsph() {
+        1.0 / fp.lattice_factor
+    } else {
+        0.0
+    };
     let kappa = fp.cohesion;
     let rho0_wall_inv2 = 1.0 / (rho0 * rho0);
     p.acc.par_iter_mut().enumerate().for_each(|(i, acc)| {

@@ -9,12 +9,14 @@ pub mod boundary;
 pub mod density;
 pub mod eos;
 pub mod forces;
+pub mod iisph;
 pub mod shifting;
 
 use glam::Vec3A;
 use serde::{Deserialize, Serialize};
 
 pub use eos::Eos;
+pub use iisph::IisphSettings;
 pub use shifting::Shifting;
 
 /// Parameters of the liquid and its interaction with walls.
@@ -54,6 +56,29 @@ pub struct FluidParams {
     /// tangential next to it, but not energy-neutral: on the T2 dam break it added 1.6 % of the
     /// energy by T = 1.15, so it is meant for confined flows (Taylor–Green) for now.
     pub shifting: Option<Shifting>,
+    /// How pressure is found: the Tait equation of state (weakly compressible, the default) or
+    /// the implicit incompressible solve of [`iisph`].
+    pub pressure_solver: PressureSolver,
+}
+
+/// How the fluid's pressure is found.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub enum PressureSolver {
+    /// Weakly compressible: p from the density by [`FluidParams::eos`]; Δt resolves sound
+    /// (Δt ≤ λ h/(c + |v|)).
+    #[default]
+    Wcsph,
+    /// Implicit incompressible SPH ([`iisph`]): p from a relaxed Jacobi solve that brings the
+    /// predicted density to ρ0; Δt ≤ λ h/|v| (no sound speed). The sound speed then only
+    /// scales the artificial viscosity.
+    Iisph(IisphSettings),
+}
+
+impl PressureSolver {
+    /// True for the weakly compressible solver.
+    pub fn is_wcsph(&self) -> bool {
+        matches!(self, Self::Wcsph)
+    }
 }
 
 impl Default for FluidParams {
@@ -72,6 +97,7 @@ impl Default for FluidParams {
             gravity: Vec3A::new(0.0, 0.0, -9.81),
             lattice_factor: 1.0,
             shifting: None,
+            pressure_solver: PressureSolver::Wcsph,
         }
     }
 }

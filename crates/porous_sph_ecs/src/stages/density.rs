@@ -47,6 +47,29 @@ pub fn compute_density(
     stats.last.density = t0.elapsed();
 }
 
+/// True when the solid volumes of the last evaluation still hold for every solid (none moves,
+/// none was added or removed): then no solid needs a neighbour list for them.
+pub(crate) fn solid_volumes_reusable(s: &SphState) -> bool {
+    let p = &s.particles;
+    let n = p.len();
+    let solids = reduce::sum_f64(n, |i| if p.phase[i].is_solid() { 1.0 } else { 0.0 }) as usize;
+    if solids == 0 || solids != s.solid_volume_count {
+        return false;
+    }
+    let moving = reduce::max_f32(n, 0.0, |i| {
+        if p.phase[i].is_solid() {
+            p.vel[i].length_squared()
+        } else {
+            0.0
+        }
+    });
+    let cache = &s.solid_volume_by_id;
+    moving == 0.0
+        && (0..n).all(|i| {
+            !p.phase[i].is_solid() || cache.get(p.id[i] as usize).is_some_and(|v| !v.is_nan())
+        })
+}
+
 /// Static solids keep their volumes: [AIS12] Eq. 4 sums over solid neighbours only, so while no
 /// solid particle moves and none is added or removed the volumes of the last evaluation are
 /// exact. Fills `volume` from the cache by particle id and returns true when that holds; the

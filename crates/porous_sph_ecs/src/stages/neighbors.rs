@@ -37,7 +37,19 @@ pub fn find_neighbors(
                 .iter()
                 .map(|ph| matches!(ph, Phase::Fluid | Phase::Porous))
                 .collect();
-            let active = state.grid.active_mask(&p.pos, &needs);
+            // A wall's own list serves its volume ([AIS12], kept while the walls rest) and the
+            // extrapolated wall pressure and ghost velocity ([AHA12]); the implicit pressure
+            // solve mirrors the fluid's pressure instead, so without no-slip walls and with
+            // the volumes kept, no wall needs a list at all.
+            let fp = &config.fluid;
+            let walls_listless = !fp.pressure_solver.is_wcsph()
+                && !fp.no_slip
+                && super::density::solid_volumes_reusable(state);
+            let active = if walls_listless {
+                needs
+            } else {
+                state.grid.active_mask(&p.pos, &needs)
+            };
             state.grid.verlet_list(
                 &p.pos,
                 &p.h,

@@ -18,12 +18,15 @@ pub fn compute_pressure(
     let s = &mut *state;
     let fp = config.fluid;
     let (phase, rho) = (&s.particles.phase, &s.particles.density);
+    // With an implicit solve the fluid pressures are those of the last solve (its warm start,
+    // replaced in `Forces`).
+    let eos = fp.pressure_solver.is_wcsph();
     s.particles
         .pressure
         .par_iter_mut()
         .enumerate()
         .for_each(|(i, p)| {
-            if phase[i] == Phase::Fluid {
+            if eos && phase[i] == Phase::Fluid {
                 let v = fp.eos.pressure(rho[i], fp.rest_density, fp.sound_speed);
                 *p = if fp.clamp_negative_pressure {
                     v.max(0.0)

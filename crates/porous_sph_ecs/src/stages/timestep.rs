@@ -28,7 +28,11 @@ pub fn choose_timestep(
         // gravity.
         let h = config.nominal_h();
         let fp = &config.fluid;
-        let mut dt = tp.max_dt.min(tp.cfl * h / fp.sound_speed);
+        let mut dt = if fp.pressure_solver.is_wcsph() {
+            tp.max_dt.min(tp.cfl * h / fp.sound_speed)
+        } else {
+            tp.max_dt
+        };
         if fp.kinematic_viscosity > 0.0 {
             dt = dt.min(tp.viscous_factor * h * h / fp.kinematic_viscosity);
         }

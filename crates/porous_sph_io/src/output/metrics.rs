@@ -102,6 +102,10 @@ pub struct FrameMetrics {
     pub max_speed: f64,
     /// Largest relative fluid density error (ρ − ρ₀) / ρ₀.
     pub max_density_error: f64,
+    /// Mean relaxation sweeps of the implicit pressure solve per substep during this frame
+    /// (0 with the weakly compressible equation of state).
+    #[serde(default)]
+    pub pressure_iterations: f64,
     /// Per-body figures, in scene order.
     pub bodies: Vec<BodyMetrics>,
     /// Number of non-finite values found by the diagnostics during this frame.
@@ -135,6 +139,7 @@ impl FrameMetrics {
             ("internal_energy", self.internal_energy),
             ("max_speed", self.max_speed),
             ("max_density_error", self.max_density_error),
+            ("pressure_iterations", self.pressure_iterations),
         ];
         let non_finite = |field: String| Err(OutputError::NonFinite { field });
         for (field, value) in scalars {
@@ -286,6 +291,7 @@ mod tests {
             internal_energy: 0.0,
             max_speed: 3.5,
             max_density_error: 0.0125,
+            pressure_iterations: 0.0,
             bodies: vec![BodyMetrics {
                 name: "sponge".into(),
                 saturation_mean: 0.25 * t,

@@ -157,8 +157,8 @@ mod validate;
 pub use schema::{
     Body, Boundary, BoundaryShape, ColorBy, DiffusionModel, Domain, Emitter, Eos, ExportFormat,
     FluidBlock, FluidMaterial, KernelChoice, Material, Motion, NeighborSearch, Output,
-    ParticleShifting, Permeability, PermeabilityRegion, PorousMaterial, Region, Scene, Shape,
-    ShrinkPolicy, Sink, Solver, SCENE_VERSION,
+    ParticleShifting, Permeability, PermeabilityRegion, PorousMaterial, PressureSolver, Region,
+    Scene, Shape, ShrinkPolicy, Sink, Solver, SCENE_VERSION,
 };
 
 use locate::{Pos, SourceIndex};

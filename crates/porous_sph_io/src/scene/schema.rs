@@ -112,6 +112,8 @@ pub struct Solver {
     /// Particle shifting after each drift. Default [`ParticleShifting::Off`]; turn it on for
     /// confined shear flows that plain WCSPH cannot hold (Taylor–Green).
     pub particle_shifting: ParticleShifting,
+    /// How the liquid's pressure is found. Default [`PressureSolver::Wcsph`].
+    pub pressure_solver: PressureSolver,
 }
 
 impl Default for Solver {
@@ -131,6 +133,7 @@ impl Default for Solver {
             shrink: ShrinkPolicy::default(),
             seed: 0,
             particle_shifting: ParticleShifting::default(),
+            pressure_solver: PressureSolver::default(),
         }
     }
 }
@@ -233,6 +236,44 @@ pub enum ParticleShifting {
 
 fn default_shifting_mach() -> f64 {
     0.1
+}
+
+/// How the liquid's pressure is found.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub enum PressureSolver {
+    /// Weakly compressible SPH: pressure from the equation of state `eos`, the time step
+    /// resolves the speed of sound. Written `Wcsph`. The default.
+    #[default]
+    Wcsph,
+    /// Implicit incompressible SPH (Ihmsen et al. 2014): the pressure that brings the density
+    /// predicted at the end of each step to the rest density, found by relaxed Jacobi sweeps;
+    /// the time step follows the flow speed only (`sound_speed` then only scales the artificial
+    /// viscosity). Written `Iisph(tolerance: 0.001)` or `Iisph()`.
+    Iisph {
+        /// Mean predicted compression at which the sweeps stop (dimensionless). Default 1e-3
+        /// (0.1 %); in (0, 0.1].
+        #[serde(default = "default_iisph_tolerance")]
+        tolerance: f64,
+        /// Sweeps at most per step. Default 100; in 1..=10000.
+        #[serde(default = "default_iisph_iterations")]
+        max_iterations: u32,
+        /// Relaxation factor ω (dimensionless). Default 0.5; in (0, 1].
+        #[serde(default = "default_iisph_omega")]
+        omega: f64,
+    },
+}
+
+fn default_iisph_tolerance() -> f64 {
+    1e-3
+}
+
+fn default_iisph_iterations() -> u32 {
+    100
+}
+
+fn default_iisph_omega() -> f64 {
+    0.5
 }
 
 /// The free liquid.

@@ -8,8 +8,8 @@
 use super::locate::{field, index, key, last_field};
 use super::schema::{
     Body, Boundary, BoundaryShape, Domain, Emitter, Eos, FluidBlock, FluidMaterial, Material,
-    Motion, Output, ParticleShifting, Permeability, PermeabilityRegion, PorousMaterial, Region,
-    Scene, Shape, ShrinkPolicy, Sink, Solver, SCENE_VERSION,
+    Motion, Output, ParticleShifting, Permeability, PermeabilityRegion, PorousMaterial,
+    PressureSolver, Region, Scene, Shape, ShrinkPolicy, Sink, Solver, SCENE_VERSION,
 };
 
 /// A failed check: the path of the value and a message saying what is valid.
@@ -191,6 +191,23 @@ fn solver(path: &str, s: &Solver) -> Check {
             let p = field(&field(path, "shrink"), "min_ratio");
             range(&p, min_ratio, Incl(0.1), Incl(1.0), "")?;
         }
+    }
+    if let PressureSolver::Iisph {
+        tolerance,
+        max_iterations,
+        omega,
+    } = s.pressure_solver
+    {
+        let p = field(path, "pressure_solver");
+        range(&field(&p, "tolerance"), tolerance, Excl(0.0), Incl(0.1), "")?;
+        range(
+            &field(&p, "max_iterations"),
+            f64::from(max_iterations),
+            Incl(1.0),
+            Incl(10000.0),
+            "",
+        )?;
+        range(&field(&p, "omega"), omega, Excl(0.0), Incl(1.0), "")?;
     }
     match s.particle_shifting {
         ParticleShifting::Off => {}
