@@ -59,6 +59,8 @@ struct Args {
     porous_solvers: Vec<String>,
     /// porous-sph IISPH mean density error tolerances (fractions).
     iisph_tol: Vec<f32>,
+    /// CFL numbers of the porous-sph incompressible runs (Δt = cfl·h/v_max).
+    iisph_cfl: Vec<f32>,
     /// Wall layers given to salva (1: the layer next to the fluid, Akinci's single-layer
     /// sampling that salva's boundary volumes are made for; 3: the same walls as porous-sph).
     salva_wall_layers: u32,
@@ -79,6 +81,7 @@ impl Default for Args {
             codes: vec!["porous-sph".into(), "salva3d".into()],
             porous_solvers: vec!["wcsph".into(), "iisph".into()],
             iisph_tol: vec![0.001],
+            iisph_cfl: vec![0.4],
             salva_wall_layers: 1,
         }
     }
@@ -93,12 +96,13 @@ Options:
   --threads A,B      rayon thread counts (default 1,2)
   --salva-tol A,B    DFSPH average density error tolerances, fractions (default 0.05,0.001)
   --salva-cfl X      salva time step dt = X dx / v_max (default 0.4)
-  --salva-max-dt S   largest salva time step in s (default 0.005)
+  --salva-max-dt S   largest time step of salva and of porous-sph's incompressible runs, s (default 0.005)
   --sample-rate HZ   density/front sampling rate (default 500)
   --salva-wall-layers N  wall layers given to salva: 1 (default) or 3 (porous-sph's walls)
   --codes A,B        which codes to run (default porous-sph,salva3d)
   --porous-solvers A,B  porous-sph pressure solvers: wcsph, iisph (default wcsph,iisph)
   --iisph-tol A,B    porous-sph IISPH mean density error tolerances, fractions (default 0.001)
+  --iisph-cfl A,B    porous-sph IISPH CFL numbers, dt = X h / v_max (default 0.4)
   --out PATH         markdown output (default benches/peers/RESULTS.md)";
 
 fn parse_list<T: std::str::FromStr>(s: &str) -> Result<Vec<T>, String> {
@@ -133,6 +137,7 @@ fn parse_args() -> Result<Args, String> {
             "--codes" => a.codes = parse_list(&v)?,
             "--porous-solvers" => a.porous_solvers = parse_list(&v)?,
             "--iisph-tol" => a.iisph_tol = parse_list(&v)?,
+            "--iisph-cfl" => a.iisph_cfl = parse_list(&v)?,
             "--salva-wall-layers" => a.salva_wall_layers = num(&v)? as u32,
             _ => return Err(format!("unknown option {k}\n\n{HELP}")),
         }
@@ -466,11 +471,18 @@ struct PorousSph {
 }
 
 impl PorousSph {
-    fn new(g: &Geometry, solver: PressureSolver) -> Self {
+    fn new(g: &Geometry, solver: PressureSolver, cfl: f32, max_dt: f32) -> Self {
         let mut world = World::new();
         install(&mut world);
         g.build.spawn_into(&mut world);
-        world.resource_mut::<SphConfig>().fluid.pressure_solver = solver;
+        let mut config = world.resource_mut::<SphConfig>();
+        config.fluid.pressure_solver = solver;
+        config.timestep.cfl = cfl;
+        if !solver.is_wcsph() {
+            // The incompressible solve gets salva's largest step; the weakly compressible
+            // one is bounded by its sound speed long before.
+            config.timestep.max_dt = max_dt;
+        }
         Self { world }
     }
 }
@@ -502,6 +514,17 @@ impl Sim for PorousSph {
     fn substeps(&self) -> (u64, f64, f64) {
         let s = self.world.resource::<SphStats>();
         let n = s.substeps;
+        let stages: Vec<String> = s
+            .total
+            .named()
+            .iter()
+            .map(|(name, d)| format!("{name} {:.2}", d.as_secs_f64() * 1e3 / n.max(1) as f64))
+            .collect();
+        eprintln!(
+            "porous-sph ms per substep: {}; pressure iterations per substep {:.1}",
+            stages.join(", "),
+            s.pressure_iterations as f64 / n.max(1) as f64
+        );
         (n, s.dt_sum / n.max(1) as f64, s.dt_min as f64)
     }
 }
@@ -819,6 +842,7 @@ fn main() {
                 match s.as_str() {
                     "wcsph" => variants.push((
                         PressureSolver::Wcsph,
+                        g.build.config.timestep.cfl,
                         format!(
                             "WCSPH Tait γ=7, c={:.1} m/s, CFL {}, Wendland C2 h=1.2dx",
                             g.sound_speed, g.build.config.timestep.cfl
@@ -826,25 +850,27 @@ fn main() {
                     )),
                     "iisph" => {
                         for &tol in &args.iisph_tol {
-                            variants.push((
-                                PressureSolver::Iisph(IisphSettings {
-                                    tolerance: tol,
-                                    ..IisphSettings::default()
-                                }),
-                                format!(
-                                    "IISPH tol {} (avg), CFL {}, Wendland C2 h=1.2dx",
-                                    pct(tol as f64),
-                                    g.build.config.timestep.cfl
-                                ),
-                            ));
+                            for &cfl in &args.iisph_cfl {
+                                variants.push((
+                                    PressureSolver::Iisph(IisphSettings {
+                                        tolerance: tol,
+                                        ..IisphSettings::default()
+                                    }),
+                                    cfl,
+                                    format!(
+                                        "incompressible, tol {} (mean), CFL {cfl}, Wendland C2 h=1.2dx",
+                                        pct(tol as f64),
+                                    ),
+                                ));
+                            }
                         }
                     }
                     other => panic!("unknown porous-sph solver {other:?} (wcsph, iisph)"),
                 }
             }
             if args.codes.iter().any(|c| c == "porous-sph") {
-                for (pressure, solver) in &variants {
-                    let mut ps = PorousSph::new(&g, *pressure);
+                for (pressure, cfl, solver) in &variants {
+                    let mut ps = PorousSph::new(&g, *pressure, *cfl, args.salva_max_dt as f32);
                     results.push(run(
                         &mut ps,
                         "porous-sph",

@@ -7,6 +7,7 @@
 
 pub mod fluid;
 pub mod integrate;
+pub mod krylov;
 pub mod kernel;
 pub mod neighbors;
 pub mod periodic;

@@ -515,11 +515,9 @@ pub fn build_scene(scene: &Scene, dir: &Path) -> Result<SceneBuild, SpawnError> 
                 scene::PressureSolver::Iisph {
                     tolerance,
                     max_iterations,
-                    omega,
                 } => PressureSolver::Iisph(IisphSettings {
                     tolerance: tolerance as f32,
                     max_iterations,
-                    omega: omega as f32,
                     ..IisphSettings::default()
                 }),
             },

@@ -44,6 +44,7 @@ use super::limiter;
 use super::material::Permeability;
 use super::state::{transmissibility, update_pressures_at, PorousContext, PorousState};
 use crate::kernel::Kernel;
+use crate::krylov::{self, dot};
 use crate::neighbors::NeighborList;
 use crate::periodic::Periodicity;
 use crate::reduce;
@@ -110,13 +111,6 @@ pub struct ImplicitStats {
 
 /// Rows per parallel task of the per-row passes (a row holds one particle's ~50 pairs).
 const ROW_CHUNK: usize = 128;
-
-/// Elements per parallel task of the element-wise vector updates of the Krylov solvers.
-const VECTOR_CHUNK: usize = 4096;
-
-/// Shortest vector whose Krylov updates and dot products run in parallel: below it one pass
-/// (a few µs) costs less than handing it to a second thread and back.
-const PARALLEL_VECTOR: usize = 4 * VECTOR_CHUNK;
 
 /// The pairs of a block of consecutive rows: columns, T_ij, and the length of each row.
 type RowBlock = (Vec<u32>, Vec<f64>, Vec<u32>);
@@ -731,82 +725,27 @@ struct Iterate {
     norm_psi: f64,
 }
 
-/// a·b, deterministic: [`reduce::sum_f64`], or the same chunked sum on this thread for short
-/// vectors (bit-identical either way).
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    let n = a.len();
-    if n >= PARALLEL_VECTOR {
-        return reduce::sum_f64(n, |i| a[i] * b[i]);
-    }
-    let partial: Vec<f64> = (0..n.div_ceil(reduce::REDUCE_CHUNK))
-        .map(|c| {
-            let lo = c * reduce::REDUCE_CHUNK;
-            let hi = (lo + reduce::REDUCE_CHUNK).min(n);
-            let mut s = 0.0;
-            for i in lo..hi {
-                s += a[i] * b[i];
-            }
-            s
-        })
-        .collect();
-    partial.iter().sum()
-}
-
-/// out_i = f(i, out_i) element-wise, in parallel chunks for long vectors.
-fn update(out: &mut [f64], f: impl Fn(usize, f64) -> f64 + Sync) {
-    if out.len() < PARALLEL_VECTOR {
-        for (k, v) in out.iter_mut().enumerate() {
-            *v = f(k, *v);
-        }
-        return;
-    }
-    out.par_chunks_mut(VECTOR_CHUNK)
-        .enumerate()
-        .for_each(|(c, chunk)| {
-            for (k, v) in chunk.iter_mut().enumerate() {
-                *v = f(c * VECTOR_CHUNK + k, *v);
-            }
-        });
-}
-
-/// Jacobi-preconditioned CG for J x = b on the free nodes (J symmetric positive definite in
-/// Picard mode). Returns iterations.
+/// Jacobi-preconditioned CG ([`krylov::pcg`]) for J x = b on the free nodes (J symmetric
+/// positive definite in Picard mode), from x = 0. Returns iterations.
 fn pcg(sys: &System, jac: &Jacobian, b: &[f64], x: &mut [f64], max_it: usize, tol: f64) -> usize {
-    let n = sys.n();
     x.iter_mut().for_each(|v| *v = 0.0);
-    let mut r = b.to_vec();
     let bnorm = dot(b, b).sqrt();
     if bnorm == 0.0 {
         return 0;
     }
     let inv = jac.jacobi(&sys.active);
-    let mut z: Vec<f64> = (0..n).map(|i| inv[i] * r[i]).collect();
-    let mut p = z.clone();
-    let mut rz = dot(&r, &z);
-    let mut ap = Vec::with_capacity(n);
-    for it in 0..max_it {
-        jac.matvec(sys.pairs, &p, &mut ap);
-        let pap = dot(&p, &ap);
-        if pap <= 0.0 || !pap.is_finite() {
-            return it;
-        }
-        let alpha = rz / pap;
-        update(x, |i, x| x + alpha * p[i]);
-        update(&mut r, |i, r| r - alpha * ap[i]);
-        if dot(&r, &r).sqrt() <= tol * bnorm {
-            return it + 1;
-        }
-        update(&mut z, |i, _| inv[i] * r[i]);
-        let rz_new = dot(&r, &z);
-        let beta = rz_new / rz;
-        rz = rz_new;
-        update(&mut p, |i, p| z[i] + beta * p);
-    }
-    max_it
+    krylov::pcg(
+        |v, out| jac.matvec(sys.pairs, v, out),
+        &inv,
+        b,
+        x,
+        max_it,
+        |r| dot(r, r).sqrt() <= tol * bnorm,
+    )
 }
 
-/// Jacobi-preconditioned BiCGStab for the (nonsymmetric) Newton Jacobian J x = b on the free
-/// nodes. Returns iterations.
+/// Jacobi-preconditioned BiCGStab ([`krylov::bicgstab`]) for the (nonsymmetric) Newton
+/// Jacobian J x = b on the free nodes, from x = 0. Returns iterations.
 fn bicgstab(
     sys: &System,
     jac: &Jacobian,
@@ -815,53 +754,20 @@ fn bicgstab(
     max_it: usize,
     tol: f64,
 ) -> usize {
-    let n = sys.n();
     x.iter_mut().for_each(|v| *v = 0.0);
     let bnorm = dot(b, b).sqrt();
     if bnorm == 0.0 {
         return 0;
     }
     let inv = jac.jacobi(&sys.active);
-    let mut r = b.to_vec();
-    let r0 = r.clone();
-    let (mut rho, mut alpha, mut omega) = (1.0f64, 1.0f64, 1.0f64);
-    let mut v = vec![0.0; n];
-    let mut p = vec![0.0; n];
-    let mut y = vec![0.0; n];
-    let mut z = vec![0.0; n];
-    let mut s = vec![0.0; n];
-    let mut t = Vec::with_capacity(n);
-    for it in 0..max_it {
-        let rho_new = dot(&r0, &r);
-        if rho_new == 0.0 || !rho_new.is_finite() {
-            return it;
-        }
-        let beta = (rho_new / rho) * (alpha / omega);
-        rho = rho_new;
-        update(&mut p, |i, p| r[i] + beta * (p - omega * v[i]));
-        update(&mut y, |i, _| inv[i] * p[i]);
-        jac.matvec(sys.pairs, &y, &mut v);
-        let r0v = dot(&r0, &v);
-        if r0v == 0.0 || !r0v.is_finite() {
-            return it;
-        }
-        alpha = rho / r0v;
-        update(&mut s, |i, _| r[i] - alpha * v[i]);
-        if dot(&s, &s).sqrt() <= tol * bnorm {
-            update(x, |i, x| x + alpha * y[i]);
-            return it + 1;
-        }
-        update(&mut z, |i, _| inv[i] * s[i]);
-        jac.matvec(sys.pairs, &z, &mut t);
-        let tt = dot(&t, &t);
-        omega = if tt > 0.0 { dot(&t, &s) / tt } else { 0.0 };
-        update(x, |i, x| x + (alpha * y[i] + omega * z[i]));
-        update(&mut r, |i, _| s[i] - omega * t[i]);
-        if dot(&r, &r).sqrt() <= tol * bnorm || omega == 0.0 {
-            return it + 1;
-        }
-    }
-    max_it
+    krylov::bicgstab(
+        |v, out| jac.matvec(sys.pairs, v, out),
+        &inv,
+        b,
+        x,
+        max_it,
+        |r| dot(r, r).sqrt() <= tol * bnorm,
+    )
 }
 
 /// Runs the solve on `pairs` and returns its stats and the mass change of every node (kg):

@@ -30,6 +30,9 @@ pub fn compute_forces(
         &config.periodic,
         &fp,
     );
+    if std::env::var("IISPH_TIME").is_ok() {
+        eprintln!("fluid_accelerations {:?}", t0.elapsed());
+    }
     if let PressureSolver::Iisph(settings) = fp.pressure_solver {
         // Warm start (scaled in the solve) from the last solve, by id.
         let p = &mut s.particles;

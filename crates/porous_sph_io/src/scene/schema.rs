@@ -258,9 +258,6 @@ pub enum PressureSolver {
         /// Sweeps at most per step. Default 100; in 1..=10000.
         #[serde(default = "default_iisph_iterations")]
         max_iterations: u32,
-        /// Relaxation factor ω (dimensionless). Default 0.5; in (0, 1].
-        #[serde(default = "default_iisph_omega")]
-        omega: f64,
     },
 }
 
@@ -270,10 +267,6 @@ fn default_iisph_tolerance() -> f64 {
 
 fn default_iisph_iterations() -> u32 {
     100
-}
-
-fn default_iisph_omega() -> f64 {
-    0.5
 }
 
 /// The free liquid.

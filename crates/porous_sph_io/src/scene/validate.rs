@@ -195,7 +195,6 @@ fn solver(path: &str, s: &Solver) -> Check {
     if let PressureSolver::Iisph {
         tolerance,
         max_iterations,
-        omega,
     } = s.pressure_solver
     {
         let p = field(path, "pressure_solver");
@@ -207,7 +206,6 @@ fn solver(path: &str, s: &Solver) -> Check {
             Incl(10000.0),
             "",
         )?;
-        range(&field(&p, "omega"), omega, Excl(0.0), Incl(1.0), "")?;
     }
     match s.particle_shifting {
         ParticleShifting::Off => {}
