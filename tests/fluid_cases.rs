@@ -5,6 +5,7 @@ use crate::common::*;
 use bevy_ecs::prelude::*;
 use glam::Vec3;
 use porous_sph::io::scene::Shape;
+use porous_sph::core::fluid::PressureSolver;
 use porous_sph::prelude::*;
 use std::f64::consts::PI;
 
@@ -77,6 +78,35 @@ fn t2_dam_break_front_mean_error_below_16_percent_at_l_over_40() {
     let errs = run_dam_break(|_| {}, 1e-9);
     let mean = errs.iter().map(|e| e.abs()).sum::<f64>() / errs.len() as f64;
     println!("T2: mean |relative error| of the front = {mean:.4}");
+    assert!(
+        mean < 0.16,
+        "mean relative error of the front {mean:.3} ≥ 16 %"
+    );
+    assert!(
+        errs.iter().all(|e| *e > -0.05),
+        "front behind the data by more than 5 %: {errs:?}"
+    );
+}
+
+/// T2 with the incompressible pressure solve instead of the equation of state, on the same
+/// scene and tolerances as the default run (front mean error < 16 %, never 5 % behind KO96),
+/// mass exact and the total energy non-increasing from one check time to the next within
+/// 1e-3 (relative). Its step follows the flow speed (up to 5 ms) instead of the sound speed.
+#[test]
+fn t2_dam_break_incompressible_front_within_16_percent() {
+    let errs = run_dam_break(
+        |c| {
+            c.fluid.pressure_solver =
+                PressureSolver::Iisph(porous_sph::core::fluid::IisphSettings::default());
+            c.timestep.max_dt = 5e-3;
+            if let Ok(v) = std::env::var("IISPH_TOL") {
+                if let PressureSolver::Iisph(ref mut st) = c.fluid.pressure_solver { st.tolerance = v.parse().unwrap(); st.max_iterations = 1000; }
+            }
+        },
+        1.0,
+    );
+    let mean = errs.iter().map(|e| e.abs()).sum::<f64>() / errs.len() as f64;
+    println!("T2 incompressible: mean |relative error| of the front = {mean:.4}");
     assert!(
         mean < 0.16,
         "mean relative error of the front {mean:.3} ≥ 16 %"

@@ -93,7 +93,7 @@ struct PairSystem {
     /// Neighbour: its row for a fluid particle, its particle index for a solid.
     j: Vec<u32>,
     /// ∇_iW_ij (1/m⁴).
-    grad: Vec<glam::Vec3>,
+    grad: Vec<[f32; 3]>,
     /// m_j, or ρ0 V_b for a solid (kg).
     weight: Vec<f32>,
     /// L_ij = w_j 8/(ρ_i+ρ_j)² |x_ij·∇_iW_ij|/(r² + η²), the Laplacian weight of the pair
@@ -146,7 +146,7 @@ fn full_support_weight(kernel: Kernel, h: f32, m: f32, rho0: f32) -> f32 {
 struct BlockSlots<'a> {
     first_row: usize,
     j: &'a mut [u32],
-    grad: &'a mut [glam::Vec3],
+    grad: &'a mut [[f32; 3]],
     weight: &'a mut [f32],
     coef: &'a mut [f32],
     normal_dist: &'a mut [f32],
@@ -193,7 +193,9 @@ impl PairSystem {
         }
         let total = *offsets.last().unwrap_or(&0) as usize;
         let mut j = vec![0u32; total];
-        let mut grad = vec![glam::Vec3::ZERO; total];
+        // Zeroed allocations of primitives come from calloc: the pages are first touched by
+        // the parallel fill below.
+        let mut grad = vec![[0.0f32; 3]; total];
         let mut weight = vec![0.0f32; total];
         let mut coef = vec![0.0f32; total];
         let mut normal_dist = vec![0.0f32; total];
@@ -270,7 +272,7 @@ impl PairSystem {
                             front += 1;
                             front - 1
                         };
-                        slots.grad[slot] = glam::Vec3::from(g);
+                        slots.grad[slot] = g.to_array();
                         slots.weight[slot] = w;
                         slots.coef[slot] = w * 8.0 / ((rhoi + rhoj) * (rhoi + rhoj)) * f;
                     }
@@ -328,7 +330,7 @@ impl PairSystem {
         fluid.chain(solid).enumerate().map(move |(q, s)| Pair {
             j: self.j[s] as usize,
             solid: q >= n_fluid,
-            grad: Vec3A::from(self.grad[s]),
+            grad: Vec3A::from_array(self.grad[s]),
             weight: self.weight[s],
             lap: self.coef[s],
             normal_dist: self.normal_dist[s],
@@ -396,11 +398,13 @@ impl Operator<'_> {
     fn diagonal(&self) -> Vec<f64> {
         let sys = self.sys;
         (0..sys.rows.len())
+            .into_par_iter()
+            .with_min_len(CHUNK)
             .map(|k| {
-                let s: f64 = sys
-                    .row(k)
-                    .filter(|q| !q.solid)
-                    .map(|q| f64::from(q.lap))
+                let a = sys.offsets[k] as usize;
+                let s: f64 = sys.coef[a..a + sys.fluid_len[k] as usize]
+                    .iter()
+                    .map(|&c| f64::from(c))
                     .sum();
                 self.scale[k] * (s + f64::from(sys.void[k]))
             })
@@ -607,11 +611,11 @@ pub fn solve_pressure(
                 for s in a..a + sys.fluid_len[k] as usize {
                     let j = sys.j[s] as usize;
                     let pj_r = x[j] as f32 * inv_rho2[j];
-                    acc -= Vec3A::from(sys.grad[s]) * (sys.weight[s] * (pk_r + pj_r));
+                    acc -= Vec3A::from_array(sys.grad[s]) * (sys.weight[s] * (pk_r + pj_r));
                 }
                 for s in b - sys.solid_len[k] as usize..b {
                     let pb_r = (xk + wall_offset[s]).max(0.0) * inv_rho0_2;
-                    acc -= Vec3A::from(sys.grad[s]) * (sys.weight[s] * (pk_r + pb_r));
+                    acc -= Vec3A::from_array(sys.grad[s]) * (sys.weight[s] * (pk_r + pb_r));
                 }
                 acc * inv_kappa
             })
@@ -624,10 +628,10 @@ pub fn solve_pressure(
         let ak = ap[k];
         let mut s = 0.0f32;
         for q in a..a + sys.fluid_len[k] as usize {
-            s += sys.weight[q] * (ak - ap[sys.j[q] as usize]).dot(Vec3A::from(sys.grad[q]));
+            s += sys.weight[q] * (ak - ap[sys.j[q] as usize]).dot(Vec3A::from_array(sys.grad[q]));
         }
         for q in b - sys.solid_len[k] as usize..b {
-            s += sys.weight[q] * ak.dot(Vec3A::from(sys.grad[q]));
+            s += sys.weight[q] * ak.dot(Vec3A::from_array(sys.grad[q]));
         }
         s * dt * dt
     };

@@ -104,8 +104,13 @@ impl Default for FluidParams {
 
 /// Σ m e(ρ) over the fluid particles of `p` (J): the compression energy of the weakly
 /// compressible fluid ([`Eos::internal_energy`] with `fp`'s law, sound speed, background
-/// pressure and clamping). Summed in index order (deterministic).
+/// pressure and clamping). Summed in index order (deterministic). Zero with the incompressible
+/// solver: its pressure is a constraint force that does no work on an incompressible flow, and
+/// there is no equation of state to store energy in.
 pub fn internal_energy(p: &crate::state::ParticleArrays, fp: &FluidParams) -> f64 {
+    if !fp.pressure_solver.is_wcsph() {
+        return 0.0;
+    }
     (0..p.len())
         .filter(|&i| p.phase[i] == crate::Phase::Fluid && p.density[i] > 0.0)
         .map(|i| {
