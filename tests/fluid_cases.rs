@@ -5,7 +5,7 @@ use crate::common::*;
 use bevy_ecs::prelude::*;
 use glam::Vec3;
 use porous_sph::io::scene::Shape;
-use porous_sph::core::fluid::PressureSolver;
+use porous_sph::core::fluid::{IncompressibleSettings, PressureSolver};
 use porous_sph::prelude::*;
 use std::f64::consts::PI;
 
@@ -90,20 +90,21 @@ fn t2_dam_break_front_mean_error_below_16_percent_at_l_over_40() {
 
 /// T2 with the incompressible pressure solve instead of the equation of state, on the same
 /// scene and tolerances as the default run (front mean error < 16 %, never 5 % behind KO96),
-/// mass exact and the total energy non-increasing from one check time to the next within
-/// 1e-3 (relative). Its step follows the flow speed (up to 5 ms) instead of the sound speed.
+/// mass exact, and the total energy (kinetic + potential: an incompressible liquid stores
+/// none) never up by more than 1e-3 (relative) from one check time to the next: the solve's
+/// tolerance (0.1 % mean density error) leaves fluctuations of a few 1e-4 (measured +2.5e-4
+/// once in eight intervals, otherwise falling by 0.1–1.3 %); the step-size defect this
+/// guards against gave +1.2 % to +6.5 %. The step follows the flow speed (up to 5 ms, and
+/// ½gΔt² ≤ 0.5 % of h) instead of the sound speed: about 300 substeps against 3.95 k.
 #[test]
 fn t2_dam_break_incompressible_front_within_16_percent() {
     let errs = run_dam_break(
         |c| {
             c.fluid.pressure_solver =
-                PressureSolver::Iisph(porous_sph::core::fluid::IisphSettings::default());
+                PressureSolver::Incompressible(IncompressibleSettings::default());
             c.timestep.max_dt = 5e-3;
-            if let Ok(v) = std::env::var("IISPH_TOL") {
-                if let PressureSolver::Iisph(ref mut st) = c.fluid.pressure_solver { st.tolerance = v.parse().unwrap(); st.max_iterations = 1000; }
-            }
         },
-        1.0,
+        1e-3,
     );
     let mean = errs.iter().map(|e| e.abs()).sum::<f64>() / errs.len() as f64;
     println!("T2 incompressible: mean |relative error| of the front = {mean:.4}");
@@ -771,3 +772,4 @@ fn t4_diagnostic() {
         }
     }
 }
+

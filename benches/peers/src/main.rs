@@ -8,7 +8,7 @@
 
 use bevy_ecs::prelude::*;
 use glam::Vec3A;
-use porous_sph::core::fluid::{IisphSettings, PressureSolver};
+use porous_sph::core::fluid::{IncompressibleSettings, PressureSolver};
 use porous_sph::core::{Kernel, KernelKind};
 use porous_sph::io::scene::{BoundaryShape, Domain, Shape};
 use porous_sph::prelude::*;
@@ -55,12 +55,12 @@ struct Args {
     out: PathBuf,
     /// Which codes to run.
     codes: Vec<String>,
-    /// porous-sph pressure solvers to run: `wcsph`, `iisph`.
+    /// porous-sph pressure solvers to run: `wcsph`, `incompressible`.
     porous_solvers: Vec<String>,
     /// porous-sph IISPH mean density error tolerances (fractions).
-    iisph_tol: Vec<f32>,
+    inc_tol: Vec<f32>,
     /// CFL numbers of the porous-sph incompressible runs (Δt = cfl·h/v_max).
-    iisph_cfl: Vec<f32>,
+    inc_cfl: Vec<f32>,
     /// Wall layers given to salva (1: the layer next to the fluid, Akinci's single-layer
     /// sampling that salva's boundary volumes are made for; 3: the same walls as porous-sph).
     salva_wall_layers: u32,
@@ -79,9 +79,9 @@ impl Default for Args {
             sample_rate: 500.0,
             out: Path::new(env!("CARGO_MANIFEST_DIR")).join("RESULTS.md"),
             codes: vec!["porous-sph".into(), "salva3d".into()],
-            porous_solvers: vec!["wcsph".into(), "iisph".into()],
-            iisph_tol: vec![0.001],
-            iisph_cfl: vec![0.4],
+            porous_solvers: vec!["wcsph".into(), "incompressible".into()],
+            inc_tol: vec![0.001],
+            inc_cfl: vec![0.5],
             salva_wall_layers: 1,
         }
     }
@@ -100,9 +100,9 @@ Options:
   --sample-rate HZ   density/front sampling rate (default 500)
   --salva-wall-layers N  wall layers given to salva: 1 (default) or 3 (porous-sph's walls)
   --codes A,B        which codes to run (default porous-sph,salva3d)
-  --porous-solvers A,B  porous-sph pressure solvers: wcsph, iisph (default wcsph,iisph)
-  --iisph-tol A,B    porous-sph IISPH mean density error tolerances, fractions (default 0.001)
-  --iisph-cfl A,B    porous-sph IISPH CFL numbers, dt = X h / v_max (default 0.4)
+  --porous-solvers A,B  porous-sph pressure solvers: wcsph, incompressible (default both)
+  --inc-tol A,B      porous-sph incompressible mean density error tolerances (default 0.001)
+  --inc-cfl A,B      porous-sph incompressible CFL numbers, dt = X h / v_max (default 0.5)
   --out PATH         markdown output (default benches/peers/RESULTS.md)";
 
 fn parse_list<T: std::str::FromStr>(s: &str) -> Result<Vec<T>, String> {
@@ -136,8 +136,8 @@ fn parse_args() -> Result<Args, String> {
             "--out" => a.out = PathBuf::from(v),
             "--codes" => a.codes = parse_list(&v)?,
             "--porous-solvers" => a.porous_solvers = parse_list(&v)?,
-            "--iisph-tol" => a.iisph_tol = parse_list(&v)?,
-            "--iisph-cfl" => a.iisph_cfl = parse_list(&v)?,
+            "--inc-tol" => a.inc_tol = parse_list(&v)?,
+            "--inc-cfl" => a.inc_cfl = parse_list(&v)?,
             "--salva-wall-layers" => a.salva_wall_layers = num(&v)? as u32,
             _ => return Err(format!("unknown option {k}\n\n{HELP}")),
         }
@@ -848,13 +848,13 @@ fn main() {
                             g.sound_speed, g.build.config.timestep.cfl
                         ),
                     )),
-                    "iisph" => {
-                        for &tol in &args.iisph_tol {
-                            for &cfl in &args.iisph_cfl {
+                    "incompressible" => {
+                        for &tol in &args.inc_tol {
+                            for &cfl in &args.inc_cfl {
                                 variants.push((
-                                    PressureSolver::Iisph(IisphSettings {
+                                    PressureSolver::Incompressible(IncompressibleSettings {
                                         tolerance: tol,
-                                        ..IisphSettings::default()
+                                        ..IncompressibleSettings::default()
                                     }),
                                     cfl,
                                     format!(
@@ -865,7 +865,7 @@ fn main() {
                             }
                         }
                     }
-                    other => panic!("unknown porous-sph solver {other:?} (wcsph, iisph)"),
+                    other => panic!("unknown porous-sph solver {other:?} (wcsph, incompressible)"),
                 }
             }
             if args.codes.iter().any(|c| c == "porous-sph") {

@@ -67,8 +67,13 @@ pub struct TimestepInfo {
     pub max_acc: f32,
 }
 
+/// ε of the incompressible solver's gravity bound ½ g Δt² ≤ ε h in [`choose_dt`] (fraction of
+/// h, dimensionless).
+pub const INCOMPRESSIBLE_GRAVITY_DISPLACEMENT: f32 = 0.005;
+
 /// Chooses Δt from the CFL condition on the smallest fluid h, the force bound and the viscous
-/// bound. The porous diffusion never enters: it has its own multi-rate step (DESIGN §2).
+/// bound (and, for the incompressible solver, the gravity bound). The porous diffusion never
+/// enters: it has its own multi-rate step (DESIGN §2).
 pub fn choose_dt(p: &ParticleArrays, fp: &FluidParams, tp: &TimestepParams) -> TimestepInfo {
     let n = p.len();
     let is_fluid = |i: usize| p.phase[i] == Phase::Fluid;
@@ -105,6 +110,15 @@ pub fn choose_dt(p: &ParticleArrays, fp: &FluidParams, tp: &TimestepParams) -> T
     // dam break halving Δt by this bound did not reduce the energy drift, it doubled it).
     if amax > 0.0 && fp.pressure_solver.is_wcsph() {
         dt = dt.min(tp.force_factor * (hmin / amax).sqrt());
+    }
+    // Incompressible: gravity alone must not compress the liquid by more than a fraction of h
+    // within one step (½ g Δt² ≤ ε h). The density-invariant source then corrects errors of
+    // the order of the solver's tolerance; at Δt = 5 ms on T2 at L/40 (½gΔt² = 2.8 % of h)
+    // that correction did work: +1.2 % total energy in the first 33 ms, against −0.16 % at
+    // the bound's 2.1 ms.
+    let g = fp.gravity.length();
+    if !fp.pressure_solver.is_wcsph() && g > 0.0 {
+        dt = dt.min((2.0 * INCOMPRESSIBLE_GRAVITY_DISPLACEMENT * hmin / g).sqrt());
     }
     if fp.kinematic_viscosity > 0.0 {
         dt = dt.min(tp.viscous_factor * hmin * hmin / fp.kinematic_viscosity);

@@ -1,6 +1,6 @@
 //! Deterministic Krylov building blocks shared by the implicit solves (the porous Newton
 //! steps of [`crate::porous::implicit`] and the incompressible pressure of
-//! [`crate::fluid::iisph`]): chunked dot products and element-wise updates whose results never
+//! [`crate::fluid::incompressible`]): chunked dot products and element-wise updates whose results never
 //! depend on the thread count, and a Jacobi-preconditioned BiCGStab (van der Vorst 1992,
 //! "Bi-CGSTAB: a fast and smoothly converging variant of Bi-CG", SIAM J. Sci. Stat. Comput.
 //! 13(2), Alg. "preconditioned Bi-CGSTAB") over any matrix-free operator.

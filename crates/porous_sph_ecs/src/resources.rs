@@ -93,6 +93,31 @@ impl SphConfig {
         self.smoothing_ratio * self.spacing
     }
 
+    /// The first substep's Δt (s), before any particle state exists: the bounds of
+    /// [`porous_sph_core::integrate::choose_dt`] at the nominal h for liquid at rest under
+    /// gravity (sound speed for the weakly compressible solver, force and viscous bounds, and
+    /// the incompressible solver's gravity bound), capped by `max_dt`.
+    pub fn first_dt(&self) -> f32 {
+        let (h, fp, tp) = (self.nominal_h(), &self.fluid, &self.timestep);
+        let mut dt = if fp.pressure_solver.is_wcsph() {
+            tp.max_dt.min(tp.cfl * h / fp.sound_speed)
+        } else {
+            tp.max_dt
+        };
+        if fp.kinematic_viscosity > 0.0 {
+            dt = dt.min(tp.viscous_factor * h * h / fp.kinematic_viscosity);
+        }
+        let g = fp.gravity.length();
+        if g > 0.0 {
+            dt = dt.min(tp.force_factor * (h / g).sqrt());
+            if !fp.pressure_solver.is_wcsph() {
+                let eps = porous_sph_core::integrate::INCOMPRESSIBLE_GRAVITY_DISPLACEMENT;
+                dt = dt.min((2.0 * eps * h / g).sqrt());
+            }
+        }
+        dt
+    }
+
     /// Nominal fluid particle mass (kg): ρ0 / Σ_lattice W, the mass that gives a particle of
     /// a cubic lattice of spacing dx exactly the rest density (see
     /// [`Kernel::lattice_sum`]); within about 1 % of ρ0 dx³.

@@ -4,7 +4,7 @@
 use crate::scene::{self, BoundaryShape, Material, Region, Scene, Shape};
 use bevy_ecs::prelude::*;
 use glam::{Vec3, Vec3A};
-use porous_sph_core::fluid::{Eos, FluidParams, IisphSettings, PressureSolver, Shifting};
+use porous_sph_core::fluid::{Eos, FluidParams, IncompressibleSettings, PressureSolver, Shifting};
 use porous_sph_core::integrate::TimestepParams;
 use porous_sph_core::porous::{DiffusionModel, Permeability, PorousMaterial};
 use porous_sph_core::sampling::{self, TriMesh};
@@ -512,13 +512,15 @@ pub fn build_scene(scene: &Scene, dir: &Path) -> Result<SceneBuild, SpawnError> 
             },
             pressure_solver: match scene.solver.pressure_solver {
                 scene::PressureSolver::Wcsph => PressureSolver::Wcsph,
-                scene::PressureSolver::Iisph {
+                scene::PressureSolver::Incompressible {
                     tolerance,
                     max_iterations,
-                } => PressureSolver::Iisph(IisphSettings {
+                    consistency_sweeps,
+                } => PressureSolver::Incompressible(IncompressibleSettings {
                     tolerance: tolerance as f32,
                     max_iterations,
-                    ..IisphSettings::default()
+                    consistency_sweeps,
+                    ..IncompressibleSettings::default()
                 }),
             },
         },
@@ -606,11 +608,9 @@ impl SceneBuild {
         (self.counts().total() + emitted as u64) * BYTES_PER_PARTICLE
     }
 
-    /// The first Δt (s): CFL on the nominal h at rest.
+    /// The first Δt (s): [`SphConfig::first_dt`], the bounds at the nominal h at rest.
     pub fn first_dt(&self) -> f64 {
-        let c = &self.config;
-        (c.timestep.max_dt as f64)
-            .min(c.timestep.cfl as f64 * c.nominal_h() as f64 / c.fluid.sound_speed as f64)
+        f64::from(self.config.first_dt())
     }
 
     /// Refuses the scene when its memory estimate exceeds `available` bytes.

@@ -212,6 +212,13 @@ const CASES: &[Case] = &[
         "cfl must be in (0, 1], got 2",
     ),
     case(
+        "incompressible_tolerance_too_high.ron",
+        7,
+        57,
+        "solver.pressure_solver.tolerance",
+        "tolerance must be in (0, 0.1], got 0.5",
+    ),
+    case(
         "shifting_mach_too_high.ron",
         7,
         49,

@@ -20,8 +20,8 @@ use rayon::prelude::*;
 /// - cohesion a_i −= κ Σ_j V_j x_ij W_ij [BT07] Eq. 13 (with V_j = m_j/ρ_j);
 /// - gravity.
 ///
-/// With [`super::PressureSolver::Iisph`] the pressure terms are left out: the pressure
-/// acceleration then comes from [`super::iisph::solve_pressure`], which needs the others.
+/// With [`super::PressureSolver::Incompressible`] the pressure terms are left out: the pressure
+/// acceleration then comes from [`super::incompressible::solve_pressure`], which needs the others.
 pub fn fluid_accelerations(
     p: &mut ParticleArrays,
     nl: &NeighborList,

@@ -9,14 +9,14 @@ pub mod boundary;
 pub mod density;
 pub mod eos;
 pub mod forces;
-pub mod iisph;
+pub mod incompressible;
 pub mod shifting;
 
 use glam::Vec3A;
 use serde::{Deserialize, Serialize};
 
 pub use eos::Eos;
-pub use iisph::IisphSettings;
+pub use incompressible::IncompressibleSettings;
 pub use shifting::Shifting;
 
 /// Parameters of the liquid and its interaction with walls.
@@ -57,7 +57,7 @@ pub struct FluidParams {
     /// energy by T = 1.15, so it is meant for confined flows (Taylor–Green) for now.
     pub shifting: Option<Shifting>,
     /// How pressure is found: the Tait equation of state (weakly compressible, the default) or
-    /// the implicit incompressible solve of [`iisph`].
+    /// the incompressible pressure solve of [`incompressible`].
     pub pressure_solver: PressureSolver,
 }
 
@@ -68,10 +68,10 @@ pub enum PressureSolver {
     /// (Δt ≤ λ h/(c + |v|)).
     #[default]
     Wcsph,
-    /// Implicit incompressible SPH ([`iisph`]): p from a relaxed Jacobi solve that brings the
-    /// predicted density to ρ0; Δt ≤ λ h/|v| (no sound speed). The sound speed then only
-    /// scales the artificial viscosity.
-    Iisph(IisphSettings),
+    /// Incompressible ([`incompressible`]): p from a pressure Poisson solve that brings the
+    /// density predicted at the end of the step to ρ0; Δt ≤ λ h/|v| (no sound speed). The
+    /// sound speed then only scales the artificial viscosity.
+    Incompressible(IncompressibleSettings),
 }
 
 impl PressureSolver {

@@ -4,7 +4,7 @@ use super::check_finite_vec;
 use crate::resources::{SphConfig, SphFault, SphState, SphStats};
 use bevy_ecs::prelude::*;
 use porous_sph_core::fluid::forces::fluid_accelerations;
-use porous_sph_core::fluid::iisph::solve_pressure;
+use porous_sph_core::fluid::incompressible::solve_pressure;
 use porous_sph_core::fluid::PressureSolver;
 use std::time::Instant;
 
@@ -30,10 +30,7 @@ pub fn compute_forces(
         &config.periodic,
         &fp,
     );
-    if std::env::var("IISPH_TIME").is_ok() {
-        eprintln!("fluid_accelerations {:?}", t0.elapsed());
-    }
-    if let PressureSolver::Iisph(settings) = fp.pressure_solver {
+    if let PressureSolver::Incompressible(settings) = fp.pressure_solver {
         // Warm start (scaled in the solve) from the last solve, by id.
         let p = &mut s.particles;
         for i in 0..p.len() {

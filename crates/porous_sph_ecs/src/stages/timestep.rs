@@ -24,23 +24,7 @@ pub fn choose_timestep(
     let t0 = Instant::now();
     let tp = &config.timestep;
     let mut dt = if state.particles.is_empty() {
-        // First substep (no state yet): the same bounds at the nominal h, fluid at rest under
-        // gravity.
-        let h = config.nominal_h();
-        let fp = &config.fluid;
-        let mut dt = if fp.pressure_solver.is_wcsph() {
-            tp.max_dt.min(tp.cfl * h / fp.sound_speed)
-        } else {
-            tp.max_dt
-        };
-        if fp.kinematic_viscosity > 0.0 {
-            dt = dt.min(tp.viscous_factor * h * h / fp.kinematic_viscosity);
-        }
-        let g = fp.gravity.length();
-        if g > 0.0 {
-            dt = dt.min(tp.force_factor * (h / g).sqrt());
-        }
-        dt
+        config.first_dt()
     } else {
         choose_dt(&state.particles, &config.fluid, tp).dt
     } as f64;

@@ -246,27 +246,37 @@ pub enum PressureSolver {
     /// resolves the speed of sound. Written `Wcsph`. The default.
     #[default]
     Wcsph,
-    /// Implicit incompressible SPH (Ihmsen et al. 2014): the pressure that brings the density
-    /// predicted at the end of each step to the rest density, found by relaxed Jacobi sweeps;
-    /// the time step follows the flow speed only (`sound_speed` then only scales the artificial
-    /// viscosity). Written `Iisph(tolerance: 0.001)` or `Iisph()`.
-    Iisph {
-        /// Mean predicted compression at which the sweeps stop (dimensionless). Default 1e-3
+    /// Incompressible: each step solves for the pressure that brings the density predicted
+    /// at its end to the rest density (a pressure Poisson equation by conjugate gradients,
+    /// then relaxation sweeps on the SPH divergence of the SPH pressure gradient); the time
+    /// step follows the flow speed only (`sound_speed` then only scales the artificial
+    /// viscosity) up to `max_dt`. Written `Incompressible(tolerance: 0.001)` or
+    /// `Incompressible()`.
+    Incompressible {
+        /// Mean predicted compression at which the solve stops (dimensionless). Default 1e-3
         /// (0.1 %); in (0, 0.1].
-        #[serde(default = "default_iisph_tolerance")]
+        #[serde(default = "default_incompressible_tolerance")]
         tolerance: f64,
-        /// Sweeps at most per step. Default 100; in 1..=10000.
-        #[serde(default = "default_iisph_iterations")]
+        /// Conjugate-gradient iterations at most per step. Default 1000; in 1..=10000.
+        #[serde(default = "default_incompressible_iterations")]
         max_iterations: u32,
+        /// Relaxation sweeps on the consistent operator after the Poisson solve. Default 3; in
+        /// 0..=50.
+        #[serde(default = "default_consistency_sweeps")]
+        consistency_sweeps: u32,
     },
 }
 
-fn default_iisph_tolerance() -> f64 {
+fn default_incompressible_tolerance() -> f64 {
     1e-3
 }
 
-fn default_iisph_iterations() -> u32 {
-    100
+fn default_incompressible_iterations() -> u32 {
+    1000
+}
+
+fn default_consistency_sweeps() -> u32 {
+    3
 }
 
 /// The free liquid.

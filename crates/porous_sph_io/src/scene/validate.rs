@@ -192,9 +192,10 @@ fn solver(path: &str, s: &Solver) -> Check {
             range(&p, min_ratio, Incl(0.1), Incl(1.0), "")?;
         }
     }
-    if let PressureSolver::Iisph {
+    if let PressureSolver::Incompressible {
         tolerance,
         max_iterations,
+        consistency_sweeps,
     } = s.pressure_solver
     {
         let p = field(path, "pressure_solver");
@@ -204,6 +205,13 @@ fn solver(path: &str, s: &Solver) -> Check {
             f64::from(max_iterations),
             Incl(1.0),
             Incl(10000.0),
+            "",
+        )?;
+        range(
+            &field(&p, "consistency_sweeps"),
+            f64::from(consistency_sweeps),
+            Incl(0.0),
+            Incl(50.0),
             "",
         )?;
     }

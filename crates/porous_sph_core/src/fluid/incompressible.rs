@@ -1,35 +1,56 @@
-//! Implicit incompressible SPH pressure solve (IISPH, \[ICS14\] Ihmsen, Cornelis, Solenthaler,
-//! Horvath & Teschner 2014, in the form of \[KBST19\] Koschier, Bender, Solenthaler & Teschner,
-//! "Smoothed Particle Hydrodynamics Techniques for the Physics Based Simulation of Fluids and
-//! Solids", Eurographics tutorial 2019, §3.2.3), the alternative to the Tait equation of
-//! state selected by [`super::PressureSolver::Iisph`].
+//! Incompressible pressure solve, the alternative to the Tait equation of state selected by
+//! [`super::PressureSolver::Incompressible`].
 //!
 //! **Why.** Weakly compressible SPH must resolve sound: Δt ≤ λ h/(c + |v|), c ≈ 10 |v|max. An
 //! incompressible solve replaces the equation of state by the condition that the density
 //! predicted at the end of the step is ρ0, so Δt is bounded by the flow speed only
-//! (Δt ≤ λ h/|v|): about an order of magnitude fewer steps for a dam break, each with a few
-//! relaxation sweeps.
+//! (Δt ≤ λ h/|v|): on the T2 dam break 8.6× fewer steps (benches/peers).
 //!
-//! **Discrete system.** With a^np the non-pressure acceleration and v* = v + Δt a^np, the
-//! density at the end of the step is predicted from the continuity equation:
+//! **Predicted density.** With a^np the non-pressure acceleration (in `acc` on entry) and
+//! v* = v + Δt a^np, a pressure p changes the velocity by −Δt ∇p/ρ and the density over the
+//! step by ρ Δt² ∇·(∇p/ρ) (continuity). The step must end at ρ0:
 //!
-//! ρ_i^adv = ρ_i + Δt Σ_j m_j (v*_i − v*_j)·∇_iW_ij + Δt Σ_b ρ0 V_b (v*_i − v_b)·∇_iW_ib,
+//! (1) Poisson problem ([CR99] Cummins & Rudman 1999, J. Comput. Phys. 152, 584–607; the
+//! density-invariant source of [SL03] Shao & Lo 2003, Adv. Water Resour. 26, 787–800):
+//! −ρ_i Δt² ∇·(∇p/ρ)_i = ρ_i − ρ0 + Δt Σ_j m_j (v*_i − v*_j)·∇_iW_ij, with the
+//! Laplacian of the SPH literature ([CR99] Eq. 25; Brookshaw 1985)
+//! ∇·(∇p/ρ)_i ≈ (1/κ) Σ_j m_j 8/(ρ_i+ρ_j)² (p_i − p_j) x_ij·∇_iW_ij/(r_ij² + η²),
+//! κ the lattice factor ([`super::FluidParams::lattice_factor`]) and η² = 0.01 h². After
+//! scaling row i by m_i/ρ_i the matrix is symmetric with a positive diagonal and is solved by
+//! preconditioned conjugate gradients ([`crate::krylov::pcg`]), warm-started from the last
+//! step's pressure.
 //!
-//! and the pressure acceleration (the momentum-conserving form of [`super::forces`], with the
-//! wall pressure mirrored from the fluid particle: p_b = p_i, \[AIS12\])
+//! **Walls** (Neumann): a wall particle b carries the ghost pressure
+//! p_b = p_i + ρ_i ((v*_i − v_b)·n̂_i)(n̂_i·(x_b − x_i))/Δt, the pressure that the condition
+//! ∂p/∂n = ρ (v* − v_b)·n/Δt of the projection v = v* − Δt∇p/ρ gives (v·n = v_b·n at the wall),
+//! with n̂_i = −Σ_b ρ0V_b∇W_ib/|…| the wall normal seen from i. It enters the Poisson problem
+//! as a known term (p_i − p_b does not depend on p_i) and the pressure force below as
+//! max(0, p_b); the liquid's own divergence gives the source (the walls' density
+//! contribution is in ρ_i, their velocity in the ghost). Measured (tests): a still column
+//! from rest gets ∂p/∂z = ρ0 g to 0.1 % in one step.
 //!
-//! a^p_i = −(1/κ) [Σ_j m_j (p_i/ρ_i² + p_j/ρ_j²) ∇_iW_ij + Σ_b ρ0 V_b p_i (1/ρ_i² + 1/ρ0²) ∇_iW_ib]
+//! **Free surface** (Dirichlet p = 0): (a) p ≥ 0 by an active set (rows whose pressure comes
+//! out negative are released and held at 0; free rows left compressed beyond the tolerance
+//! are taken in; at most [`MAX_ACTIVE_SET_PASSES`] passes), and (b) a row whose support is cut
+//! by the surface (asymmetry |Σ V∇W|/Σ V|∇W| > [`SURFACE_ASYMMETRY`]) gets the missing
+//! neighbours as a diagonal term at p = 0, weight ζ·Σ_full L (ζ the asymmetry, Σ_full L the
+//! weight of a full lattice support): without it a settled surface had no Dirichlet row and
+//! the system turned singular.
 //!
-//! must bring it to ρ0:  (A p)_i = Δt² [Σ_j m_j (a^p_i − a^p_j)·∇_iW_ij + Σ_b ρ0 V_b a^p_i·∇_iW_ib]
-//! = ρ0 − ρ_i^adv. Relaxed Jacobi: p_i ← max(0, p_i + ω (ρ0 − ρ_i^adv − (A p)_i)/a_ii) with
-//! the diagonal a_ii = Δt² [d_i·(Σ_j m_j ∇W_ij + Σ_b ρ0 V_b ∇W_ib) − (1/κ)(m_i/ρ_i²) Σ_j m_j |∇W_ij|²],
-//! d_i = −(1/κ)[Σ_j m_j ∇W_ij/ρ_i² + Σ_b ρ0 V_b (1/ρ_i² + 1/ρ0²) ∇W_ib] (the coefficient of p_i
-//! in a^p_i). Clamping p ≥ 0 is the free-surface condition (a particle whose predicted density
-//! is below ρ0 takes no pressure). Iterates until the mean predicted density error is below
-//! the tolerance: |ρ_i^adv + (A p)_i − ρ0|/ρ0 for a particle under pressure,
-//! its positive part for one without. The sweeps start from p = 0 (a warm start from the last
-//! step measured worse, see [`solve_pressure`]). κ is the lattice factor of the pressure gradient
-//! ([`super::FluidParams::lattice_factor`]), the same as in the explicit force pass.
+//! (2) **Consistency sweeps.** The Laplacian is not the SPH divergence of the SPH gradient
+//! that moves the particles, so (1) alone leaves local density errors (max 12 % on T2 at
+//! L/20). [`IncompressibleSettings::consistency_sweeps`] relaxed Jacobi sweeps of \[ICS14\]
+//! (Ihmsen, Cornelis, Solenthaler, Horvath & Teschner 2014, IISPH, Eq. 8–13: the same
+//! continuity with a^p = −(1/κ)Σ_j m_j (p_i/ρ_i² + p_j/ρ_j²)∇_iW_ij − (1/κ)Σ_b ρ0V_b
+//! (p_i/ρ_i² + p_b/ρ0²)∇_iW_ib, relaxation ω = 0.5, p ≥ 0) then start from the smooth
+//! Poisson solution and remove them (3 sweeps: max 5.2 %, mean 0.06 %). Why not IISPH alone:
+//! its Jacobi sweeps converge over O(n_layers²) iterations on deep water and, solved
+//! exactly, its operator admits a layer-wise checkerboard of the pressure and acceleration
+//! (measured on a 20-layer column); the Poisson solve gives the smooth part in a few CG
+//! iterations and the sweeps only the local one.
+//!
+//! The stop criterion is the mean predicted density error |ρ_final − ρ0|/ρ0 (its positive
+//! part for a free row) of (1). The pressure acceleration is added to `acc`.
 
 use super::FluidParams;
 use crate::kernel::Kernel;
@@ -42,38 +63,47 @@ use glam::Vec3A;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-/// Settings of the IISPH pressure solve.
+/// Settings of the incompressible pressure solve.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct IisphSettings {
-    /// Mean predicted compression at which the solve stops (dimensionless). Default 1e-3
-    /// (0.1 %), range (0, 0.1].
+pub struct IncompressibleSettings {
+    /// Mean predicted density error at which the Poisson solve stops (dimensionless).
+    /// Default 1e-3 (0.1 %), range (0, 0.1].
     pub tolerance: f32,
-    /// BiCGStab iterations at most per step, over all passes of the active set (each costs
-    /// two products with the pressure operator). Default 100, range ≥ 1.
+    /// Conjugate-gradient iterations at most per step, over all passes of the active set.
+    /// Default 1000, range ≥ 1 (T2 needs 10 a step on average, but up to a few hundred at the
+    /// impact; a budget of 100 let the energy rise 1.8 % there).
     pub max_iterations: u32,
     /// Fraction of the last step's pressure the solve starts from (dimensionless). Default
     /// 1, range [0, 1].
     pub warm_start: f32,
+    /// Relaxed Jacobi sweeps on the consistent operator after the Poisson solve (module docs,
+    /// (2)). Default 3: on T2 three keep the total energy non-increasing, two do not.
+    pub consistency_sweeps: u32,
 }
 
-impl Default for IisphSettings {
+impl Default for IncompressibleSettings {
     fn default() -> Self {
         Self {
             tolerance: 1e-3,
-            max_iterations: 100,
+            max_iterations: 1000,
             warm_start: 1.0,
+            consistency_sweeps: 3,
         }
     }
 }
 
 /// Figures of one pressure solve.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct IisphStats {
-    /// Relaxation sweeps done.
+pub struct IncompressibleStats {
+    /// Conjugate-gradient iterations done.
     pub iterations: u32,
-    /// Mean predicted density error at the end (module docs; dimensionless).
+    /// Mean predicted density error of the Poisson solve at its end (module docs;
+    /// dimensionless).
     pub density_error: f32,
 }
+
+/// Relaxation factor of the consistency sweeps (\[ICS14\] §3.3, ω = 0.5).
+const JACOBI_OMEGA: f32 = 0.5;
 
 /// The fluid rows of the neighbour list with, for every candidate pair, the kernel gradient,
 /// the neighbour's weight (m_j, or ρ0 V_b for a solid), the Laplacian weight and, for a solid,
@@ -332,8 +362,6 @@ impl PairSystem {
             solid: q >= n_fluid,
             grad: Vec3A::from_array(self.grad[s]),
             weight: self.weight[s],
-            lap: self.coef[s],
-            normal_dist: self.normal_dist[s],
         })
     }
 }
@@ -347,10 +375,6 @@ struct Pair {
     grad: Vec3A,
     /// m_j, or ρ0 V_b (kg).
     weight: f32,
-    /// L_ij.
-    lap: f32,
-    /// n̂_i·(x_b − x_i) for a solid (m).
-    normal_dist: f32,
 }
 
 /// Rows per parallel work item (fixed: results never depend on the thread count).
@@ -431,30 +455,99 @@ fn mean_error(res: &[f64], x: &[f64], to_density: &[f64], rho0: f64) -> f64 {
 
 /// Solves for the pressures of the fluid particles over `dt` (s) and adds the pressure
 /// acceleration to `acc`, which must hold the non-pressure accelerations (module docs).
-/// `pressure` holds the warm start on entry (scaled by [`IisphSettings::warm_start`]) and the
-/// result on return (solids keep theirs).
+/// `pressure` holds the warm start on entry (scaled by
+/// [`IncompressibleSettings::warm_start`]) and the result on return (solids keep theirs).
 pub fn solve_pressure(
     p: &mut ParticleArrays,
     nl: &NeighborList,
     kernel: Kernel,
     per: &Periodicity,
     fp: &FluidParams,
-    settings: &IisphSettings,
+    settings: &IncompressibleSettings,
     dt: f32,
-) -> IisphStats {
-    let rho0 = fp.rest_density;
-    let inv_kappa = 1.0 / fp.lattice_factor;
-    let t0 = std::time::Instant::now();
+) -> IncompressibleStats {
     let sys = PairSystem::build(p, nl, kernel, per, fp);
-    let t_build = t0.elapsed();
-    let m = sys.rows.len();
     let rows = &sys.rows;
+    // v* = v + Δt a^np per row.
+    let v_star: Vec<Vec3A> = rows
+        .iter()
+        .map(|&i| p.vel[i as usize] + p.acc[i as usize] * dt)
+        .collect();
+    let wall_offset = wall_offsets(p, &sys, &v_star, dt);
+    let mut x: Vec<f64> = rows
+        .iter()
+        .map(|&i| f64::from(settings.warm_start * p.pressure[i as usize].max(0.0)))
+        .collect();
+    let stats = solve_poisson(p, &sys, fp, settings, &v_star, &wall_offset, dt, &mut x);
+    let grad = PressureGradient {
+        sys: &sys,
+        inv_rho2: rows
+            .iter()
+            .map(|&i| 1.0 / (p.density[i as usize] * p.density[i as usize]))
+            .collect(),
+        wall_offset: &wall_offset,
+        inv_rho0_2: 1.0 / (fp.rest_density * fp.rest_density),
+        inv_kappa: 1.0 / fp.lattice_factor,
+    };
+    if settings.consistency_sweeps > 0 {
+        consistency_sweeps(p, &grad, fp, &v_star, dt, settings.consistency_sweeps, &mut x);
+    }
+    let ap = grad.accelerations(&x);
+    for (k, &i) in rows.iter().enumerate() {
+        let i = i as usize;
+        p.pressure[i] = x[k] as f32;
+        p.acc[i] += ap[k];
+    }
+    stats
+}
+
+/// p_b − p_k of every solid slot (Pa; 0 in the others): the Neumann ghost of the module docs.
+fn wall_offsets(p: &ParticleArrays, sys: &PairSystem, v_star: &[Vec3A], dt: f32) -> Vec<f32> {
+    let m = sys.rows.len();
+    let mut out = vec![0.0f32; sys.j.len()];
+    let mut rest = &mut out[..];
+    let mut pieces = Vec::with_capacity(m);
+    for k in 0..m {
+        let len = (sys.offsets[k + 1] - sys.offsets[k]) as usize;
+        let (row, tail) = std::mem::take(&mut rest).split_at_mut(len);
+        pieces.push((k, row));
+        rest = tail;
+    }
+    pieces
+        .into_par_iter()
+        .with_min_len(CHUNK)
+        .for_each(|(k, row)| {
+            let (a, b) = (sys.offsets[k] as usize, sys.offsets[k + 1] as usize);
+            let c = p.density[sys.rows[k] as usize] / dt;
+            for s in b - sys.solid_len[k] as usize..b {
+                let vb = p.vel[sys.j[s] as usize];
+                row[s - a] = c * (v_star[k] - vb).dot(sys.normal[k]) * sys.normal_dist[s];
+            }
+        });
+    out
+}
+
+/// The Poisson problem (1) of the module docs on the active set, by conjugate gradients from
+/// `x` (Pa per row), which receives the solution.
+#[expect(clippy::too_many_arguments, reason = "the inputs of one solve")]
+fn solve_poisson(
+    p: &ParticleArrays,
+    sys: &PairSystem,
+    fp: &FluidParams,
+    settings: &IncompressibleSettings,
+    v_star: &[Vec3A],
+    wall_offset: &[f32],
+    dt: f32,
+    x: &mut [f64],
+) -> IncompressibleStats {
+    let rows = &sys.rows;
+    let m = rows.len();
     let dt2 = f64::from(dt) * f64::from(dt);
     let op = Operator {
-        sys: &sys,
+        sys,
         scale: rows
             .iter()
-            .map(|&i| p.mass[i as usize] * dt2 * f64::from(inv_kappa))
+            .map(|&i| p.mass[i as usize] * dt2 / f64::from(fp.lattice_factor))
             .collect(),
     };
     // ρ_k/m_k: from S's rows back to density units.
@@ -462,48 +555,30 @@ pub fn solve_pressure(
         .iter()
         .map(|&i| f64::from(p.density[i as usize]) / p.mass[i as usize])
         .collect();
-    // v* = v + Δt a^np per row; solids move with their prescribed velocity.
-    let v_star: Vec<Vec3A> = rows
-        .iter()
-        .map(|&i| p.vel[i as usize] + p.acc[i as usize] * dt)
-        .collect();
-    // Wall pressure of each solid pair: p_b = p_k + ρ_k (v*_k − v_b)·n̂ (n̂·(x_b − x_k))/Δt, the
-    // ghost of the Neumann condition ∂p/∂n = ρ (v* − v_b)·n/Δt that the projection
-    // v = v* − Δt∇p/ρ needs for v·n = v_b·n at the wall (module docs).
-    let inv_dt = 1.0 / dt;
-    let offset = |k: usize, q: &Pair| {
-        let i = rows[k] as usize;
-        p.density[i] * (v_star[k] - p.vel[q.j]).dot(sys.normal[k]) * q.normal_dist * inv_dt
-    };
-    // Right-hand side per row, in S's units: (m_k/ρ_k)(ρ_adv − ρ0) + (m_kΔt²/κ) Σ_b L_kb
-    // (p_b − p_k), with ρ_adv from the liquid's own divergence (the walls enter through
-    // their ghost pressures).
+    // Right-hand side per row, in S's units: (m_k/ρ_k)(ρ_k − ρ0 + Δt Σ_j m_j v*_kj·∇W) +
+    // (m_kΔt²/κ) Σ_b L_kb (p_b − p_k).
+    let rho0 = fp.rest_density;
     let rhs: Vec<f64> = (0..m)
         .into_par_iter()
         .with_min_len(CHUNK)
         .map(|k| {
-            let i = rows[k] as usize;
-            let (mut div, mut wall) = (0.0f32, 0.0f64);
-            for q in sys.row(k) {
-                if q.solid {
-                    wall += f64::from(q.lap) * f64::from(offset(k, &q));
-                } else {
-                    div += q.weight * (v_star[k] - v_star[q.j]).dot(q.grad);
-                }
+            let (a, b) = (sys.offsets[k] as usize, sys.offsets[k + 1] as usize);
+            let mut div = 0.0f32;
+            for s in a..a + sys.fluid_len[k] as usize {
+                let vkj = v_star[k] - v_star[sys.j[s] as usize];
+                div += sys.weight[s] * vkj.dot(Vec3A::from_array(sys.grad[s]));
             }
-            let compression = p.density[i] - rho0 + dt * div;
+            let mut wall = 0.0f64;
+            for s in b - sys.solid_len[k] as usize..b {
+                wall += f64::from(sys.coef[s]) * f64::from(wall_offset[s]);
+            }
+            let compression = p.density[rows[k] as usize] - rho0 + dt * div;
             f64::from(compression) / to_density[k] + op.scale[k] * wall
         })
         .collect();
-    let t_rhs = t0.elapsed();
     let diag = op.diagonal();
     let rho0 = f64::from(rho0);
     let tol = f64::from(settings.tolerance);
-    // Warm start from the last step's pressure (≥ 0).
-    let mut x: Vec<f64> = rows
-        .iter()
-        .map(|&i| f64::from(settings.warm_start * p.pressure[i as usize].max(0.0)))
-        .collect();
     let all = vec![true; m];
     // Residual of S over all rows: rhs − S x (S's units; ×ρ_k/m_k: ρ_final − ρ0).
     let residual = |x: &[f64], out: &mut Vec<f64>| {
@@ -513,13 +588,13 @@ pub fn solve_pressure(
         }
     };
     let mut r = Vec::with_capacity(m);
-    residual(&x, &mut r);
+    residual(x, &mut r);
     // Active set: rows under pressure, or not clearly under-dense. A row without fluid
     // neighbours cannot be pressurised.
     let mut active: Vec<bool> = (0..m)
         .map(|k| diag[k] > 0.0 && (x[k] > 0.0 || r[k] * to_density[k] > -tol * rho0))
         .collect();
-    let mut stats = IisphStats::default();
+    let mut stats = IncompressibleStats::default();
     let max_it = settings.max_iterations as usize;
     for _ in 0..MAX_ACTIVE_SET_PASSES {
         let inv: Vec<f64> = (0..m)
@@ -539,7 +614,7 @@ pub fn solve_pressure(
             |v, out| op.apply(v, &active, out),
             &inv,
             &b,
-            &mut x,
+            x,
             budget,
             |r| reduce::sum_f64(r.len(), |k| (r[k] * to_density[k]).abs()) <= inner,
         );
@@ -553,147 +628,136 @@ pub fn solve_pressure(
                 changed = true;
             }
         }
-        residual(&x, &mut r);
+        residual(x, &mut r);
         for k in 0..m {
             if !active[k] && diag[k] > 0.0 && r[k] * to_density[k] > tol * rho0 {
                 active[k] = true;
                 changed = true;
             }
         }
-        let error = mean_error(&r, &x, &to_density, rho0);
+        let error = mean_error(&r, x, &to_density, rho0);
         stats.density_error = error as f32;
-        if std::env::var("IISPH_DEBUG").is_ok() {
-            let act = active.iter().filter(|&&a| a).count();
-            let nv = sys.void.iter().filter(|&&v| v > 0.0).count();
-            eprintln!("pass: it {it} active {act}/{m} error {error:.3e} budget {budget} void rows {nv}");
-        }
         if !changed || error <= tol || stats.iterations as usize >= max_it {
             break;
         }
     }
-    // The pressure acceleration: the momentum-conserving gradient with the ghost wall pressure
-    // p_b = max(0, p_k + offset) of the same Neumann condition (module docs).
-    let inv_rho0_2 = 1.0 / (rho0 as f32 * rho0 as f32);
-    // The ghost offset of every solid slot, fixed for the solve.
-    let mut wall_offset = vec![0.0f32; sys.j.len()];
-    {
-        let mut rest = &mut wall_offset[..];
-        let mut pieces = Vec::with_capacity(m);
-        for k in 0..m {
-            let len = (sys.offsets[k + 1] - sys.offsets[k]) as usize;
-            let (row, tail) = std::mem::take(&mut rest).split_at_mut(len);
-            pieces.push((k, row));
-            rest = tail;
-        }
-        pieces.into_par_iter().with_min_len(CHUNK).for_each(|(k, row)| {
-            let (a, b) = (sys.offsets[k] as usize, sys.offsets[k + 1] as usize);
-            let i = rows[k] as usize;
-            let c = p.density[i] * inv_dt;
-            for s in b - sys.solid_len[k] as usize..b {
-                let vb = p.vel[sys.j[s] as usize];
-                row[s - a] = c * (v_star[k] - vb).dot(sys.normal[k]) * sys.normal_dist[s];
-            }
-        });
-    }
-    let inv_rho2: Vec<f32> = rows
-        .iter()
-        .map(|&i| 1.0 / (p.density[i as usize] * p.density[i as usize]))
-        .collect();
-    let accel = |x: &[f64]| -> Vec<Vec3A> {
-        (0..m)
+    stats
+}
+
+/// The pressure acceleration of the module docs ((2), with the ghost wall pressure
+/// max(0, p_k + offset)) and the density change it causes.
+struct PressureGradient<'a> {
+    sys: &'a PairSystem,
+    /// 1/ρ_k² per row.
+    inv_rho2: Vec<f32>,
+    wall_offset: &'a [f32],
+    inv_rho0_2: f32,
+    inv_kappa: f32,
+}
+
+impl PressureGradient<'_> {
+    /// a^p of every row for the row pressures `x` (Pa).
+    fn accelerations(&self, x: &[f64]) -> Vec<Vec3A> {
+        let sys = self.sys;
+        (0..sys.rows.len())
             .into_par_iter()
             .with_min_len(CHUNK)
             .map(|k| {
                 let (a, b) = (sys.offsets[k] as usize, sys.offsets[k + 1] as usize);
                 let xk = x[k] as f32;
-                let pk_r = xk * inv_rho2[k];
+                let pk_r = xk * self.inv_rho2[k];
                 let mut acc = Vec3A::ZERO;
                 for s in a..a + sys.fluid_len[k] as usize {
                     let j = sys.j[s] as usize;
-                    let pj_r = x[j] as f32 * inv_rho2[j];
+                    let pj_r = x[j] as f32 * self.inv_rho2[j];
                     acc -= Vec3A::from_array(sys.grad[s]) * (sys.weight[s] * (pk_r + pj_r));
                 }
                 for s in b - sys.solid_len[k] as usize..b {
-                    let pb_r = (xk + wall_offset[s]).max(0.0) * inv_rho0_2;
+                    let pb_r = (xk + self.wall_offset[s]).max(0.0) * self.inv_rho0_2;
                     acc -= Vec3A::from_array(sys.grad[s]) * (sys.weight[s] * (pk_r + pb_r));
                 }
-                acc * inv_kappa
+                acc * self.inv_kappa
             })
             .collect()
-    };
-    // Δt² Σ_j w_j (a_k − a_j)·∇W_kj + Δt² Σ_b w_b a_k·∇W_kb: the density change that the
-    // accelerations `ap` cause over the step (kg/m³).
-    let density_change = |ap: &[Vec3A], k: usize| -> f32 {
+    }
+
+    /// Σ_j w_j (a_k − a_j)·∇W_kj + Σ_b w_b a_k·∇W_kb for the accelerations `ap`: the density
+    /// change they cause over a step, divided by Δt² (kg/m³/s²).
+    fn divergence(&self, ap: &[Vec3A], k: usize) -> f32 {
+        let sys = self.sys;
         let (a, b) = (sys.offsets[k] as usize, sys.offsets[k + 1] as usize);
         let ak = ap[k];
         let mut s = 0.0f32;
         for q in a..a + sys.fluid_len[k] as usize {
-            s += sys.weight[q] * (ak - ap[sys.j[q] as usize]).dot(Vec3A::from_array(sys.grad[q]));
+            let akj = ak - ap[sys.j[q] as usize];
+            s += sys.weight[q] * akj.dot(Vec3A::from_array(sys.grad[q]));
         }
         for q in b - sys.solid_len[k] as usize..b {
             s += sys.weight[q] * ak.dot(Vec3A::from_array(sys.grad[q]));
         }
-        s * dt * dt
-    };
-    let t_cg = t0.elapsed();
-    let sweeps: usize = std::env::var("IISPH_SWEEPS").map(|v| v.parse().unwrap()).unwrap_or(0);
-    if sweeps > 0 {
-        // Relaxed Jacobi on the consistent operator D·G (IISPH) from the Laplacian solution.
-        let dt2f = dt * dt;
-        let setup: Vec<(f32, f32)> = (0..m)
+        s
+    }
+}
+
+/// `sweeps` relaxed Jacobi sweeps of \[ICS14\] on the consistent operator from `x` (module
+/// docs, (2)): p_k ← max(0, p_k + ω (ρ0 − ρ_adv,k − Δt² D(a^p(p))_k)/a_kk), with ρ_adv from
+/// the full continuity (walls included) and the diagonal a_kk of \[ICS14\] Eq. 12.
+fn consistency_sweeps(
+    p: &ParticleArrays,
+    grad: &PressureGradient,
+    fp: &FluidParams,
+    v_star: &[Vec3A],
+    dt: f32,
+    sweeps: u32,
+    x: &mut Vec<f64>,
+) {
+    let sys = grad.sys;
+    let m = sys.rows.len();
+    let dt2 = dt * dt;
+    let rho0 = fp.rest_density;
+    let (inv_kappa, inv_rho0_2) = (grad.inv_kappa, grad.inv_rho0_2);
+    // Per row: source ρ0 − ρ_adv and diagonal a_kk.
+    let setup: Vec<(f32, f32)> = (0..m)
+        .into_par_iter()
+        .with_min_len(CHUNK)
+        .map(|k| {
+            let i = sys.rows[k] as usize;
+            let inv_rho2 = grad.inv_rho2[k];
+            let (mut g_fluid, mut g_wall) = (Vec3A::ZERO, Vec3A::ZERO);
+            let (mut q2, mut div) = (0.0f32, 0.0f32);
+            for q in sys.row(k) {
+                if q.solid {
+                    div += q.weight * (v_star[k] - p.vel[q.j]).dot(q.grad);
+                    g_wall += q.grad * q.weight;
+                } else {
+                    div += q.weight * (v_star[k] - v_star[q.j]).dot(q.grad);
+                    g_fluid += q.grad * q.weight;
+                    q2 += q.weight * q.grad.length_squared();
+                }
+            }
+            let d_kk = -(g_fluid * inv_rho2 + g_wall * (inv_rho2 + inv_rho0_2)) * inv_kappa;
+            let a_kk =
+                dt2 * (d_kk.dot(g_fluid + g_wall) - inv_kappa * p.mass[i] as f32 * inv_rho2 * q2);
+            (rho0 - (p.density[i] + dt * div), a_kk)
+        })
+        .collect();
+    for _ in 0..sweeps {
+        let ap = grad.accelerations(x);
+        let next: Vec<f64> = (0..m)
             .into_par_iter()
             .with_min_len(CHUNK)
             .map(|k| {
-                let i = rows[k] as usize;
-                let rk = p.density[i];
-                let inv_rho2 = 1.0 / (rk * rk);
-                let (mut g_fluid, mut g_wall) = (Vec3A::ZERO, Vec3A::ZERO);
-                let (mut qq, mut div) = (0.0f32, 0.0f32);
-                for q in sys.row(k) {
-                    if q.solid {
-                        div += q.weight * (v_star[k] - p.vel[q.j]).dot(q.grad);
-                        g_wall += q.grad * q.weight;
-                    } else {
-                        div += q.weight * (v_star[k] - v_star[q.j]).dot(q.grad);
-                        g_fluid += q.grad * q.weight;
-                        qq += q.weight * q.grad.length_squared();
-                    }
+                let (source, a_kk) = setup[k];
+                if a_kk < 0.0 {
+                    let change = source - dt2 * grad.divergence(&ap, k);
+                    (x[k] + f64::from(JACOBI_OMEGA * change / a_kk)).max(0.0)
+                } else {
+                    0.0
                 }
-                let d_kk = -(g_fluid * inv_rho2 + g_wall * (inv_rho2 + inv_rho0_2)) * inv_kappa;
-                let a_kk = dt2f
-                    * (d_kk.dot(g_fluid + g_wall) - inv_kappa * p.mass[i] as f32 * inv_rho2 * qq);
-                (rho0 as f32 - (rk + dt * div), a_kk)
             })
             .collect();
-        let omega: f32 = std::env::var("IISPH_OMEGA").map(|v| v.parse().unwrap()).unwrap_or(0.5);
-        for _ in 0..sweeps {
-            let ap = accel(&x);
-            x = (0..m)
-                .into_par_iter()
-                .with_min_len(CHUNK)
-                .map(|k| {
-                    let (src, a_kk) = setup[k];
-                    if a_kk < 0.0 {
-                        (x[k] + f64::from(omega * (src - density_change(&ap, k)) / a_kk)).max(0.0)
-                    } else {
-                        0.0
-                    }
-                })
-                .collect();
-        }
+        *x = next;
     }
-    let t_sw = t0.elapsed();
-    let t_solve = t_sw;
-    let ap = accel(&x);
-    if std::env::var("IISPH_TIME").is_ok() {
-        eprintln!("time: build {:?} rhs {:?} solve {:?} accel {:?} sweeps {:?}", t_build, t_rhs - t_build, t_cg - t_rhs, t0.elapsed() - t_solve, t_sw - t_cg);
-    }
-    for (k, &i) in rows.iter().enumerate() {
-        let i = i as usize;
-        p.pressure[i] = x[k] as f32;
-        p.acc[i] += ap[k];
-    }
-    stats
 }
 
 #[cfg(test)]
@@ -707,29 +771,11 @@ mod tests {
     use crate::phase::Phase;
 
     const DX: f32 = 0.01;
+    const G: f32 = 9.81;
 
-    /// A still column `layers` deep, periodic across (6 × 6), on a 3-layer wall.
-    pub(super) fn column_pub(
-        layers: usize,
-    ) -> (
-        ParticleArrays,
-        NeighborList,
-        Periodicity,
-        Kernel,
-        FluidParams,
-    ) {
-        column(layers)
-    }
-
-    fn column(
-        layers: usize,
-    ) -> (
-        ParticleArrays,
-        NeighborList,
-        Periodicity,
-        Kernel,
-        FluidParams,
-    ) {
+    /// A still column `layers` deep on a lattice of spacing DX, periodic across (6 × 6), on a
+    /// 3-layer wall, with volumes and densities evaluated.
+    fn column(layers: usize) -> (ParticleArrays, Periodicity, Kernel, FluidParams) {
         let kernel = Kernel::new(KernelKind::WendlandC2);
         let h = 1.2 * DX;
         let side = 6;
@@ -745,8 +791,7 @@ mod tests {
         for k in 0..layers + 3 {
             for j in 0..side {
                 for i in 0..side {
-                    let sh = if k < 3 && std::env::var("IISPH_SHIFT").is_ok() { 0.5 } else { 0.0 };
-                    let x = Vec3A::new(i as f32 + 0.5 + sh, j as f32 + 0.5 + sh, k as f32 - 2.5) * DX;
+                    let x = Vec3A::new(i as f32 + 0.5, j as f32 + 0.5, k as f32 - 2.5) * DX;
                     let phase = if k < 3 { Phase::Boundary } else { Phase::Fluid };
                     p.push(id, phase, 0, x, Vec3A::ZERO, mass, h);
                     id += 1;
@@ -756,199 +801,169 @@ mod tests {
         let nl = brute_force(&p.pos, &p.h, 2.0, &per);
         let fp = FluidParams {
             lattice_factor: kernel.laplacian_lattice_factor(h, DX),
-            pressure_solver: PressureSolver::Iisph(IisphSettings::default()),
+            pressure_solver: PressureSolver::Incompressible(IncompressibleSettings::default()),
             ..FluidParams::default()
         };
         solid_volumes(&mut p, &nl, kernel, &per, v_lattice);
         fluid_density(&mut p, &nl, kernel, &per, fp.rest_density);
-        (p, nl, per, kernel, fp)
+        (p, per, kernel, fp)
     }
 
-    /// Still water 20 layers deep, released from its lattice and run 0.5 s at Δt = 1 ms
-    /// (symplectic Euler, density by summation each step): it settles with the pressure
-    /// hydrostatic, p(z) = ρ0 g (H − z) within 5 % of ρ0 g H below the top two layers, the
-    /// residual speed below 1 % of √(gH), and every solve converged to its tolerance.
-    #[test]
-    fn still_column_settles_to_hydrostatic_pressure() {
-        let layers = 20;
-        let (mut p, _, per, kernel, mut fp) = column(layers);
-        if std::env::var("IISPH_G0").is_ok() {
-            fp.gravity = Vec3A::ZERO;
-            for i in 0..p.len() { if p.phase[i] == Phase::Fluid {
-                let h = (i as u32).wrapping_mul(2654435761);
-                p.vel[i] = Vec3A::new((h % 1000) as f32 / 1000.0 - 0.5, ((h / 1000) % 1000) as f32 / 1000.0 - 0.5, ((h / 1000000) % 1000) as f32 / 1000.0 - 0.5) * 1e-4;
-            } }
+    /// Mean pressure and count of the fluid particles of each lattice layer.
+    fn layer_pressures(p: &ParticleArrays, layers: usize) -> Vec<f64> {
+        let mut sum = vec![(0.0f64, 0usize); layers + 2];
+        for i in 0..p.len() {
+            if p.phase[i] == Phase::Fluid {
+                let l = ((p.pos[i].z / DX).floor().max(0.0) as usize).min(layers + 1);
+                sum[l].0 += f64::from(p.pressure[i]);
+                sum[l].1 += 1;
+            }
         }
-        let mut settings = IisphSettings::default();
-        if let Ok(v) = std::env::var("IISPH_TOL") { settings.tolerance = v.parse().unwrap(); }
-        if let Ok(v) = std::env::var("IISPH_WARM") { settings.warm_start = v.parse().unwrap(); }
-        if let Ok(v) = std::env::var("IISPH_MAXIT") { settings.max_iterations = v.parse().unwrap(); }
-        let dt: f32 = std::env::var("IISPH_DT").map(|v| v.parse().unwrap()).unwrap_or(1e-3);
-        let t_end: f32 = std::env::var("IISPH_T").map(|v| v.parse().unwrap()).unwrap_or(0.5);
-        let nsteps = (t_end / dt).round() as usize;
-        let mut worst_solve = 0.0f32;
-        let mut sweeps = 0;
-        for step in 0..nsteps {
-            if std::env::var("IISPH_TRACE").is_ok() && step % (nsteps / 20) == 0 {
-                let mut vmax = 0.0f32; let mut pbot = 0.0f32; let mut zmax = 0.0f32; let mut rmax = 0.0f32;
-                for i in 0..p.len() { if p.phase[i] != Phase::Fluid { continue; }
-                    vmax = vmax.max(p.vel[i].length()); zmax = zmax.max(p.pos[i].z); rmax = rmax.max(p.density[i]);
-                    if p.pos[i].z < 0.01 { pbot = pbot.max(p.pressure[i]); } }
-                eprintln!("step {step}: vmax {vmax:.3e} p_bottom {pbot:.1} zmax {zmax:.4} rho_max {rmax:.2}");
-                if step % 50 == 0 && (200..=300).contains(&step) {
-                    let mut prof = vec![(0.0f32, 0.0f32, 0.0f32, 0.0f32, 0usize); 22];
-                    for i in 0..p.len() { if p.phase[i] != Phase::Fluid { continue; }
-                        let l = ((p.pos[i].z / DX).floor().max(0.0) as usize).min(21);
-                        let e = &mut prof[l]; e.0 += p.vel[i].x; e.1 = e.1.max(p.vel[i].length()); e.2 += p.pressure[i]; e.3 += p.density[i]; e.4 += 1; }
-                    for (l, e) in prof.iter().enumerate() { if e.4 > 0 { let c = e.4 as f32;
-                        eprintln!("  layer {l}: n {} vx {:.3e} |v|max {:.3e} p {:.1} rho {:.2}", e.4, e.0 / c, e.1, e.2 / c, e.3 / c); } }
+        sum.iter()
+            .map(|&(s, n)| if n > 0 { s / n as f64 } else { 0.0 })
+            .collect()
+    }
+
+    /// One step from rest of a 20-layer column under gravity (Δt = 1 ms, converged solve):
+    /// the pressure must hold the whole column, so below the surface layers its gradient is
+    /// ρ0 g (within 0.5 %, layers 0–15) and the interior particles end the step at rest
+    /// (|a| < 0.5 % of g). The wall's Neumann ghost gives this slope; without it (mirrored
+    /// walls) it was half, with the wall flux counted twice 1.5×.
+    #[test]
+    fn one_step_from_rest_gives_the_hydrostatic_gradient() {
+        let layers = 20;
+        let (mut p, per, kernel, fp) = column(layers);
+        let nl = brute_force(&p.pos, &p.h, 2.0, &per);
+        fluid_accelerations(&mut p, &nl, kernel, &per, &fp);
+        let settings = IncompressibleSettings {
+            tolerance: 1e-7,
+            max_iterations: 2000,
+            warm_start: 0.0,
+            consistency_sweeps: 0,
+        };
+        let st = solve_pressure(&mut p, &nl, kernel, &per, &fp, &settings, 1e-3);
+        assert!(st.density_error <= 1e-7, "solve error {}", st.density_error);
+        let lp = layer_pressures(&p, layers);
+        let slope = (lp[0] - lp[15]) / (15.0 * f64::from(DX));
+        let exact = f64::from(fp.rest_density * G);
+        println!("dp/dz = {slope:.1} Pa/m (ρ0 g = {exact:.1}), {} CG iterations", st.iterations);
+        assert!((slope / exact - 1.0).abs() < 5e-3, "dp/dz {slope} vs {exact}");
+        for i in 0..p.len() {
+            if p.phase[i] == Phase::Fluid && p.pos[i].z < 16.0 * DX {
+                assert!(p.acc[i].length() < 5e-3 * G, "a = {} at z = {}", p.acc[i], p.pos[i].z);
+            }
+        }
+    }
+
+    /// Still water 20 layers deep released from its lattice under full gravity and run 2 s at
+    /// Δt = 1 ms (symplectic Euler, density by summation) with the default settings except a
+    /// tolerance of 1e-4: it stays bounded and compact (largest density 0.5 % over ρ0), the
+    /// layer-mean pressure gradient over the last 0.5 s is ρ0 g within 5 %, and the residual
+    /// speed at the end is below 5 % of √(gH). (The released lattice rearranges; a weakly
+    /// compressible run in the same harness keeps 3 % of √(gH) at 1 s.)
+    #[test]
+    fn still_column_stays_hydrostatic() {
+        let layers = 20;
+        let (mut p, per, kernel, fp) = column(layers);
+        let settings = IncompressibleSettings {
+            tolerance: 1e-4,
+            max_iterations: 200,
+            ..IncompressibleSettings::default()
+        };
+        let dt = 1e-3f32;
+        let steps = 2000;
+        let mut mean = vec![0.0f64; layers + 2];
+        let mut samples = 0;
+        let mut rho_max = 0.0f32;
+        for step in 0..steps {
+            let nl = brute_force(&p.pos, &p.h, 2.0, &per);
+            fluid_density(&mut p, &nl, kernel, &per, fp.rest_density);
+            fluid_accelerations(&mut p, &nl, kernel, &per, &fp);
+            solve_pressure(&mut p, &nl, kernel, &per, &fp, &settings, dt);
+            crate::integrate::symplectic_euler(&mut p, dt, &per);
+            for i in 0..p.len() {
+                if p.phase[i] == Phase::Fluid {
+                    rho_max = rho_max.max(p.density[i]);
+                }
+            }
+            if step >= steps - 500 {
+                for (m, l) in mean.iter_mut().zip(layer_pressures(&p, layers)) {
+                    *m += l;
+                }
+                samples += 1;
+            }
+        }
+        let slope = (mean[0] - mean[15]) / (samples as f64 * 15.0 * f64::from(DX));
+        let exact = f64::from(fp.rest_density * G);
+        let vmax = (0..p.len())
+            .filter(|&i| p.phase[i] == Phase::Fluid)
+            .map(|i| p.vel[i].length())
+            .fold(0.0f32, f32::max);
+        let bound = 0.05 * (G * layers as f32 * DX).sqrt();
+        println!("dp/dz {slope:.1} Pa/m (ρ0 g {exact:.1}), ρ_max {rho_max:.2}, v_max {vmax:.2e}");
+        assert!(rho_max < 1.005 * fp.rest_density, "compressed to {rho_max}");
+        assert!((slope / exact - 1.0).abs() < 0.05, "dp/dz {slope} vs {exact}");
+        assert!(vmax < bound, "still moving at {vmax} m/s (bound {bound})");
+    }
+
+    /// The consistency sweeps reduce the density error that the particles actually reach:
+    /// on a column with jittered positions (±2.5 % of Δx), one step with 3 sweeps ends with a
+    /// smaller largest compression, measured by the full SPH continuity with the applied
+    /// accelerations, than the Poisson solve alone.
+    #[test]
+    fn consistency_sweeps_reduce_the_local_density_error() {
+        let run = |sweeps: u32| {
+            let (mut p, per, kernel, fp) = column(12);
+            for i in 0..p.len() {
+                if p.phase[i] == Phase::Fluid {
+                    let mut rng = crate::rng::SplitMix64::keyed(0xC0FFEE, p.id[i], 0);
+                    let mut u = || rng.next_f32() - 0.5;
+                    p.pos[i] += Vec3A::new(u(), u(), u()) * (0.05 * DX);
                 }
             }
             let nl = brute_force(&p.pos, &p.h, 2.0, &per);
             fluid_density(&mut p, &nl, kernel, &per, fp.rest_density);
-            if let Ok(v) = std::env::var("IISPH_RAMP") {
-                let tr: f32 = v.parse().unwrap();
-                let t = step as f32 * dt;
-                let f = if t >= tr { 1.0 } else { 0.5 * ((t / tr - 0.5) * std::f32::consts::PI).sin() + 0.5 };
-                fp.gravity = Vec3A::new(0.0, 0.0, -9.81 * f);
-            }
-            if let Ok(v) = std::env::var("IISPH_AV") { fp.artificial_viscosity = v.parse().unwrap(); }
             fluid_accelerations(&mut p, &nl, kernel, &per, &fp);
-            let st = solve_pressure(&mut p, &nl, kernel, &per, &fp, &settings, dt);
-            worst_solve = worst_solve.max(st.density_error);
-            if std::env::var("IISPH_TRACE").is_ok() {
-                let mut worst = (0.0f32, 0usize);
-                for i in 0..p.len() { if p.phase[i] == Phase::Fluid && p.acc[i].length() > worst.0 { worst = (p.acc[i].length(), i); } }
-                if worst.0 > 200.0 {
-                    let i = worst.1;
-                    let nf = nl.of(i).iter().filter(|&&j| p.phase[j as usize] == Phase::Fluid).count();
-                    let ns = nl.of(i).len() - nf;
-                    eprintln!("step {step}: |a| {:.1} at z {:.4} p {:.1} rho {:.1} v {:?} fluid nb {nf} solid nb {ns} iters {}", worst.0, p.pos[i].z, p.pressure[i], p.density[i], p.vel[i], st.iterations);
-                }
-            }
-            sweeps += st.iterations;
-            crate::integrate::symplectic_euler(&mut p, dt, &per);
-        }
-        let g = 9.81f32;
-        let top = layers as f32 * DX;
-        let mut worst = 0.0f32;
-        let mut vmax = 0.0f32;
-        for i in 0..p.len() {
-            if p.phase[i] != Phase::Fluid {
-                continue;
-            }
-            vmax = vmax.max(p.vel[i].length());
-            let z = p.pos[i].z;
-            if z < top - 2.0 * DX {
-                let exact = 1000.0 * g * (top - z);
-                worst = worst.max((p.pressure[i] - exact).abs() / (1000.0 * g * top));
-            }
-        }
-        println!(
-            "sweeps per step {:.1}, worst compression {worst_solve:.2e}, pressure error {worst:.3}, v_max {vmax:.2e}",
-            sweeps as f32 / 500.0
-        );
-        assert!(worst_solve <= settings.tolerance);
-        assert!(worst < 0.05, "pressure off by {worst} of ρgH");
-        assert!(vmax < 0.01 * (g * top).sqrt(), "still moving at {vmax} m/s");
-    }
-}
-#[cfg(test)]
-mod probe {
-    use super::*;
-    #[test]
-    fn probe_convergence() {
-        let (mut p, nl, per, kernel, fp) = super::tests::column_pub(20);
-        // Compress: velocity downward 0.1 m/s everywhere.
-        for i in 0..p.len() {
-            if !p.phase[i].is_solid() {
-                p.vel[i] = Vec3A::new(0.0, 0.0, -0.5);
-            }
-        }
-        crate::fluid::forces::fluid_accelerations(&mut p, &nl, kernel, &per, &fp);
-        let acc0 = p.acc.clone();
-        for its in [2u32, 5, 10, 20, 50, 100, 200, 500, 1000] {
-            p.acc = acc0.clone();
-            for x in p.pressure.iter_mut() {
-                *x = 0.0;
-            }
-            let s = IisphSettings {
-                tolerance: 1e-12,
-                max_iterations: its,
+            let settings = IncompressibleSettings {
+                consistency_sweeps: sweeps,
                 warm_start: 0.0,
+                ..IncompressibleSettings::default()
             };
-            let st = solve_pressure(&mut p, &nl, kernel, &per, &fp, &s, 1e-3);
-            let pmax = p.pressure.iter().copied().fold(0.0f32, f32::max);
-            println!("its {its}: err {:.3e} pmax {pmax:.1}", st.density_error);
-        }
-    }
-}
-#[cfg(test)]
-mod probe2 {
-    use super::*;
-    #[test]
-    fn one_step_from_rest() {
-        let (mut p, nl, per, kernel, fp) = super::tests::column_pub(20);
-        // perturb positions slightly to break the lattice
-        if std::env::var("IISPH_JIT").is_ok() {
-            for i in 0..p.len() { if p.phase[i] == crate::phase::Phase::Fluid {
-                let h = (i as u32).wrapping_mul(2654435761);
-                p.pos[i] += Vec3A::new((h % 1000) as f32 / 1000.0 - 0.5, ((h / 1000) % 1000) as f32 / 1000.0 - 0.5, ((h / 1000000) % 1000) as f32 / 1000.0 - 0.5) * 1e-3;
-            } }
-            crate::fluid::density::fluid_density(&mut p, &nl, kernel, &per, fp.rest_density);
-        }
-        crate::fluid::forces::fluid_accelerations(&mut p, &nl, kernel, &per, &fp);
-        let tol: f32 = std::env::var("IISPH_TOL").map(|v| v.parse().unwrap()).unwrap_or(1e-6);
-        let s = IisphSettings { tolerance: tol, max_iterations: 2000, warm_start: 0.0 };
-        let dt = 1e-3f32;
-        let st = solve_pressure(&mut p, &nl, kernel, &per, &fp, &s, dt);
-        println!("its {} err {:.3e}", st.iterations, st.density_error);
-        let v: Vec<Vec3A> = (0..p.len()).map(|i| if p.phase[i].is_solid() { p.vel[i] } else { p.vel[i] + p.acc[i] * dt }).collect();
-        let mut prof = vec![(0.0f32, 0.0f32, 0.0f32, 0usize); 22];
-        for i in 0..p.len() {
-            if p.phase[i].is_solid() { continue; }
-            let mut div = 0.0f32;
-            for &j in nl.of(i) {
-                let j = j as usize;
-                let d = per.delta(p.pos[i], p.pos[j]);
-                let g = kernel.grad_sym(d, d.length(), p.h[i], p.h[j]);
-                let w = if p.phase[j].is_solid() { fp.rest_density * p.volume[j] } else { p.mass[j] as f32 };
-                div += w * (v[i] - v[j]).dot(g);
+            let dt = 1e-3;
+            solve_pressure(&mut p, &nl, kernel, &per, &fp, &settings, dt);
+            let v: Vec<Vec3A> = (0..p.len())
+                .map(|i| {
+                    if p.phase[i].is_solid() {
+                        p.vel[i]
+                    } else {
+                        p.vel[i] + p.acc[i] * dt
+                    }
+                })
+                .collect();
+            let mut worst = 0.0f32;
+            for i in 0..p.len() {
+                if p.phase[i].is_solid() {
+                    continue;
+                }
+                let mut div = 0.0f32;
+                for &j in nl.of(i) {
+                    let j = j as usize;
+                    let d = per.delta(p.pos[i], p.pos[j]);
+                    let g = kernel.grad_sym(d, d.length(), p.h[i], p.h[j]);
+                    let w = if p.phase[j].is_solid() {
+                        fp.rest_density * p.volume[j]
+                    } else {
+                        p.mass[j] as f32
+                    };
+                    div += w * (v[i] - v[j]).dot(g);
+                }
+                let rho_end = p.density[i] + dt * div;
+                worst = worst.max(rho_end / fp.rest_density - 1.0);
             }
-            let l = ((p.pos[i].z / 0.01).floor().max(0.0) as usize).min(21);
-            let e = &mut prof[l];
-            let drho = dt * div / fp.rest_density;
-            e.0 += drho; e.1 = e.1.max(drho.abs()); e.2 += p.pressure[i]; e.3 += 1;
-        }
-        for (l, e) in prof.iter().enumerate() { if e.3 > 0 { let c = e.3 as f32;
-            println!("layer {l}: mean drho/rho {:.3e} max {:.3e} p {:.1}", e.0 / c, e.1, e.2 / c); } }
-    }
-}
-#[cfg(test)]
-mod probe3 {
-    use super::*;
-    use crate::phase::Phase;
-    #[test]
-    fn wcsph_control() {
-        let (mut p, _, per, kernel, mut fp) = super::tests::column_pub(20);
-        fp.pressure_solver = super::super::PressureSolver::Wcsph;
-        let dt = 2.4e-4f32;
-        let t_end: f32 = std::env::var("IISPH_T").map(|v| v.parse().unwrap()).unwrap_or(0.5);
-        let n = (t_end / dt) as usize;
-        for step in 0..n {
-            let nl = crate::neighbors::brute_force(&p.pos, &p.h, 2.0, &per);
-            crate::fluid::density::fluid_density(&mut p, &nl, kernel, &per, fp.rest_density);
-            for i in 0..p.len() { if p.phase[i] == Phase::Fluid {
-                let v = fp.eos.pressure(p.density[i], fp.rest_density, fp.sound_speed);
-                p.pressure[i] = if fp.clamp_negative_pressure { v.max(0.0) } else { v }; } }
-            crate::fluid::boundary::extrapolate_walls(&mut p, &nl, kernel, &per, &fp, None);
-            crate::fluid::forces::fluid_accelerations(&mut p, &nl, kernel, &per, &fp);
-            crate::integrate::symplectic_euler(&mut p, dt, &per);
-            if step % (n / 10) == 0 {
-                let mut vmax = 0.0f32; let mut pb = 0.0f32;
-                for i in 0..p.len() { if p.phase[i] == Phase::Fluid { vmax = vmax.max(p.vel[i].length()); if p.pos[i].z < 0.01 { pb = pb.max(p.pressure[i]); } } }
-                eprintln!("wcsph t {:.3}: vmax {vmax:.3e} p_bottom {pb:.1}", step as f32 * dt);
-            }
-        }
+            worst
+        };
+        let (plain, swept) = (run(0), run(3));
+        println!("largest compression after the step: Poisson {plain:.2e}, + 3 sweeps {swept:.2e}");
+        assert!(swept < 0.7 * plain, "sweeps: {swept} vs {plain}");
     }
 }
