@@ -4,8 +4,8 @@
 use crate::common::*;
 use bevy_ecs::prelude::*;
 use glam::Vec3;
-use porous_sph::io::scene::Shape;
 use porous_sph::core::fluid::{IncompressibleSettings, PressureSolver};
+use porous_sph::io::scene::Shape;
 use porous_sph::prelude::*;
 use std::f64::consts::PI;
 
@@ -71,21 +71,27 @@ fn run_dam_break(tweak: impl FnOnce(&mut SphConfig), energy_tol: f64) -> Vec<f64
     errs
 }
 
+/// T2's front tolerances at its CI rung: mean |relative error| against KO96 < 16 % (2× the
+/// L/80 tolerance) and never more than 5 % behind the data.
+fn assert_front_within_16_percent(errs: &[f64], label: &str) {
+    let mean = errs.iter().map(|e| e.abs()).sum::<f64>() / errs.len() as f64;
+    println!("{label}: mean |relative error| of the front = {mean:.4}");
+    assert!(
+        mean < 0.16,
+        "{label}: mean relative error of the front {mean:.3} ≥ 16 %"
+    );
+    assert!(
+        errs.iter().all(|e| *e > -0.05),
+        "{label}: front behind the data by more than 5 %: {errs:?}"
+    );
+}
+
 /// T2 at L/40. VALIDATION asks < 8 % mean error at L/80; this CI rung is held to 2× that
 /// (16 %). The front never more than 5 % behind the data; energy non-increasing; mass exact.
 #[test]
 fn t2_dam_break_front_mean_error_below_16_percent_at_l_over_40() {
     let errs = run_dam_break(|_| {}, 1e-9);
-    let mean = errs.iter().map(|e| e.abs()).sum::<f64>() / errs.len() as f64;
-    println!("T2: mean |relative error| of the front = {mean:.4}");
-    assert!(
-        mean < 0.16,
-        "mean relative error of the front {mean:.3} ≥ 16 %"
-    );
-    assert!(
-        errs.iter().all(|e| *e > -0.05),
-        "front behind the data by more than 5 %: {errs:?}"
-    );
+    assert_front_within_16_percent(&errs, "T2");
 }
 
 /// T2 with the incompressible pressure solve instead of the equation of state, on the same
@@ -106,16 +112,7 @@ fn t2_dam_break_incompressible_front_within_16_percent() {
         },
         1e-3,
     );
-    let mean = errs.iter().map(|e| e.abs()).sum::<f64>() / errs.len() as f64;
-    println!("T2 incompressible: mean |relative error| of the front = {mean:.4}");
-    assert!(
-        mean < 0.16,
-        "mean relative error of the front {mean:.3} ≥ 16 %"
-    );
-    assert!(
-        errs.iter().all(|e| *e > -0.05),
-        "front behind the data by more than 5 %: {errs:?}"
-    );
+    assert_front_within_16_percent(&errs, "T2 incompressible");
 }
 
 /// T2 with δ+-SPH particle shifting turned on (free-surface safety of the option): the same
@@ -135,16 +132,7 @@ fn t2_dam_break_with_shifting_keeps_the_front_within_16_percent() {
         },
         1e-2,
     );
-    let mean = errs.iter().map(|e| e.abs()).sum::<f64>() / errs.len() as f64;
-    println!("T2 with shifting: mean |relative error| of the front = {mean:.4}");
-    assert!(
-        mean < 0.16,
-        "mean relative error of the front {mean:.3} ≥ 16 %"
-    );
-    assert!(
-        errs.iter().all(|e| *e > -0.05),
-        "front behind the data by more than 5 %: {errs:?}"
-    );
+    assert_front_within_16_percent(&errs, "T2 with shifting");
 }
 
 /// T1 hydrostatic tank (VALIDATION.md; CI rung: H = 0.3 m instead of 0.9 m, dx = H/30, a
@@ -772,4 +760,3 @@ fn t4_diagnostic() {
         }
     }
 }
-

@@ -53,6 +53,21 @@ pub fn update(out: &mut [f64], f: impl Fn(usize, f64) -> f64 + Sync) {
         });
 }
 
+/// b − A x, without the product when x is zero (`scratch` receives A x then).
+fn initial_residual(
+    matvec: &mut impl FnMut(&[f64], &mut Vec<f64>),
+    b: &[f64],
+    x: &[f64],
+    scratch: &mut Vec<f64>,
+) -> Vec<f64> {
+    let mut r = b.to_vec();
+    if x.iter().any(|&v| v != 0.0) {
+        matvec(x, scratch);
+        update(&mut r, |i, r| r - scratch[i]);
+    }
+    r
+}
+
 /// Solves A x = b for a symmetric positive (semi)definite A by conjugate gradients
 /// preconditioned with `inv_diag` (Hestenes & Stiefel 1952; Saad, "Iterative Methods for
 /// Sparse Linear Systems", 2003, Alg. 9.1), starting from `x` and stopping as soon as
@@ -68,12 +83,8 @@ pub fn pcg(
     converged: impl Fn(&[f64]) -> bool,
 ) -> usize {
     let n = b.len();
-    let mut r = b.to_vec();
     let mut ap = Vec::with_capacity(n);
-    if x.iter().any(|&v| v != 0.0) {
-        matvec(x, &mut ap);
-        update(&mut r, |i, r| r - ap[i]);
-    }
+    let mut r = initial_residual(&mut matvec, b, x, &mut ap);
     if converged(&r) {
         return 0;
     }
@@ -116,12 +127,8 @@ pub fn bicgstab(
     converged: impl Fn(&[f64]) -> bool,
 ) -> usize {
     let n = b.len();
-    let mut r = b.to_vec();
-    if x.iter().any(|&v| v != 0.0) {
-        let mut ax = Vec::with_capacity(n);
-        matvec(x, &mut ax);
-        update(&mut r, |i, r| r - ax[i]);
-    }
+    let mut t = Vec::with_capacity(n);
+    let mut r = initial_residual(&mut matvec, b, x, &mut t);
     if converged(&r) {
         return 0;
     }
@@ -132,7 +139,6 @@ pub fn bicgstab(
     let mut y = vec![0.0; n];
     let mut z = vec![0.0; n];
     let mut s = vec![0.0; n];
-    let mut t = Vec::with_capacity(n);
     for it in 0..max_it {
         let rho_new = dot(&r0, &r);
         if rho_new == 0.0 || !rho_new.is_finite() {

@@ -7,8 +7,8 @@
 
 pub mod fluid;
 pub mod integrate;
-pub mod krylov;
 pub mod kernel;
+pub mod krylov;
 pub mod neighbors;
 pub mod periodic;
 pub mod phase;

@@ -297,10 +297,10 @@ pub struct SphStats {
     pub pairs: u64,
     /// Largest fluid speed of the last substep (m/s).
     pub max_speed: f32,
-    /// Relaxation sweeps of the implicit pressure solve summed over all substeps (0 with the
-    /// equation of state).
+    /// Conjugate-gradient iterations of the incompressible pressure solve summed over all
+    /// substeps (0 with the equation of state).
     pub pressure_iterations: u64,
-    /// Mean predicted density error at the end of the last implicit pressure solve.
+    /// Mean predicted density error at the end of the last incompressible pressure solve.
     pub last_density_error: f32,
 }
 

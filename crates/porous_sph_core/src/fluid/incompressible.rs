@@ -201,8 +201,15 @@ impl PairSystem {
         let mut fulls: Vec<(u32, u32, f32)> = Vec::new();
         for &i in &rows {
             let (h, m) = (p.h[i as usize], p.mass[i as usize] as f32);
-            if !fulls.iter().any(|f| f.0 == h.to_bits() && f.1 == m.to_bits()) {
-                fulls.push((h.to_bits(), m.to_bits(), full_support_weight(kernel, h, m, rho0)));
+            if !fulls
+                .iter()
+                .any(|f| f.0 == h.to_bits() && f.1 == m.to_bits())
+            {
+                fulls.push((
+                    h.to_bits(),
+                    m.to_bits(),
+                    full_support_weight(kernel, h, m, rho0),
+                ));
             }
         }
         let full_weight = |h: f32, m: f32| {
@@ -490,7 +497,15 @@ pub fn solve_pressure(
         inv_kappa: 1.0 / fp.lattice_factor,
     };
     if settings.consistency_sweeps > 0 {
-        consistency_sweeps(p, &grad, fp, &v_star, dt, settings.consistency_sweeps, &mut x);
+        consistency_sweeps(
+            p,
+            &grad,
+            fp,
+            &v_star,
+            dt,
+            settings.consistency_sweeps,
+            &mut x,
+        );
     }
     let ap = grad.accelerations(&x);
     for (k, &i) in rows.iter().enumerate() {
@@ -568,10 +583,12 @@ fn solve_poisson(
                 let vkj = v_star[k] - v_star[sys.j[s] as usize];
                 div += sys.weight[s] * vkj.dot(Vec3A::from_array(sys.grad[s]));
             }
-            let mut wall = 0.0f64;
-            for s in b - sys.solid_len[k] as usize..b {
-                wall += f64::from(sys.coef[s]) * f64::from(wall_offset[s]);
-            }
+            let solids = b - sys.solid_len[k] as usize..b;
+            let wall: f64 = sys.coef[solids.clone()]
+                .iter()
+                .zip(&wall_offset[solids])
+                .map(|(&c, &o)| f64::from(c) * f64::from(o))
+                .sum();
             let compression = p.density[rows[k] as usize] - rho0 + dt * div;
             f64::from(compression) / to_density[k] + op.scale[k] * wall
         })
@@ -605,7 +622,9 @@ fn solve_poisson(
                 *xk = 0.0;
             }
         }
-        let b: Vec<f64> = (0..m).map(|k| if active[k] { rhs[k] } else { 0.0 }).collect();
+        let b: Vec<f64> = (0..m)
+            .map(|k| if active[k] { rhs[k] } else { 0.0 })
+            .collect();
         // The solve on the active rows stops at half the tolerance, leaving the other half to
         // the rows that the active set then releases or takes in.
         let inner = 0.5 * tol * rho0 * m as f64;
@@ -846,11 +865,22 @@ mod tests {
         let lp = layer_pressures(&p, layers);
         let slope = (lp[0] - lp[15]) / (15.0 * f64::from(DX));
         let exact = f64::from(fp.rest_density * G);
-        println!("dp/dz = {slope:.1} Pa/m (ρ0 g = {exact:.1}), {} CG iterations", st.iterations);
-        assert!((slope / exact - 1.0).abs() < 5e-3, "dp/dz {slope} vs {exact}");
+        println!(
+            "dp/dz = {slope:.1} Pa/m (ρ0 g = {exact:.1}), {} CG iterations",
+            st.iterations
+        );
+        assert!(
+            (slope / exact - 1.0).abs() < 5e-3,
+            "dp/dz {slope} vs {exact}"
+        );
         for i in 0..p.len() {
             if p.phase[i] == Phase::Fluid && p.pos[i].z < 16.0 * DX {
-                assert!(p.acc[i].length() < 5e-3 * G, "a = {} at z = {}", p.acc[i], p.pos[i].z);
+                assert!(
+                    p.acc[i].length() < 5e-3 * G,
+                    "a = {} at z = {}",
+                    p.acc[i],
+                    p.pos[i].z
+                );
             }
         }
     }
@@ -902,7 +932,10 @@ mod tests {
         let bound = 0.05 * (G * layers as f32 * DX).sqrt();
         println!("dp/dz {slope:.1} Pa/m (ρ0 g {exact:.1}), ρ_max {rho_max:.2}, v_max {vmax:.2e}");
         assert!(rho_max < 1.005 * fp.rest_density, "compressed to {rho_max}");
-        assert!((slope / exact - 1.0).abs() < 0.05, "dp/dz {slope} vs {exact}");
+        assert!(
+            (slope / exact - 1.0).abs() < 0.05,
+            "dp/dz {slope} vs {exact}"
+        );
         assert!(vmax < bound, "still moving at {vmax} m/s (bound {bound})");
     }
 

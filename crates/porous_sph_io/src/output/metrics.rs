@@ -102,8 +102,8 @@ pub struct FrameMetrics {
     pub max_speed: f64,
     /// Largest relative fluid density error (ρ − ρ₀) / ρ₀.
     pub max_density_error: f64,
-    /// Mean relaxation sweeps of the implicit pressure solve per substep during this frame
-    /// (0 with the weakly compressible equation of state).
+    /// Mean conjugate-gradient iterations of the incompressible pressure solve per substep
+    /// during this frame (0 with the weakly compressible equation of state).
     #[serde(default)]
     pub pressure_iterations: f64,
     /// Per-body figures, in scene order.

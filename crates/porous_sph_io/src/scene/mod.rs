@@ -57,6 +57,7 @@
 //!         shrink: ClampH(min_ratio: 0.5),
 //!         seed: 7,
 //!         particle_shifting: Off,  // or DeltaPlus(mach: 0.1)
+//!         pressure_solver: Wcsph,  // or Incompressible(tolerance: 1e-3, consistency_sweeps: 3)
 //!     ),
 //!     fluid: (density: 1000, artificial_viscosity: 0.02, kinematic_viscosity: 1e-6),
 //!     materials: {
