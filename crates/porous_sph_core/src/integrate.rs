@@ -104,10 +104,10 @@ pub fn choose_dt(p: &ParticleArrays, fp: &FluidParams, tp: &TimestepParams) -> T
     if signal > 0.0 {
         dt = dt.min(tp.cfl * hmin / signal);
     }
-    // The force bound keeps an explicit pressure stable; an implicit solve's pressure
-    // acceleration is whatever makes the step incompressible, so it only bounds the weakly
-    // compressible step (IISPH, Ihmsen et al. 2014, uses the CFL condition alone; on the T2
-    // dam break halving Δt by this bound did not reduce the energy drift, it doubled it).
+    // The force bound keeps an explicit pressure stable; an incompressible solve's pressure
+    // acceleration is whatever makes the step incompressible (at an impact it stops particles
+    // within one step), so this bound only applies to the weakly compressible step (IISPH,
+    // Ihmsen et al. 2014, uses the CFL condition alone); gravity gets its own bound below.
     if amax > 0.0 && fp.pressure_solver.is_wcsph() {
         dt = dt.min(tp.force_factor * (hmin / amax).sqrt());
     }

@@ -165,7 +165,7 @@ pub struct SphState {
     pub(crate) solid_volume_by_id: Vec<f32>,
     /// Number of solid particles when `solid_volume_by_id` was filled.
     pub(crate) solid_volume_count: usize,
-    /// Fluid pressure of the last implicit solve by particle id: its warm start, whatever
+    /// Fluid pressure of the last incompressible solve by particle id: its warm start, whatever
     /// reordering or respawning happened since.
     pub(crate) pressure_by_id: Vec<f32>,
     /// Solids with a fluid particle in their list (wall extrapolation rows).

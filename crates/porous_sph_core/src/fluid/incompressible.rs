@@ -4,7 +4,7 @@
 //! **Why.** Weakly compressible SPH must resolve sound: Δt ≤ λ h/(c + |v|), c ≈ 10 |v|max. An
 //! incompressible solve replaces the equation of state by the condition that the density
 //! predicted at the end of the step is ρ0, so Δt is bounded by the flow speed only
-//! (Δt ≤ λ h/|v|): on the T2 dam break 8.6× fewer steps (benches/peers).
+//! (Δt ≤ λ h/|v|): on the T2 dam break 9.6× fewer steps (benches/peers, CFL 0.5).
 //!
 //! **Predicted density.** With a^np the non-pressure acceleration (in `acc` on entry) and
 //! v* = v + Δt a^np, a pressure p changes the velocity by −Δt ∇p/ρ and the density over the
@@ -43,7 +43,8 @@
 //! (Ihmsen, Cornelis, Solenthaler, Horvath & Teschner 2014, IISPH, Eq. 8–13: the same
 //! continuity with a^p = −(1/κ)Σ_j m_j (p_i/ρ_i² + p_j/ρ_j²)∇_iW_ij − (1/κ)Σ_b ρ0V_b
 //! (p_i/ρ_i² + p_b/ρ0²)∇_iW_ib, relaxation ω = 0.5, p ≥ 0) then start from the smooth
-//! Poisson solution and remove them (3 sweeps: max 5.2 %, mean 0.06 %). Why not IISPH alone:
+//! Poisson solution and remove them (T2 at L/20, CFL 0.4: max compression 12.3 % without,
+//! 5.5 % with 2, 5.2 % with 3, 3.2 % with 5 sweeps). Why not IISPH alone:
 //! its Jacobi sweeps converge over O(n_layers²) iterations on deep water and, solved
 //! exactly, its operator admits a layer-wise checkerboard of the pressure and acceleration
 //! (measured on a 20-layer column); the Poisson solve gives the smooth part in a few CG
@@ -77,7 +78,8 @@ pub struct IncompressibleSettings {
     /// 1, range [0, 1].
     pub warm_start: f32,
     /// Relaxed Jacobi sweeps on the consistent operator after the Poisson solve (module docs,
-    /// (2)). Default 3: on T2 three keep the total energy non-increasing, two do not.
+    /// (2)). Default 3 (each costs about two pair passes; module docs give the measured
+    /// density errors for 0, 2, 3 and 5).
     pub consistency_sweeps: u32,
 }
 

@@ -9,8 +9,8 @@ use porous_sph_core::fluid::PressureSolver;
 use std::time::Instant;
 
 /// Pressure, viscosity, cohesion and gravity into `acc` ([`fluid_accelerations`]); with the
-/// implicit pressure solver the pressure part from [`solve_pressure`] (user forces added after
-/// this stage are then not seen by the pressure solve).
+/// incompressible pressure solver the pressure part from [`solve_pressure`], warm-started by
+/// particle id (user forces added after this stage are then not seen by the pressure solve).
 pub fn compute_forces(
     config: Res<SphConfig>,
     mut state: ResMut<SphState>,

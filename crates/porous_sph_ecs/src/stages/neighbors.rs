@@ -38,9 +38,9 @@ pub fn find_neighbors(
                 .map(|ph| matches!(ph, Phase::Fluid | Phase::Porous))
                 .collect();
             // A wall's own list serves its volume ([AIS12], kept while the walls rest) and the
-            // extrapolated wall pressure and ghost velocity ([AHA12]); the implicit pressure
-            // solve mirrors the fluid's pressure instead, so without no-slip walls and with
-            // the volumes kept, no wall needs a list at all.
+            // extrapolated wall pressure and ghost velocity ([AHA12]); the incompressible
+            // solve gives each fluid–wall pair its own ghost pressure instead, so without
+            // no-slip walls and with the volumes kept, no wall needs a list at all.
             let fp = &config.fluid;
             let walls_listless = !fp.pressure_solver.is_wcsph()
                 && !fp.no_slip
