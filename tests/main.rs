@@ -7,3 +7,4 @@ mod fluid_cases;
 mod porous_cases;
 mod porous_columns;
 mod schedule;
+mod walls;

@@ -17,6 +17,7 @@ pub mod reduce;
 pub mod rng;
 pub mod sampling;
 pub mod state;
+pub mod wall_guard;
 
 pub use glam::Vec3A;
 pub use kernel::{Kernel, KernelKind};

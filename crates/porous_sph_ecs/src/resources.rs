@@ -55,6 +55,10 @@ pub struct SphConfig {
     pub gravity_ramp: f64,
     /// The gravity that `fluid.gravity` ramps to (m/s²); used only with `gravity_ramp > 0`.
     pub full_gravity: Vec3A,
+    /// Run the wall guard after the drift ([`porous_sph_core::wall_guard`]): no fluid centre
+    /// enters a solid particle's sphere. Default `true`; turning it off leaves the walls'
+    /// pressure as the only barrier (for measurements of what the guard changes).
+    pub wall_guard: bool,
 }
 
 impl Default for SphConfig {
@@ -73,6 +77,7 @@ impl Default for SphConfig {
             verlet_skin_ratio: 0.2,
             gravity_ramp: 0.0,
             full_gravity: Vec3A::new(0.0, 0.0, -9.81),
+            wall_guard: true,
         }
     }
 }
@@ -186,6 +191,9 @@ pub struct SphState {
     pub target_time: Option<f64>,
     /// This substep lands exactly on `target_time`.
     pub(crate) landing: bool,
+    /// Positions (sorted order) before this substep's drift: the start of each particle's
+    /// motion for the wall guard ([`porous_sph_core::wall_guard`]).
+    pub(crate) prev_pos: Vec<Vec3A>,
 }
 
 impl SphState {
@@ -277,6 +285,12 @@ pub struct SphLedger {
     pub emitted_particles: u64,
     /// Momentum carried into porous bodies by absorbed liquid (kg·m/s).
     pub absorbed_momentum: [f64; 3],
+    /// Momentum the wall guard's corrections gave each body (kg·m/s), indexed by the body
+    /// index of `ParticleArrays::body` (the opposite of what the fluid lost, so fluid plus
+    /// bodies conserve momentum).
+    pub guard_impulse_by_body: Vec<[f64; 3]>,
+    /// Momentum the wall guard's corrections gave solids without a body (kg·m/s).
+    pub guard_impulse_walls: [f64; 3],
 }
 
 /// Per-stage wall time of the last substep and accumulated, plus counters (DESIGN §7: one
@@ -302,6 +316,13 @@ pub struct SphStats {
     pub pressure_iterations: u64,
     /// Mean predicted density error at the end of the last incompressible pressure solve.
     pub last_density_error: f32,
+    /// Fluid particles the wall guard stopped on a solid's surface, summed over all substeps
+    /// ([`porous_sph_core::wall_guard`]: the wall pressure alone would have let them in).
+    pub guard_hits: u64,
+    /// Fluid particles the wall guard found inside a solid and pushed out, summed.
+    pub guard_pushed_out: u64,
+    /// Displacements the wall guard shortened to the neighbour list's reach, summed.
+    pub guard_clamped: u64,
 }
 
 /// One `Duration` per pipeline stage.

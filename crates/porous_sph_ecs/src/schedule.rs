@@ -43,7 +43,8 @@ pub enum SphSystems {
 /// 8. `Forces` — fluid `acc` valid (pressure, viscosity, cohesion, gravity). User forces go
 ///    after `Forces` and before `Integrate` and add to `acc`.
 /// 9. `Integrate` — `vel`, `pos` advanced by Δt; periodic wrap; then, only when
-///    `FluidParams::shifting` is set, particle shifting (positions and velocities corrected).
+///    `FluidParams::shifting` is set, particle shifting (positions and velocities corrected);
+///    last the wall guard (`porous_sph_core::wall_guard`): no fluid centre inside a solid.
 /// 10. `Scatter` — arrays → components.
 /// 11. `Topology` — spawn/despawn requests, sinks and domain outflow applied as commands.
 /// 12. `Diagnostics` — `SphStats` updated, time advanced.
@@ -123,6 +124,7 @@ pub fn build_schedule(ambiguity: LogLevel) -> Schedule {
         (
             stages::integrate::integrate_particles,
             stages::shifting::shift_positions.run_if(stages::shifting::shifting_enabled),
+            stages::integrate::guard_walls.run_if(stages::integrate::wall_guard_enabled),
         )
             .chain()
             .in_set(Integrate),

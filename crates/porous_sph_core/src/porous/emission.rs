@@ -25,8 +25,10 @@
 //! reaches [`EmissionSettings::min_spawn_fraction`] of the nominal mass, a spawn request is
 //! produced at x_i + dx n, or — when another particle is closer than `min_distance_ratio`·dx —
 //! at the first of `max_tries` random points in a sphere of half the particle radius around it
-//! \[AHB07\], keyed by `SplitMix64::keyed(seed, id, step)`; never within
-//! `solid_clearance_ratio`·dx of a solid particle.
+//! \[AHB07\], keyed by `SplitMix64::keyed(seed, id, step)`; never inside a solid or behind a
+//! wall: the spawn point is below the wall guard's level of the solids' colour field
+//! ([`crate::wall_guard::WALL_GUARD_LEVEL`]), and so is every point of the straight path from the
+//! source to it for the solids of other bodies (so a droplet is never placed across a wall).
 //!
 //! **Volume floor.** [`absorption_floor`] places the remainder of fluid particles lighter than
 //! the floor (default 1 % of nominal) into porous neighbours with room, else into the nearest
@@ -36,6 +38,10 @@ use super::state::{PorousContext, PorousState};
 use crate::rng::SplitMix64;
 use glam::Vec3A;
 use rayon::prelude::*;
+
+/// Points at which the straight path from an emitting particle to its droplet is tested
+/// against other bodies' walls (every dx/4 of the dx-long path).
+const PATH_SAMPLES: u32 = 4;
 
 /// Settings of seepage emission.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -48,8 +54,6 @@ pub struct EmissionSettings {
     pub min_spawn_fraction: f64,
     /// Spawn threshold distance to any existing particle, in dx (default 0.5) \[AHB07\].
     pub min_distance_ratio: f32,
-    /// Smallest distance of a spawn to a solid particle, in dx (default 0.5).
-    pub solid_clearance_ratio: f32,
     /// Random samples tried when the target is too close to a particle (default 16).
     pub max_tries: u32,
     /// |∇c| h above which a porous particle counts as a surface particle (dimensionless,
@@ -69,7 +73,6 @@ impl EmissionSettings {
             nominal_mass,
             min_spawn_fraction: 0.05,
             min_distance_ratio: 0.5,
-            solid_clearance_ratio: 0.5,
             max_tries: 16,
             surface_threshold: 0.2,
             seed: 0,
@@ -286,8 +289,21 @@ pub fn seepage_spawns(
         .collect();
     let mut out = Vec::new();
     let min_d = settings.min_distance_ratio * dx;
-    let clear = settings.solid_clearance_ratio * dx;
     let radius = (3.0 * (settings.nominal_mass / rho) / (4.0 * std::f64::consts::PI)).cbrt() as f32;
+    // Solids' volumes in the colour field: lattice volumes for each distinct h.
+    let mut lattice_volume: Vec<(f32, f32)> = Vec::new();
+    for j in 0..n {
+        if ctx.phase[j].is_solid() && !lattice_volume.iter().any(|l| l.0 == ctx.h[j]) {
+            lattice_volume.push((ctx.h[j], 1.0 / ctx.kernel.lattice_sum(ctx.h[j], dx)));
+        }
+    }
+    let vol_of = |j: usize| {
+        lattice_volume
+            .iter()
+            .find(|l| l.0 == ctx.h[j])
+            .map_or(0.0, |l| l.1)
+    };
+    let level = crate::wall_guard::WALL_GUARD_LEVEL;
     for i in 0..n {
         let Some((nrm, m)) = cand[i] else { continue };
         st.absorbed_mass[i] -= m;
@@ -296,15 +312,37 @@ pub fn seepage_spawns(
             continue;
         }
         let target = ctx.pos[i] + nrm * dx;
+        // φ of the solids of i's neighbourhood (i included) at x, leaving out body `skip`.
+        let phi = |x: Vec3A, skip: Option<u32>| -> f32 {
+            std::iter::once(i as u32)
+                .chain(ctx.neighbors.of(i).iter().copied())
+                .map(|j| j as usize)
+                .filter(|&j| ctx.phase[j].is_solid() && skip.is_none_or(|b| ctx.body[j] != b))
+                .map(|j| {
+                    vol_of(j)
+                        * ctx
+                            .kernel
+                            .w(ctx.periodic.delta(x, ctx.pos[j]).length(), ctx.h[j])
+                })
+                .sum()
+        };
         let ok = |p: Vec3A, out: &[SpawnRequest]| {
             for &j in ctx.neighbors.of(i) {
                 let j = j as usize;
-                let d = ctx.periodic.delta(p, ctx.pos[j]).length();
-                if d < min_d || (ctx.phase[j].is_solid() && d < clear) {
+                if ctx.periodic.delta(p, ctx.pos[j]).length() < min_d {
                     return false;
                 }
             }
-            if ctx.periodic.delta(p, ctx.pos[i]).length() < clear.max(min_d) {
+            if ctx.periodic.delta(p, ctx.pos[i]).length() < min_d || phi(p, None) >= level {
+                return false;
+            }
+            let path = ctx.periodic.delta(p, ctx.pos[i]);
+            if (1..=PATH_SAMPLES).any(|k| {
+                phi(
+                    ctx.pos[i] + path * (k as f32 / PATH_SAMPLES as f32),
+                    Some(ctx.body[i]),
+                ) >= level
+            }) {
                 return false;
             }
             out.iter()
