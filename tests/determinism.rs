@@ -27,6 +27,7 @@ fn metrics_and_ply_frames_are_bit_identical_for_one_and_two_threads() {
             threads: Some(threads),
             export: Some(ExportChoice::Ply),
             quiet: true,
+            ..RunOptions::default()
         })
         .expect("run");
         outs.push(out);

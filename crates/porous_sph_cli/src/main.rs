@@ -2,8 +2,14 @@
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
-use porous_sph_cli::run::{run, ExportChoice, RunOptions};
+use porous_sph_cli::run::{run, ExportChoice, Interrupted, RunOptions};
 use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+
+/// Exit status of a run stopped by SIGINT or SIGTERM (the shell's 128 + SIGINT).
+const INTERRUPTED_EXIT_CODE: u8 = 130;
 
 #[derive(Parser)]
 #[command(
@@ -34,6 +40,10 @@ enum Command {
         /// Particle file format (default: the scene's).
         #[arg(long, value_enum)]
         export: Option<ExportChoice>,
+        /// Replace another run's output in DIR (its frames/, previews/ and metrics.jsonl; other
+        /// files stay). Without it such a folder is refused.
+        #[arg(long)]
+        overwrite: bool,
     },
     /// Validate a scene: counts, memory estimate and first Δt, or the errors.
     Check {
@@ -44,7 +54,30 @@ enum Command {
     Report,
 }
 
-fn main() -> Result<()> {
+/// A stop flag set by SIGINT and SIGTERM: the first asks the run to finish its frame and stop,
+/// a second one exits at once (files being written stay under their temporary names).
+fn stop_on_signals() -> Option<Arc<AtomicBool>> {
+    let stop = Arc::new(AtomicBool::new(false));
+    let flag = Arc::clone(&stop);
+    let installed = ctrlc::set_handler(move || {
+        if flag.swap(true, Ordering::SeqCst) {
+            eprintln!("porous-sph: second interrupt, exiting now");
+            std::process::exit(i32::from(INTERRUPTED_EXIT_CODE));
+        }
+        eprintln!(
+            "porous-sph: interrupt: finishing the current frame (interrupt again to quit now)"
+        );
+    });
+    match installed {
+        Ok(()) => Some(stop),
+        Err(e) => {
+            eprintln!("porous-sph: warning: cannot catch SIGINT/SIGTERM ({e}); a kill stops the run without a closing metrics line");
+            None
+        }
+    }
+}
+
+fn main() -> Result<ExitCode> {
     let cli = Cli::parse();
     match cli.command {
         Command::Run {
@@ -53,16 +86,26 @@ fn main() -> Result<()> {
             frames,
             threads,
             export,
+            overwrite,
         } => {
-            let summary = run(&RunOptions {
+            let result = run(&RunOptions {
                 scene,
                 out,
                 frames,
                 threads,
                 export,
                 quiet: false,
-            })?;
-            eprintln!("{summary}");
+                overwrite,
+                stop: stop_on_signals(),
+            });
+            match result {
+                Ok(summary) => eprintln!("{summary}"),
+                Err(e) if e.is::<Interrupted>() => {
+                    eprintln!("porous-sph: {e}");
+                    return Ok(ExitCode::from(INTERRUPTED_EXIT_CODE));
+                }
+                Err(e) => return Err(e),
+            }
         }
         Command::Check { scene } => {
             let parsed = porous_sph_io::scene::load_scene(&scene)?;
@@ -74,5 +117,5 @@ fn main() -> Result<()> {
             println!("{md}");
         }
     }
-    Ok(())
+    Ok(ExitCode::SUCCESS)
 }

@@ -1,19 +1,22 @@
 //! `porous-sph run`: simulate a scene and write the output contract (DESIGN §5).
 
-use anyhow::{anyhow, Context, Result};
+use anyhow::{anyhow, bail, Context, Result};
 use bevy_ecs::world::World;
 use indicatif::{ProgressBar, ProgressStyle};
 use porous_sph_ecs::{advance, install};
 use porous_sph_io::output::{
-    frame_file_name, render_preview, write_ply, write_png, write_vtk, MetricsWriter, PreviewColor,
-    PreviewSettings, FRAMES_DIR, METRICS_FILE, PREVIEWS_DIR,
+    frame_file_name, framing_bounds, render_preview, write_bytes_atomically, write_ply, write_png,
+    write_vtk, FrameMetrics, MetricsWriter, PreviewColor, PreviewSettings, RunEnd, RunStatus,
+    FRAMES_DIR, METRICS_FILE, PREVIEWS_DIR, TMP_SUFFIX,
 };
 use porous_sph_io::scene::{self, parse_scene, ColorBy, ExportFormat, Scene};
 use porous_sph_io::snapshot::{frame_metrics, particle_frame};
 use porous_sph_io::spawn::{available_memory, build_scene, SceneBuild};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
-use std::time::Instant;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant, SystemTime};
 
 /// Particle file format chosen on the command line.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -27,6 +30,9 @@ pub enum ExportChoice {
 }
 
 /// Options of `run`.
+///
+/// Build it with struct update syntax from [`RunOptions::default`] so that new options do not
+/// break callers: `RunOptions { scene: Some(path), frames: Some(2), ..RunOptions::default() }`.
 #[derive(Debug, Clone)]
 pub struct RunOptions {
     /// Scene file, or the embedded default scene.
@@ -39,8 +45,98 @@ pub struct RunOptions {
     pub threads: Option<usize>,
     /// Particle format override.
     pub export: Option<ExportChoice>,
-    /// No progress bar.
+    /// No progress output (neither the bar nor the plain lines).
     pub quiet: bool,
+    /// Replace another run's output in `out` (its `frames/`, `previews/` and `metrics.jsonl`);
+    /// without it such a folder is refused.
+    pub overwrite: bool,
+    /// Stop request, checked after each frame is written: once it is true the run writes the
+    /// closing metrics line and returns an [`Interrupted`] error. The binary sets it from
+    /// SIGINT and SIGTERM; `None` never stops.
+    pub stop: Option<Arc<AtomicBool>>,
+}
+
+impl Default for RunOptions {
+    /// The embedded default scene into `out/`, the scene's frames and format, all cores, with
+    /// progress, no overwrite, no stop flag.
+    fn default() -> Self {
+        Self {
+            scene: None,
+            out: PathBuf::from("out"),
+            frames: None,
+            threads: None,
+            export: None,
+            quiet: false,
+            overwrite: false,
+            stop: None,
+        }
+    }
+}
+
+/// The error of a run stopped by [`RunOptions::stop`] (SIGINT or SIGTERM in the binary): the
+/// frame in progress was finished and written, then the closing metrics line.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Interrupted {
+    /// Last frame written.
+    pub last_frame: u64,
+    /// Its simulated time in s.
+    pub time: f64,
+    /// The output folder.
+    pub out: PathBuf,
+}
+
+impl std::fmt::Display for Interrupted {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "interrupted after frame {} (t = {:.3} s): frames 0..={} and a closing \"interrupted\" line in {} are in {}",
+            self.last_frame,
+            self.time,
+            self.last_frame,
+            METRICS_FILE,
+            self.out.display()
+        )
+    }
+}
+
+impl std::error::Error for Interrupted {}
+
+/// Name of the run manifest inside the output folder.
+pub const MANIFEST_FILE: &str = "manifest.json";
+/// Name of the copy of the scene inside the output folder.
+pub const SCENE_COPY_FILE: &str = "scene.ron";
+/// Shortest time between two plain progress lines when stderr is not a terminal.
+pub const PLAIN_PROGRESS_INTERVAL: Duration = Duration::from_secs(5);
+
+/// `manifest.json`: how an output folder was made.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Manifest {
+    /// Version of porous-sph that wrote the folder.
+    pub version: String,
+    /// The command line (`std::env::args`, the program first).
+    pub command_line: Vec<String>,
+    /// Working directory of the run (relative paths in the command line are relative to it).
+    pub working_directory: String,
+    /// The scene file as given, or the name of the embedded default scene.
+    pub scene: String,
+    /// The scene's `name`.
+    pub scene_name: String,
+    /// Byte copy of the scene file inside the folder ([`SCENE_COPY_FILE`]).
+    pub scene_copy: String,
+    /// Particle spacing in m.
+    pub spacing: f64,
+    /// Worker threads the run used.
+    pub threads: usize,
+    /// Frames requested after frame 0.
+    pub frames: u64,
+    /// Output frames per simulated second.
+    pub frame_rate: f64,
+    /// Particle file format: `ply`, `vtk` or `none`.
+    pub export: String,
+    /// Whether PNG previews are written.
+    pub preview: bool,
+    /// Start of the run in seconds since the Unix epoch.
+    pub started_unix_s: u64,
 }
 
 /// Loads the scene of the options (file or embedded default) and its directory.
@@ -68,12 +164,162 @@ pub fn world_for(build: &SceneBuild) -> World {
     world
 }
 
-/// Runs the scene and writes `metrics.jsonl`, particle frames and previews into `opts.out`.
-/// Returns a one-line summary.
+/// The fixed camera box of a scene's previews: the box spanned by its boundary particles and
+/// its `domain` (if any), or, with neither, by the initial fluid, porous bodies and emitter
+/// nozzles; with the margin of [`framing_bounds`]. It does not follow the particles, so one
+/// stray far away never shrinks the scene (particles outside are clipped); moving boundaries
+/// are framed where they start. `None` for a scene with nothing to frame.
+pub fn preview_bounds(scene: &Scene, build: &SceneBuild) -> Option<([f32; 3], [f32; 3])> {
+    let to_f32 = |a: [f64; 3]| a.map(|c| c as f32);
+    let domain = scene
+        .domain
+        .iter()
+        .flat_map(|d| [to_f32(d.min), to_f32(d.max)]);
+    let walls = build
+        .boundaries
+        .iter()
+        .flat_map(|(_, points, _)| points.iter().map(|p| p.to_array()));
+    if scene.domain.is_some() || build.boundaries.iter().any(|(_, p, _)| !p.is_empty()) {
+        return framing_bounds(walls.chain(domain));
+    }
+    let fluid = build
+        .fluid
+        .iter()
+        .flat_map(|(points, _)| points.iter().map(|p| p.to_array()));
+    let bodies = build
+        .porous
+        .iter()
+        .flat_map(|b| b.points.iter().map(|p| p.to_array()));
+    let nozzles = build.emitters.iter().map(|e| e.position.to_array());
+    framing_bounds(fluid.chain(bodies).chain(nozzles))
+}
+
+/// What a previous run leaves in an output folder: `frames/`, `previews/`, `metrics.jsonl`.
+fn previous_run_output(out: &Path) -> Vec<PathBuf> {
+    let dirs = [FRAMES_DIR, PREVIEWS_DIR]
+        .into_iter()
+        .map(|d| out.join(d))
+        .filter(|p| p.is_dir());
+    let metrics = Some(out.join(METRICS_FILE)).filter(|p| p.symlink_metadata().is_ok());
+    dirs.chain(metrics).collect()
+}
+
+/// Whether `name` is a file a run writes into `frames/` or `previews/` (a frame or its
+/// temporary file).
+fn is_frame_file(name: &str) -> bool {
+    let name = name.strip_suffix(TMP_SUFFIX).unwrap_or(name);
+    name.starts_with("frame_")
+        && [".ply", ".vtk", ".png"]
+            .iter()
+            .any(|ext| name.ends_with(ext))
+}
+
+/// Removes what a previous run wrote (`--overwrite`): the frame files (and leftover temporary
+/// files) in `frames/` and `previews/`, those folders when that empties them, `metrics.jsonl`,
+/// and the temporary files of the manifest and scene copy. Other files are left alone.
+fn clear_previous_run(out: &Path) -> Result<()> {
+    for dir in [FRAMES_DIR, PREVIEWS_DIR].map(|d| out.join(d)) {
+        if !dir.is_dir() {
+            continue;
+        }
+        let entries =
+            std::fs::read_dir(&dir).with_context(|| format!("listing {}", dir.display()))?;
+        for entry in entries {
+            let entry = entry.with_context(|| format!("listing {}", dir.display()))?;
+            let path = entry.path();
+            let ours = entry.file_name().to_str().is_some_and(is_frame_file)
+                && entry.file_type().is_ok_and(|t| t.is_file());
+            if ours {
+                std::fs::remove_file(&path)
+                    .with_context(|| format!("removing the old frame {}", path.display()))?;
+            }
+        }
+        // Fails, and is left, when it still holds files that are not ours.
+        let _ = std::fs::remove_dir(&dir);
+    }
+    let files = [METRICS_FILE, MANIFEST_FILE, SCENE_COPY_FILE];
+    for path in files.iter().map(|f| out.join(format!("{f}{TMP_SUFFIX}"))) {
+        if path.is_file() {
+            std::fs::remove_file(&path)
+                .with_context(|| format!("removing the leftover {}", path.display()))?;
+        }
+    }
+    let metrics = out.join(METRICS_FILE);
+    if metrics.symlink_metadata().is_ok() {
+        std::fs::remove_file(&metrics)
+            .with_context(|| format!("removing the old {}", metrics.display()))?;
+    }
+    Ok(())
+}
+
+/// Checks (and with `overwrite` clears) the output folder and creates it and its subfolders.
+fn prepare_out(opts: &RunOptions, frames_dir: bool, previews_dir: bool) -> Result<()> {
+    let out = &opts.out;
+    if out.exists() && !out.is_dir() {
+        bail!(
+            "the output folder {} is not a folder; choose another --out",
+            out.display()
+        );
+    }
+    let previous = previous_run_output(out);
+    if !previous.is_empty() {
+        if !opts.overwrite {
+            let names: Vec<String> = previous
+                .iter()
+                .filter_map(|p| p.file_name())
+                .map(|n| n.to_string_lossy().into_owned())
+                .collect();
+            bail!(
+                "the output folder {} holds another run's output ({}); pass --overwrite to \
+                 replace it (removes those) or choose another --out",
+                out.display(),
+                names.join(", ")
+            );
+        }
+        clear_previous_run(out)?;
+    }
+    std::fs::create_dir_all(out)
+        .with_context(|| format!("creating the output folder {}", out.display()))?;
+    for (wanted, name) in [(frames_dir, FRAMES_DIR), (previews_dir, PREVIEWS_DIR)] {
+        let dir = out.join(name);
+        if wanted {
+            std::fs::create_dir_all(&dir)
+                .with_context(|| format!("creating the {name} folder {}", dir.display()))?;
+        }
+    }
+    Ok(())
+}
+
+/// Writes `manifest.json` and the byte copy `scene.ron` of the scene into `opts.out`.
+fn write_manifest(opts: &RunOptions, manifest: &Manifest) -> Result<()> {
+    let source: Vec<u8> = match &opts.scene {
+        Some(p) => std::fs::read(p).with_context(|| {
+            format!(
+                "reading the scene {} to copy it into the output",
+                p.display()
+            )
+        })?,
+        None => crate::DEFAULT_SCENE.as_bytes().to_vec(),
+    };
+    write_bytes_atomically(&opts.out.join(SCENE_COPY_FILE), &source)?;
+    let mut json = serde_json::to_vec_pretty(manifest).context("encoding the manifest")?;
+    json.push(b'\n');
+    write_bytes_atomically(&opts.out.join(MANIFEST_FILE), &json)?;
+    Ok(())
+}
+
+/// Runs the scene and writes into `opts.out`: `manifest.json`, `scene.ron`, `metrics.jsonl`
+/// (one line per frame and a closing line), particle frames and previews (each through a
+/// temporary name and a rename). Returns a one-line summary.
+///
+/// An `out` that holds another run's `frames/`, `previews/` or `metrics.jsonl` is refused
+/// unless [`RunOptions::overwrite`].
 ///
 /// # Errors
-/// Invalid scene, unwritable output, or a non-finite value during the run (the message names
-/// the stage and the particle; frames written so far are kept).
+/// Invalid scene; an output folder holding another run's output; unwritable output (the
+/// message names the path and what was being done); a non-finite value during the run (the
+/// message names the stage and the particle; frames written so far are kept); a stop request
+/// ([`Interrupted`], after the frame in progress and the closing metrics line are written).
 pub fn run(opts: &RunOptions) -> Result<String> {
     let (scene, dir) = load(opts)?;
     if let Some(avail) = available_memory() {
@@ -91,6 +337,94 @@ pub fn run(opts: &RunOptions) -> Result<String> {
     pool.install(|| simulate(&scene, &build, opts))
 }
 
+/// How the run reports progress on stderr.
+enum Progress {
+    /// An indicatif bar (stderr is a terminal).
+    Bar(ProgressBar),
+    /// Plain lines at most every [`PLAIN_PROGRESS_INTERVAL`] (stderr is a pipe or a file).
+    Lines {
+        /// When the last line was printed.
+        last: Option<Instant>,
+    },
+    /// Nothing (`quiet`).
+    Off,
+}
+
+/// `1h 02m 03s`, `2m 05s` or `7 s`.
+fn format_duration(seconds: f64) -> String {
+    let s = seconds.max(0.0).round() as u64;
+    match (s / 3600, (s / 60) % 60, s % 60) {
+        (0, 0, sec) => format!("{sec} s"),
+        (0, m, sec) => format!("{m}m {sec:02}s"),
+        (h, m, sec) => format!("{h}h {m:02}m {sec:02}s"),
+    }
+}
+
+impl Progress {
+    fn new(quiet: bool, frames: u64) -> Self {
+        if quiet {
+            return Progress::Off;
+        }
+        if !std::io::stderr().is_terminal() {
+            return Progress::Lines { last: None };
+        }
+        let b = ProgressBar::new(frames);
+        b.set_style(
+            ProgressStyle::with_template(
+                "{bar:40} {pos}/{len} frames  {elapsed} / eta {eta}  {msg}",
+            )
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        );
+        Progress::Bar(b)
+    }
+
+    /// Reports frame `m.frame` of `frames`, `elapsed` s after the start.
+    fn frame(&mut self, m: &FrameMetrics, frames: u64, elapsed: f64) {
+        match self {
+            Progress::Bar(b) => {
+                b.set_position(m.frame);
+                b.set_message(format!("t = {:.3} s, {} substeps", m.time, m.substeps));
+            }
+            Progress::Lines { last } => {
+                let due = last.is_none_or(|t| t.elapsed() >= PLAIN_PROGRESS_INTERVAL);
+                if !(due || m.frame == frames) {
+                    return;
+                }
+                *last = Some(Instant::now());
+                let eta = if m.frame == 0 {
+                    "-".to_owned()
+                } else {
+                    format_duration(elapsed / m.frame as f64 * (frames - m.frame) as f64)
+                };
+                eprintln!(
+                    "frame {}/{frames}  t = {:.3} s  {} substeps  {} elapsed  ETA {eta}",
+                    m.frame,
+                    m.time,
+                    m.substeps,
+                    format_duration(elapsed)
+                );
+            }
+            Progress::Off => {}
+        }
+    }
+
+    fn finish(&self, completed: bool) {
+        if let Progress::Bar(b) = self {
+            if completed {
+                b.finish();
+            } else {
+                b.abandon();
+            }
+        }
+    }
+}
+
+/// How the frame loop ended without an error.
+enum Ending {
+    Completed,
+    Interrupted,
+}
+
 fn simulate(scene: &Scene, build: &SceneBuild, opts: &RunOptions) -> Result<String> {
     let frames = opts
         .frames
@@ -101,14 +435,36 @@ fn simulate(scene: &Scene, build: &SceneBuild, opts: &RunOptions) -> Result<Stri
         Some(ExportChoice::None) => ExportFormat::None,
         None => scene.output.export,
     };
-    std::fs::create_dir_all(&opts.out)
-        .with_context(|| format!("creating {}", opts.out.display()))?;
-    if export != ExportFormat::None {
-        std::fs::create_dir_all(opts.out.join(FRAMES_DIR))?;
-    }
-    if scene.output.preview {
-        std::fs::create_dir_all(opts.out.join(PREVIEWS_DIR))?;
-    }
+    let started_unix_s = SystemTime::now()
+        .duration_since(SystemTime::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs());
+    prepare_out(opts, export != ExportFormat::None, scene.output.preview)?;
+    let manifest = Manifest {
+        version: env!("CARGO_PKG_VERSION").to_owned(),
+        command_line: std::env::args().collect(),
+        working_directory: std::env::current_dir()
+            .map(|d| d.display().to_string())
+            .unwrap_or_default(),
+        scene: opts.scene.as_ref().map_or_else(
+            || crate::DEFAULT_SCENE_NAME.to_owned(),
+            |p| p.display().to_string(),
+        ),
+        scene_name: scene.name.clone(),
+        scene_copy: SCENE_COPY_FILE.to_owned(),
+        spacing: scene.spacing,
+        threads: rayon::current_num_threads(),
+        frames,
+        frame_rate: scene.frame_rate,
+        export: match export {
+            ExportFormat::Ply => "ply",
+            ExportFormat::Vtk => "vtk",
+            ExportFormat::None => "none",
+        }
+        .to_owned(),
+        preview: scene.output.preview,
+        started_unix_s,
+    };
+    write_manifest(opts, &manifest)?;
     let mut world = world_for(build);
     let porosity: Vec<f32> = build
         .porous_materials
@@ -127,86 +483,90 @@ fn simulate(scene: &Scene, build: &SceneBuild, opts: &RunOptions) -> Result<Stri
     let preview = PreviewSettings {
         color_by: color,
         spacing: Some(build.config.spacing),
+        bounds: preview_bounds(scene, build),
         ..Default::default()
     };
-    let bar = if !opts.quiet && std::io::stderr().is_terminal() {
-        let b = ProgressBar::new(frames);
-        b.set_style(
-            ProgressStyle::with_template(
-                "{bar:40} {pos}/{len} frames  {elapsed} / eta {eta}  {msg}",
-            )
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
-        );
-        Some(b)
-    } else {
-        None
-    };
+    let mut progress = Progress::new(opts.quiet, frames);
     let start = Instant::now();
     let frame_dt = 1.0 / scene.frame_rate;
+    let every = scene.output.every.max(1) as u64;
+    let stop_requested = || opts.stop.as_ref().is_some_and(|s| s.load(Ordering::SeqCst));
     let mut baseline = None;
-    let mut last = None;
-    for frame in 0..=frames {
-        if frame > 0 {
-            if let Err(e) = advance(&mut world, frame_dt) {
-                if let Some(b) = &bar {
-                    b.abandon();
+    let mut last: Option<FrameMetrics> = None;
+    let mut frame_loop = || -> Result<Ending> {
+        for frame in 0..=frames {
+            if frame > 0 {
+                advance(&mut world, frame_dt).map_err(|e| {
+                    anyhow!(
+                        "simulation stopped at frame {frame}: {e}; frames 0..{} are in {}",
+                        frame - 1,
+                        opts.out.display()
+                    )
+                })?;
+            }
+            let (m, b) = frame_metrics(
+                &mut world,
+                frame,
+                start.elapsed().as_secs_f64(),
+                baseline.as_ref(),
+            );
+            baseline = Some(b);
+            if frame % every == 0 && (export != ExportFormat::None || scene.output.preview) {
+                let pf = particle_frame(&mut world, porosity_of);
+                let frame_path =
+                    |dir: &str, ext: &str| opts.out.join(dir).join(frame_file_name(frame, ext));
+                match export {
+                    ExportFormat::Ply => write_ply(&frame_path(FRAMES_DIR, "ply"), &pf.view())?,
+                    ExportFormat::Vtk => write_vtk(&frame_path(FRAMES_DIR, "vtk"), &pf.view())?,
+                    ExportFormat::None => {}
                 }
-                return Err(anyhow!(
-                    "simulation stopped at frame {frame}: {e}; frames 0..{} are in {}",
-                    frame - 1,
-                    opts.out.display()
-                ));
+                if scene.output.preview {
+                    let img = render_preview(&pf.view(), &preview);
+                    write_png(&frame_path(PREVIEWS_DIR, "png"), &img)?;
+                }
+            }
+            // The metrics line last: a frame whose line is written has all its files.
+            metrics.write(&m)?;
+            progress.frame(&m, frames, start.elapsed().as_secs_f64());
+            last = Some(m);
+            if frame < frames && stop_requested() {
+                return Ok(Ending::Interrupted);
             }
         }
-        let (m, b) = frame_metrics(
-            &mut world,
-            frame,
-            start.elapsed().as_secs_f64(),
-            baseline.as_ref(),
-        );
-        metrics.write(&m)?;
-        baseline = Some(b);
-        let every = scene.output.every.max(1) as u64;
-        if frame % every == 0 && (export != ExportFormat::None || scene.output.preview) {
-            let pf = particle_frame(&mut world, porosity_of);
-            match export {
-                ExportFormat::Ply => write_ply(
-                    &opts
-                        .out
-                        .join(FRAMES_DIR)
-                        .join(frame_file_name(frame, "ply")),
-                    &pf.view(),
-                )?,
-                ExportFormat::Vtk => write_vtk(
-                    &opts
-                        .out
-                        .join(FRAMES_DIR)
-                        .join(frame_file_name(frame, "vtk")),
-                    &pf.view(),
-                )?,
-                ExportFormat::None => {}
-            }
-            if scene.output.preview {
-                let img = render_preview(&pf.view(), &preview);
-                write_png(
-                    &opts
-                        .out
-                        .join(PREVIEWS_DIR)
-                        .join(frame_file_name(frame, "png")),
-                    &img,
-                )?;
-            }
-        }
-        if let Some(b) = &bar {
-            b.set_position(frame);
-            b.set_message(format!("t = {:.3} s, {} substeps", m.time, m.substeps));
-        }
-        last = Some(m);
-    }
-    if let Some(b) = &bar {
-        b.finish();
-    }
+        Ok(Ending::Completed)
+    };
+    let ending = frame_loop();
+    progress.finish(matches!(ending, Ok(Ending::Completed)));
+    let (status, message) = match &ending {
+        Ok(Ending::Completed) => (RunStatus::Completed, String::new()),
+        Ok(Ending::Interrupted) => (
+            RunStatus::Interrupted,
+            "stop requested (SIGINT or SIGTERM)".to_owned(),
+        ),
+        Err(e) => (RunStatus::Failed, format!("{e:#}")),
+    };
+    let last_frame = last.as_ref().map(|m| m.frame);
     let m = last.unwrap_or_default();
+    let closing = metrics.finish(&RunEnd {
+        end: status,
+        last_frame,
+        time: m.time,
+        substeps: m.substeps,
+        wall_s: start.elapsed().as_secs_f64(),
+        message,
+    });
+    match ending {
+        Err(e) => return Err(e),
+        Ok(Ending::Interrupted) => {
+            closing?;
+            return Err(anyhow::Error::new(Interrupted {
+                last_frame: m.frame,
+                time: m.time,
+                out: opts.out.clone(),
+            }));
+        }
+        Ok(Ending::Completed) => closing?,
+    }
     Ok(format!(
         "{}: {} frames, t = {:.3} s, {} substeps, {:.1} s wall, {} fluid particles, liquid mass change {:.2e}",
         scene.name,

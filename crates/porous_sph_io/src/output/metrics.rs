@@ -13,7 +13,7 @@
 
 use std::collections::BTreeMap;
 use std::fs::File;
-use std::io::{BufRead, BufReader, BufWriter, Write};
+use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
@@ -169,14 +169,59 @@ impl FrameMetrics {
     }
 }
 
-/// Appends [`FrameMetrics`] lines to a `metrics.jsonl` file.
+/// How a run ended, as told by the closing line of `metrics.jsonl` ([`RunEnd`]).
+#[derive(Serialize, Deserialize, Debug, Clone, Copy, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum RunStatus {
+    /// Every requested frame was simulated and written.
+    Completed,
+    /// A stop was requested (SIGINT, SIGTERM); the frame in progress was finished first.
+    Interrupted,
+    /// The run stopped on an error (a non-finite value, an unwritable file); `message` says which.
+    Failed,
+}
+
+/// The closing line of `metrics.jsonl`: written once, after the last frame's line, when a run
+/// ends by itself (completed, interrupted or failed). A file without it comes from a run that
+/// is still going or was killed (SIGKILL, power loss).
 ///
-/// Each [`write`](Self::write) writes one complete line and flushes it, so the file is readable
-/// (for example with `tail -f`) while a run is going and keeps every finished frame if the run
-/// is killed; dropping the writer flushes as well.
+/// Its first key is `end`, which no [`FrameMetrics`] line has: [`read_metrics`] skips it and
+/// [`read_run`] returns it.
+#[derive(Serialize, Deserialize, Debug, Clone, PartialEq)]
+pub struct RunEnd {
+    /// How the run ended.
+    pub end: RunStatus,
+    /// Index of the last frame whose metrics line was written (`None`: none was).
+    pub last_frame: Option<u64>,
+    /// Simulated time of that frame in s (0 when none was written).
+    pub time: f64,
+    /// Substeps since the start of the run at that frame.
+    pub substeps: u64,
+    /// Wall-clock time since the start of the run in s.
+    pub wall_s: f64,
+    /// Why the run stopped (empty when it completed).
+    #[serde(default, skip_serializing_if = "String::is_empty")]
+    pub message: String,
+}
+
+/// Start of every closing line as [`MetricsWriter::finish`] writes it.
+const END_LINE_PREFIX: &str = "{\"end\":";
+
+/// Appends [`FrameMetrics`] lines, then one [`RunEnd`] line, to a `metrics.jsonl` file.
+///
+/// Each line is encoded in memory and handed to the file in a single `write_all` on the
+/// unbuffered file (one `write(2)` of about 1 KiB), so the file is readable (for example with
+/// `tail -f`) while a run is going and keeps every finished frame if the run is killed. This
+/// appends instead of rewriting the file through a temporary name (which would cost O(n²) for
+/// n frames). A write that fails part way (disk full) is undone by cutting the file back to its
+/// previous length, so the file never ends in a partial line from an error; only a SIGKILL or a
+/// power loss landing inside that one system call could cut the last line, and the readers skip
+/// an incomplete last line (one without its newline).
 pub struct MetricsWriter {
     path: PathBuf,
-    out: BufWriter<File>,
+    out: File,
+    /// Bytes in the file (everything written so far is whole lines).
+    len: u64,
     line: Vec<u8>,
 }
 
@@ -184,13 +229,14 @@ impl MetricsWriter {
     /// Creates (or truncates) the metrics file at `path`.
     ///
     /// # Errors
-    /// [`OutputError::Io`] when the file cannot be created.
+    /// [`OutputError::Io`] naming the file when it cannot be created.
     pub fn create(path: &Path) -> Result<Self, OutputError> {
-        let file = File::create(path).map_err(|e| OutputError::io(path, e))?;
+        let file = File::create(path).map_err(|e| OutputError::io(path, "creating", e))?;
         Ok(Self {
             path: path.to_path_buf(),
-            out: BufWriter::new(file),
-            line: Vec::with_capacity(1024),
+            out: file,
+            len: 0,
+            line: Vec::with_capacity(LINE_CAPACITY),
         })
     }
 
@@ -199,63 +245,109 @@ impl MetricsWriter {
         &self.path
     }
 
-    /// Writes `metrics` as one JSON line and flushes it.
+    /// Writes `metrics` as one JSON line.
     ///
     /// # Errors
     /// [`OutputError::NonFinite`] (nothing is written) when a value is NaN or infinite,
-    /// [`OutputError::Json`] when encoding fails, [`OutputError::Io`] when writing fails.
+    /// [`OutputError::Json`] when encoding fails, [`OutputError::Io`] when writing fails (the
+    /// file is cut back to its previous whole lines).
     pub fn write(&mut self, metrics: &FrameMetrics) -> Result<(), OutputError> {
         metrics.check_finite()?;
+        self.write_line(metrics)
+    }
+
+    /// Writes the closing [`RunEnd`] line. Call it once, after the last frame.
+    ///
+    /// # Errors
+    /// [`OutputError::NonFinite`] when `time` or `wall_s` is not finite, otherwise as
+    /// [`write`](Self::write).
+    pub fn finish(&mut self, end: &RunEnd) -> Result<(), OutputError> {
+        for (field, value) in [("time", end.time), ("wall_s", end.wall_s)] {
+            if !value.is_finite() {
+                return Err(OutputError::NonFinite {
+                    field: field.to_owned(),
+                });
+            }
+        }
+        self.write_line(end)
+    }
+
+    fn write_line(&mut self, value: &impl Serialize) -> Result<(), OutputError> {
         self.line.clear();
-        serde_json::to_writer(&mut self.line, metrics).map_err(|source| OutputError::Json {
+        serde_json::to_writer(&mut self.line, value).map_err(|source| OutputError::Json {
             path: self.path.clone(),
             line: 0,
             source,
         })?;
         self.line.push(b'\n');
-        self.out
-            .write_all(&self.line)
-            .and_then(|()| self.out.flush())
-            .map_err(|e| OutputError::io(&self.path, e))
+        match self.out.write_all(&self.line) {
+            Ok(()) => {
+                self.len += self.line.len() as u64;
+                Ok(())
+            }
+            Err(e) => {
+                // Undo a partial line; if even that fails the readers skip it.
+                let _ = self.out.set_len(self.len);
+                Err(OutputError::io(&self.path, "appending a line to", e))
+            }
+        }
     }
 
-    /// Flushes buffered output to the file.
+    /// Flushes written lines to the file (they are not buffered: this is a no-op kept for
+    /// callers that flush explicitly).
     ///
     /// # Errors
-    /// [`OutputError::Io`] when writing fails.
+    /// [`OutputError::Io`] when flushing fails.
     pub fn flush(&mut self) -> Result<(), OutputError> {
-        self.out.flush().map_err(|e| OutputError::io(&self.path, e))
+        self.out
+            .flush()
+            .map_err(|e| OutputError::io(&self.path, "flushing", e))
     }
 }
 
-impl Drop for MetricsWriter {
-    fn drop(&mut self) {
-        // Errors cannot be reported from drop; `flush` reports them for callers that care.
-        let _ = self.out.flush();
-    }
-}
+/// Capacity of the line buffer of [`MetricsWriter`] in bytes (a line is about 1 KiB).
+const LINE_CAPACITY: usize = 4096;
 
-/// Reads every line of a `metrics.jsonl` file (blank lines are skipped).
+/// Reads every [`FrameMetrics`] line of a `metrics.jsonl` file (blank lines, the closing
+/// [`RunEnd`] line and an incomplete last line without its newline are skipped).
 ///
 /// # Errors
 /// [`OutputError::Io`] when the file cannot be read, [`OutputError::Json`] with the 1-based line
-/// number when a line is not a [`FrameMetrics`] object.
+/// number when a complete line is not a [`FrameMetrics`] object.
 pub fn read_metrics(path: &Path) -> Result<Vec<FrameMetrics>, OutputError> {
-    let file = File::open(path).map_err(|e| OutputError::io(path, e))?;
+    read_run(path).map(|(frames, _)| frames)
+}
+
+/// Reads a `metrics.jsonl` file: its [`FrameMetrics`] lines and its closing [`RunEnd`] line
+/// (`None` for a run that is still going or was killed). Blank lines and an incomplete last
+/// line (no newline: a write cut by a kill) are skipped.
+///
+/// # Errors
+/// As [`read_metrics`].
+pub fn read_run(path: &Path) -> Result<(Vec<FrameMetrics>, Option<RunEnd>), OutputError> {
+    let text = std::fs::read_to_string(path).map_err(|e| OutputError::io(path, "reading", e))?;
+    let complete = match text.rfind('\n') {
+        Some(last_newline) => &text[..last_newline],
+        None => "",
+    };
     let mut frames = Vec::new();
-    for (index, line) in BufReader::new(file).lines().enumerate() {
-        let line = line.map_err(|e| OutputError::io(path, e))?;
-        if line.trim().is_empty() {
-            continue;
-        }
-        let metrics = serde_json::from_str(&line).map_err(|source| OutputError::Json {
+    let mut end = None;
+    for (index, line) in complete.split('\n').enumerate() {
+        let json_error = |source| OutputError::Json {
             path: path.to_path_buf(),
             line: index + 1,
             source,
-        })?;
-        frames.push(metrics);
+        };
+        if line.trim().is_empty() {
+            continue;
+        }
+        if line.starts_with(END_LINE_PREFIX) {
+            end = Some(serde_json::from_str(line).map_err(json_error)?);
+        } else {
+            frames.push(serde_json::from_str(line).map_err(json_error)?);
+        }
     }
-    Ok(frames)
+    Ok((frames, end))
 }
 
 #[cfg(test)]
@@ -412,6 +504,42 @@ mod tests {
 
         drop(writer);
         assert_eq!(std::fs::read_to_string(&path).unwrap(), "");
+    }
+
+    #[test]
+    fn closing_line_is_read_back_apart_from_the_frames() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("metrics.jsonl");
+        let frames: Vec<_> = (0..2).map(sample).collect();
+        let end = RunEnd {
+            end: RunStatus::Interrupted,
+            last_frame: Some(1),
+            time: 0.04,
+            substeps: 17,
+            wall_s: 0.5,
+            message: "interrupted by a signal".into(),
+        };
+        let mut writer = MetricsWriter::create(&path).unwrap();
+        for m in &frames {
+            writer.write(m).unwrap();
+        }
+        writer.finish(&end).unwrap();
+        drop(writer);
+        let text = std::fs::read_to_string(&path).unwrap();
+        let last = text.lines().last().unwrap();
+        assert!(last.starts_with("{\"end\":\"interrupted\""), "{last}");
+        assert_eq!(read_metrics(&path).unwrap(), frames);
+        assert_eq!(read_run(&path).unwrap(), (frames, Some(end)));
+    }
+
+    #[test]
+    fn an_incomplete_last_line_is_skipped() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("metrics.jsonl");
+        let good = serde_json::to_string(&sample(0)).unwrap();
+        let cut = &serde_json::to_string(&sample(1)).unwrap()[..40];
+        std::fs::write(&path, format!("{good}\n{cut}")).unwrap();
+        assert_eq!(read_run(&path).unwrap(), (vec![sample(0)], None));
     }
 
     #[test]

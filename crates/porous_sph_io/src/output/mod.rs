@@ -4,7 +4,7 @@
 //!
 //! | file | writer | content |
 //! | --- | --- | --- |
-//! | `DIR/metrics.jsonl` ([`METRICS_FILE`]) | [`MetricsWriter`] | one [`FrameMetrics`] JSON object per line, one line per frame |
+//! | `DIR/metrics.jsonl` ([`METRICS_FILE`]) | [`MetricsWriter`] | one [`FrameMetrics`] JSON object per line, one line per frame, then one closing [`RunEnd`] line |
 //! | `DIR/frames/frame_00000.ply` ([`FRAMES_DIR`]) | [`write_ply`] | binary little-endian PLY: position, velocity, kind, saturation, wetness, mass, id |
 //! | `DIR/frames/frame_00000.vtk` (on request) | [`write_vtk`] | legacy binary VTK `POLYDATA` with the same point data |
 //! | `DIR/previews/frame_00000.png` ([`PREVIEWS_DIR`]) | [`render_preview`] + [`write_png`] | orthographic splat, fluid by speed, bodies by saturation |
@@ -12,22 +12,31 @@
 //! File names come from [`frame_file_name`] (five digits, zero padded, wider when needed). The
 //! writers do not create directories; the caller creates `frames/` and `previews/` once.
 //!
+//! A kill never leaves a truncated file: frames and previews are written to `NAME.tmp` and
+//! renamed onto `NAME` ([`write_atomically`]); metrics lines are appended whole, one
+//! `write(2)` each, and the readers skip an incomplete last line ([`MetricsWriter`]). Every I/O
+//! error names the file and what was being done ([`OutputError::Io`]).
+//!
 //! Every writer takes a [`FrameView`]: borrowed, equally long per-particle slices gathered by the
 //! caller. Nothing here knows the simulation; porosity in particular is unknown, which is why the
 //! view carries `wetness` (saturation × porosity) next to `saturation`.
 
 use std::path::{Path, PathBuf};
 
+mod files;
 mod metrics;
 mod ply;
 mod preview;
 mod vtk;
 
-pub use metrics::{read_metrics, BodyMetrics, FrameMetrics, MetricsWriter};
+pub use files::{tmp_path, write_atomically, write_bytes_atomically, TMP_SUFFIX};
+pub use metrics::{
+    read_metrics, read_run, BodyMetrics, FrameMetrics, MetricsWriter, RunEnd, RunStatus,
+};
 pub use ply::{read_ply, write_ply, PLY_RECORD_BYTES};
 pub use preview::{
-    render_preview, saturation_ramp, viridis, write_png, PreviewColor, PreviewSettings, View,
-    PREVIEW_BACKGROUND,
+    framing_bounds, render_preview, saturation_ramp, viridis, write_png, PreviewColor,
+    PreviewSettings, View, PREVIEW_BACKGROUND,
 };
 pub use vtk::write_vtk;
 
@@ -195,9 +204,11 @@ impl OwnedFrame {
 /// Errors of the output writers and readers. Every file error names its path.
 #[derive(Debug, thiserror::Error)]
 pub enum OutputError {
-    /// Creating, writing or reading a file failed.
-    #[error("I/O error on {}: {source}", path.display())]
+    /// Creating, writing, renaming or reading a file failed.
+    #[error("I/O error {action} {}: {source}", path.display())]
     Io {
+        /// What was being done, for example `"writing"` or `"creating the folder"`.
+        action: String,
         /// The file.
         path: PathBuf,
         /// The underlying error.
@@ -251,8 +262,11 @@ pub enum OutputError {
 }
 
 impl OutputError {
-    pub(crate) fn io(path: &Path, source: std::io::Error) -> Self {
+    /// An [`OutputError::Io`] on `path` while doing `action` (a verb phrase that reads before
+    /// the path: `"writing"`, `"creating the folder"`).
+    pub fn io(path: &Path, action: impl Into<String>, source: std::io::Error) -> Self {
         Self::Io {
+            action: action.into(),
             path: path.to_path_buf(),
             source,
         }

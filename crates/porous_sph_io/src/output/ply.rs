@@ -27,15 +27,15 @@
 //! so `id` keeps the low 32 bits of the 64-bit particle id (ids at or above 2³² wrap).
 
 use std::fs::File;
-use std::io::{BufRead, BufReader, BufWriter, Read, Write};
+use std::io::{BufRead, BufReader, Read, Write};
 use std::path::Path;
 
-use super::{FrameView, OutputError, OwnedFrame};
+use super::{write_atomically, FrameView, OutputError, OwnedFrame};
 
 /// Bytes per particle record: 6 × f32, u8, 2 × f32, f64, u32.
 pub const PLY_RECORD_BYTES: usize = 6 * 4 + 1 + 2 * 4 + 8 + 4;
 
-/// Buffer size of the writer (the only allocation per file).
+/// Buffer size of the reader in bytes.
 const BUFFER_BYTES: usize = 1 << 16;
 
 /// The property lines after `element vertex N`, in record order.
@@ -59,18 +59,15 @@ const COMMENTS: [&str; 2] = [
 ];
 
 /// Writes `frame` to `path` as a binary little-endian PLY point cloud (layout in the module doc),
-/// replacing an existing file.
+/// replacing an existing file through `path.tmp` and a rename ([`write_atomically`]), so that
+/// `path` is never a truncated frame.
 ///
 /// # Errors
 /// [`OutputError::LengthMismatch`] when the frame's slices differ in length,
-/// [`OutputError::Io`] when the file cannot be created or written.
+/// [`OutputError::Io`] naming the file when it cannot be created, written or renamed.
 pub fn write_ply(path: &Path, frame: &FrameView) -> Result<(), OutputError> {
     frame.validate()?;
-    let file = File::create(path).map_err(|e| OutputError::io(path, e))?;
-    let mut out = BufWriter::with_capacity(BUFFER_BYTES, file);
-    write_body(&mut out, frame)
-        .and_then(|()| out.flush())
-        .map_err(|e| OutputError::io(path, e))
+    write_atomically(path, |out| write_body(out, frame))
 }
 
 fn write_body(out: &mut impl Write, frame: &FrameView) -> std::io::Result<()> {
@@ -119,7 +116,7 @@ fn write_body(out: &mut impl Write, frame: &FrameView) -> std::io::Result<()> {
 /// [`OutputError::Io`] when the file cannot be read or is truncated, [`OutputError::Format`] when
 /// the header differs from the written layout.
 pub fn read_ply(path: &Path) -> Result<OwnedFrame, OutputError> {
-    let file = File::open(path).map_err(|e| OutputError::io(path, e))?;
+    let file = File::open(path).map_err(|e| OutputError::io(path, "opening", e))?;
     let mut input = BufReader::with_capacity(BUFFER_BYTES, file);
 
     let mut header = HeaderReader {
@@ -149,7 +146,7 @@ pub fn read_ply(path: &Path) -> Result<OwnedFrame, OutputError> {
     for _ in 0..n {
         input
             .read_exact(&mut record)
-            .map_err(|e| OutputError::io(path, e))?;
+            .map_err(|e| OutputError::io(path, "reading", e))?;
         let mut at = 0;
         let mut take = |len: usize| {
             let bytes = &record[at..at + len];
@@ -178,7 +175,7 @@ pub fn read_ply(path: &Path) -> Result<OwnedFrame, OutputError> {
     let mut rest = [0u8; 1];
     let trailing = input
         .read(&mut rest)
-        .map_err(|e| OutputError::io(path, e))?;
+        .map_err(|e| OutputError::io(path, "reading", e))?;
     if trailing != 0 {
         return Err(OutputError::format(path, "bytes after the last vertex"));
     }
@@ -199,7 +196,7 @@ impl<R: BufRead> HeaderReader<'_, R> {
             let n = self
                 .input
                 .read_line(&mut self.line)
-                .map_err(|e| OutputError::io(self.path, e))?;
+                .map_err(|e| OutputError::io(self.path, "reading", e))?;
             if n == 0 {
                 return Err(OutputError::format(
                     self.path,

@@ -15,9 +15,10 @@
 
 use std::path::Path;
 
-use image::{Rgb, RgbImage};
+use image::codecs::png::PngEncoder;
+use image::{ExtendedColorType, ImageEncoder, Rgb, RgbImage};
 
-use super::{kind, FrameView, OutputError};
+use super::{kind, write_atomically, FrameView, OutputError};
 
 /// Colour of pixels that no particle covers.
 pub const PREVIEW_BACKGROUND: [u8; 3] = [40, 40, 40];
@@ -120,6 +121,42 @@ impl Default for PreviewSettings {
             spacing: None,
         }
     }
+}
+
+/// A fixed camera box for a series of previews: the bounding box of the finite `points`, with
+/// the same margin (5 % of the extent on each side) as the automatic bounds. Give it the scene's
+/// fixed geometry (walls, domain corners) rather than each frame's particles, so that one stray
+/// particle far away never shrinks the scene to a dot; particles outside are clipped. `None`
+/// when no point is finite.
+///
+/// ```
+/// use porous_sph_io::output::framing_bounds;
+/// let (lo, hi) = framing_bounds([[0.0, 0.0, 0.0], [1.0, 2.0, 0.5]]).unwrap();
+/// assert_eq!((lo, hi), ([-0.05, -0.1, -0.025], [1.05, 2.1, 0.525]));
+/// assert_eq!(framing_bounds([[f32::NAN; 3]]), None);
+/// ```
+pub fn framing_bounds(points: impl IntoIterator<Item = [f32; 3]>) -> Option<([f32; 3], [f32; 3])> {
+    let mut lo = [f32::INFINITY; 3];
+    let mut hi = [f32::NEG_INFINITY; 3];
+    let mut any = false;
+    for p in points
+        .into_iter()
+        .filter(|p| p.iter().all(|c| c.is_finite()))
+    {
+        any = true;
+        for axis in 0..3 {
+            lo[axis] = lo[axis].min(p[axis]);
+            hi[axis] = hi[axis].max(p[axis]);
+        }
+    }
+    if !any {
+        return None;
+    }
+    let pad: [f32; 3] = std::array::from_fn(|axis| MARGIN * (hi[axis] - lo[axis]));
+    Some((
+        std::array::from_fn(|axis| lo[axis] - pad[axis]),
+        std::array::from_fn(|axis| hi[axis] + pad[axis]),
+    ))
 }
 
 /// Linear interpolation between equally spaced colour control points, `t` clamped to 0..=1.
@@ -388,16 +425,25 @@ pub fn render_preview(frame: &FrameView, settings: &PreviewSettings) -> RgbImage
     img
 }
 
-/// Writes `img` to `path` as PNG (replacing an existing file; the directory must exist).
+/// Writes `img` to `path` as PNG, replacing an existing file through `path.tmp` and a rename
+/// ([`write_atomically`]); the directory must exist.
 ///
 /// # Errors
-/// [`OutputError::Image`] when encoding or writing fails.
+/// [`OutputError::Io`] naming the file when creating, encoding, writing or renaming fails.
 pub fn write_png(path: &Path, img: &RgbImage) -> Result<(), OutputError> {
-    img.save_with_format(path, image::ImageFormat::Png)
-        .map_err(|source| OutputError::Image {
-            path: path.to_path_buf(),
-            source,
-        })
+    write_atomically(path, |out| {
+        PngEncoder::new(out)
+            .write_image(
+                img.as_raw(),
+                img.width(),
+                img.height(),
+                ExtendedColorType::Rgb8,
+            )
+            .map_err(|e| match e {
+                image::ImageError::IoError(e) => e,
+                other => std::io::Error::other(other),
+            })
+    })
 }
 
 #[cfg(test)]
@@ -527,8 +573,11 @@ mod tests {
         assert_eq!(back, a);
 
         let err = write_png(&dir.path().join("missing/frame.png"), &a).unwrap_err();
-        assert!(matches!(err, OutputError::Image { .. }), "{err}");
+        assert!(matches!(err, OutputError::Io { .. }), "{err}");
+        assert!(err.to_string().contains("creating"), "{err}");
         assert!(err.to_string().contains("missing"), "{err}");
+        // Written through a temporary name that does not stay.
+        assert!(!crate::output::tmp_path(&path).exists());
     }
 
     #[test]
@@ -552,6 +601,56 @@ mod tests {
         let empty = OwnedFrame::default();
         let img = render_preview(&empty.view(), &settings);
         assert!(img.pixels().all(|p| p.0 == PREVIEW_BACKGROUND));
+    }
+
+    #[test]
+    fn fixed_bounds_clip_a_stray_instead_of_zooming_out() {
+        // A small "tank" of boundary particles with fluid inside, then the same frame with one
+        // fluid particle 100 m below: with the scene's box fixed the images are identical.
+        let mut particles = Vec::new();
+        for i in 0..=10 {
+            for j in 0..=10 {
+                let (x, z) = (0.01 * i as f32, 0.01 * j as f32);
+                let k = if i == 0 || i == 10 || j == 0 {
+                    kind::BOUNDARY
+                } else {
+                    kind::FLUID
+                };
+                particles.push(([x, 0.0, z], [0.0, 0.0, -0.5], k, 0.0));
+            }
+        }
+        let tank = frame_of(&particles);
+        let bounds = framing_bounds(
+            tank.positions
+                .iter()
+                .zip(&tank.kinds)
+                .filter(|(_, &k)| k == kind::BOUNDARY)
+                .map(|(p, _)| *p),
+        );
+        let settings = PreviewSettings {
+            bounds,
+            spacing: Some(0.01),
+            color_by: PreviewColor::Speed { max: Some(1.0) },
+            ..Default::default()
+        };
+        particles.push(([0.05, 0.0, -100.0], [0.0, 0.0, -0.5], kind::FLUID, 0.0));
+        let with_stray = frame_of(&particles);
+        let a = render_preview(&tank.view(), &settings);
+        let b = render_preview(&with_stray.view(), &settings);
+        assert!(a == b, "a stray outside the fixed box changed the image");
+        // Without fixed bounds the stray zooms the tank out to a few pixels.
+        let auto = PreviewSettings {
+            bounds: None,
+            ..settings
+        };
+        let zoomed = render_preview(&with_stray.view(), &auto);
+        let lit = |img: &RgbImage| img.pixels().filter(|p| p.0 != PREVIEW_BACKGROUND).count();
+        assert!(
+            lit(&zoomed) * 10 < lit(&a),
+            "{} vs {}",
+            lit(&zoomed),
+            lit(&a)
+        );
     }
 
     #[test]

@@ -6,25 +6,21 @@
 //! (`unsigned_int`, the low 32 bits of the particle id). Every binary block is followed by a
 //! newline, as VTK's own writer does.
 
-use std::fs::File;
-use std::io::{BufWriter, Write};
+use std::io::Write;
 use std::path::Path;
 
-use super::{FrameView, OutputError};
-
-/// Buffer size of the writer (the only allocation per file).
-const BUFFER_BYTES: usize = 1 << 16;
+use super::{write_atomically, FrameView, OutputError};
 
 /// Largest particle count whose `VERTICES` list (2 entries per point) fits 32-bit integers.
 const MAX_PARTICLES: usize = (i32::MAX / 2) as usize;
 
 /// Writes `frame` to `path` as a legacy binary VTK `POLYDATA` file (layout in the module doc),
-/// replacing an existing file.
+/// replacing an existing file through `path.tmp` and a rename ([`write_atomically`]).
 ///
 /// # Errors
 /// [`OutputError::LengthMismatch`] when the frame's slices differ in length,
 /// [`OutputError::Format`] when the frame has more than `i32::MAX / 2` particles (the legacy
-/// format's cell list uses 32-bit integers), [`OutputError::Io`] when the file cannot be created or written.
+/// format's cell list uses 32-bit integers), [`OutputError::Io`] naming the file when it cannot be created, written or renamed.
 pub fn write_vtk(path: &Path, frame: &FrameView) -> Result<(), OutputError> {
     frame.validate()?;
     let n = frame.len();
@@ -34,11 +30,7 @@ pub fn write_vtk(path: &Path, frame: &FrameView) -> Result<(), OutputError> {
             format!("{n} particles exceed the legacy VTK cell list limit of {MAX_PARTICLES}"),
         ));
     }
-    let file = File::create(path).map_err(|e| OutputError::io(path, e))?;
-    let mut out = BufWriter::with_capacity(BUFFER_BYTES, file);
-    write_body(&mut out, frame)
-        .and_then(|()| out.flush())
-        .map_err(|e| OutputError::io(path, e))
+    write_atomically(path, |out| write_body(out, frame))
 }
 
 fn write_body(out: &mut impl Write, frame: &FrameView) -> std::io::Result<()> {
