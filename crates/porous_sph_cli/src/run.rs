@@ -252,8 +252,9 @@ fn clear_previous_run(out: &Path) -> Result<()> {
     Ok(())
 }
 
-/// Checks (and with `overwrite` clears) the output folder and creates it and its subfolders.
-fn prepare_out(opts: &RunOptions, frames_dir: bool, previews_dir: bool) -> Result<()> {
+/// Refuses an output folder that is not a folder, or that holds another run's output without
+/// [`RunOptions::overwrite`]. Runs before the scene is loaded, so a refusal is immediate.
+fn check_out(opts: &RunOptions) -> Result<()> {
     let out = &opts.out;
     if out.exists() && !out.is_dir() {
         bail!(
@@ -262,20 +263,28 @@ fn prepare_out(opts: &RunOptions, frames_dir: bool, previews_dir: bool) -> Resul
         );
     }
     let previous = previous_run_output(out);
-    if !previous.is_empty() {
-        if !opts.overwrite {
-            let names: Vec<String> = previous
-                .iter()
-                .filter_map(|p| p.file_name())
-                .map(|n| n.to_string_lossy().into_owned())
-                .collect();
-            bail!(
-                "the output folder {} holds another run's output ({}); pass --overwrite to \
-                 replace it (removes those) or choose another --out",
-                out.display(),
-                names.join(", ")
-            );
-        }
+    if !previous.is_empty() && !opts.overwrite {
+        let names: Vec<String> = previous
+            .iter()
+            .filter_map(|p| p.file_name())
+            .map(|n| n.to_string_lossy().into_owned())
+            .collect();
+        bail!(
+            "the output folder {} holds another run's output ({}); pass --overwrite to \
+             replace it (removes those) or choose another --out",
+            out.display(),
+            names.join(", ")
+        );
+    }
+    Ok(())
+}
+
+/// With [`RunOptions::overwrite`], clears another run's output (after the scene has loaded,
+/// so a broken scene leaves the old output alone); creates the folder and its subfolders.
+fn prepare_out(opts: &RunOptions, frames_dir: bool, previews_dir: bool) -> Result<()> {
+    let out = &opts.out;
+    check_out(opts)?;
+    if opts.overwrite && !previous_run_output(out).is_empty() {
         clear_previous_run(out)?;
     }
     std::fs::create_dir_all(out)
@@ -321,6 +330,7 @@ fn write_manifest(opts: &RunOptions, manifest: &Manifest) -> Result<()> {
 /// message names the stage and the particle; frames written so far are kept); a stop request
 /// ([`Interrupted`], after the frame in progress and the closing metrics line are written).
 pub fn run(opts: &RunOptions) -> Result<String> {
+    check_out(opts)?;
     let (scene, dir) = load(opts)?;
     if let Some(avail) = available_memory() {
         porous_sph_io::spawn::precheck_memory(&scene, avail)?;
@@ -577,4 +587,32 @@ fn simulate(scene: &Scene, build: &SceneBuild, opts: &RunOptions) -> Result<Stri
         m.fluid,
         m.liquid_mass_rel_change
     ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn only_frame_files_and_their_temporaries_are_ours() {
+        for name in [
+            "frame_00000.ply",
+            "frame_00012.vtk",
+            "frame_123456.png",
+            "frame_00003.ply.tmp",
+        ] {
+            assert!(is_frame_file(name), "{name}");
+        }
+        for name in ["README", "frame_notes.txt", "my.ply", "frame_00001.ply.bak"] {
+            assert!(!is_frame_file(name), "{name}");
+        }
+    }
+
+    #[test]
+    fn durations_read_as_seconds_minutes_and_hours() {
+        assert_eq!(format_duration(7.4), "7 s");
+        assert_eq!(format_duration(125.0), "2m 05s");
+        assert_eq!(format_duration(3723.0), "1h 02m 03s");
+        assert_eq!(format_duration(-1.0), "0 s");
+    }
 }
