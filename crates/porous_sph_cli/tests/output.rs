@@ -380,6 +380,58 @@ fn sigint_and_sigterm_finish_the_frame_and_exit_non_zero() {
     }
 }
 
+#[test]
+fn sigkill_leaves_only_complete_frames_and_whole_metrics_lines() {
+    let Ok(kill) = which_kill() else {
+        eprintln!("no `kill` command: signal test skipped");
+        return;
+    };
+    let dir = tempfile::tempdir().expect("temp dir");
+    let scene = tiny_scene(dir.path());
+    let out = dir.path().join("out");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_porous-sph"))
+        .arg("run")
+        .arg(&scene)
+        .arg("--out")
+        .arg(&out)
+        .args(["--frames", "1000000", "--threads", "1"])
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("spawn porous-sph");
+    let metrics = out.join("metrics.jsonl");
+    let start = Instant::now();
+    while std::fs::read_to_string(&metrics).map_or(0, |t| t.lines().count()) < 5 {
+        assert!(
+            start.elapsed() < CHILD_TIMEOUT,
+            "no frames after {CHILD_TIMEOUT:?}"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let sent = Command::new(&kill)
+        .arg("-KILL")
+        .arg(child.id().to_string())
+        .status()
+        .expect("kill");
+    assert!(sent.success());
+    let status = wait_for(&mut child).status;
+    assert!(!status.success());
+    // No closing line (killed), every complete line reads back, and every frame file that has
+    // its final name is a whole PLY (at most the frame being written is left as a .tmp).
+    let (frames, end) = read_run(&metrics).expect("metrics");
+    assert!(end.is_none() && frames.len() >= 5);
+    let mut tmp = 0;
+    for path in all_files(&out.join("frames")) {
+        if path.to_string_lossy().ends_with(TMP_SUFFIX) {
+            tmp += 1;
+        } else {
+            porous_sph_io::output::read_ply(&path).expect("a complete frame");
+        }
+    }
+    assert!(tmp <= 1, "{tmp} temporary frames");
+}
+
 fn which_kill() -> Result<PathBuf, ()> {
     ["/usr/bin/kill", "/bin/kill"]
         .into_iter()
