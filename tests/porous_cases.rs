@@ -61,10 +61,10 @@ fn t8_pour_on_fixed_cube_conserves_liquid_to_1e_9() {
         m.absorbed_mass,
         m.inflow_mass
     );
-    assert!(
-        m.absorbed_particles > 0,
-        "fluid particles were absorbed (despawned)"
-    );
+    // No despawn is asserted here: with the wall guard the poured water stays on the cube's
+    // faces (it used to be pressed into the cube), whose top layer saturates within the pour,
+    // so within 0.4 s the particles there are drained partly, not emptied. Hard case 9
+    // (`hard_repeated_dip_and_drain_cycles…`) asserts despawning absorption.
 }
 
 /// A 5 m/s jet into a sponge: no NaN, bounds and liquid conserved to 1e-9.
@@ -171,4 +171,44 @@ fn hard_repeated_dip_and_drain_cycles_conserve_and_stay_bounded() {
     );
     assert!(m.absorbed_particles > 0, "nothing was absorbed");
     assert!(m.emitted_particles > 0, "nothing was emitted");
+}
+
+/// Issue 10 §5: despawning fluid particles and a whole porous body from outside the schedule
+/// (`world.despawn`) is booked as outflow by the ledger's observer, so the liquid balance
+/// (free + absorbed − inflow + outflow) still holds to 1e-9 relative after the next frame.
+#[test]
+fn external_despawns_are_booked_by_the_ledger() {
+    use bevy_ecs::prelude::*;
+    let (scene, _, mut w) = load_validation("t8_pour_fixed_cube");
+    let dt = 1.0 / scene.frame_rate;
+    for _ in 0..4 {
+        advance(&mut w, dt).expect("stable");
+    }
+    let (_, base) = frame_metrics(&mut w, 0, 0.0, None);
+    let fluid: Vec<Entity> = w
+        .query_filtered::<Entity, With<Fluid>>()
+        .iter(&w)
+        .take(20)
+        .collect();
+    assert_eq!(fluid.len(), 20, "the pour has fluid particles");
+    let absorbed_before: f64 = w.query::<&AbsorbedMass>().iter(&w).map(|a| a.0).sum();
+    assert!(absorbed_before > 0.0, "the cube absorbed liquid");
+    for e in fluid {
+        w.despawn(e);
+    }
+    let bodies: Vec<Entity> = w
+        .query_filtered::<Entity, With<Body>>()
+        .iter(&w)
+        .collect();
+    for b in bodies {
+        w.despawn(b);
+    }
+    assert_eq!(w.query::<&AbsorbedMass>().iter(&w).count(), 0, "the body took its particles");
+    advance(&mut w, dt).expect("stable after the despawns");
+    let (m, _) = frame_metrics(&mut w, 1, 0.0, Some(&base));
+    assert!(
+        m.liquid_mass_rel_change.abs() < 1e-9,
+        "liquid changed by {:e} after external despawns",
+        m.liquid_mass_rel_change
+    );
 }

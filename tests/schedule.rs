@@ -165,3 +165,39 @@ fn drain_region_despawns_particles_and_ledger_counts_outflow_exactly() {
         "mass held + outflow = initial mass"
     );
 }
+
+/// Issue 10 §3: a Δt that collapses during the run stops it with an error naming the bound,
+/// the particle and the recent Δt history, instead of grinding on. A particle kicked to
+/// 1e6 m/s after 3 normal substeps makes the CFL step 5e-9 s < `min_dt` (1e-7 s).
+#[test]
+fn a_collapsed_time_step_stops_the_run_with_the_culprit_named() {
+    let mut w = free_particle_world();
+    spawn_fluid(&mut w, &[Vec3A::new(0.5, 0.0, 1.0)], Vec3::ZERO);
+    for _ in 0..3 {
+        step(&mut w).expect("normal substeps");
+    }
+    let target = {
+        let mut q = w.query::<(&Particle, &mut Velocity)>();
+        let (p, mut v) = q.iter_mut(&mut w).last().expect("two particles");
+        v.0 = Vec3::new(1e6, 0.0, 0.0);
+        p.id
+    };
+    step(&mut w).expect("the kick is seen at the next substep's step choice");
+    let err = step(&mut w).expect_err("collapsed");
+    match &err {
+        porous_sph::ecs::resources::SphError::TimestepCollapsed {
+            bound,
+            quantity,
+            particle,
+            history,
+            dt,
+            ..
+        } => {
+            assert_eq!((*bound, *quantity, *particle), ("CFL", "speed", target), "{err}");
+            assert!(*dt < 1e-7 && history.len() >= 4, "{err}");
+        }
+        other => panic!("expected a collapse, got {other}"),
+    }
+    let text = err.to_string();
+    assert!(text.contains("CFL bound set by particle id") && text.contains("last steps"), "{text}");
+}

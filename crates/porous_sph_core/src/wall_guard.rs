@@ -165,18 +165,25 @@ pub fn guard_fluid(
             let mut longest = step.length();
             let mut wall_shift = Vec3A::ZERO;
             let mut wall_w = 0.0f32;
+            // An upper bound of φ over the whole motion: each solid at its closest possible
+            // distance |d0| − |dd| (W decreases with r). Below the level, nothing to do: the
+            // common case (fluid at rest or in the bulk) costs this one pass.
+            let mut phi_upper = 0.0f32;
             for &j in list {
                 let j = j as usize;
                 if phase[j].is_solid() {
                     any_solid = true;
                     let dj = per.delta(pos[j], prev[j]);
-                    longest = longest.max((step - dj).length());
-                    let w = vol[j] * kernel.w(per.delta(prev[i], prev[j]).length(), h[j]);
+                    let dd = step - dj;
+                    longest = longest.max(dd.length());
+                    let r0 = per.delta(prev[i], prev[j]).length();
+                    let w = vol[j] * kernel.w(r0, h[j]);
+                    phi_upper += vol[j] * kernel.w((r0 - dd.length()).max(0.0), h[j]);
                     wall_shift += dj * w;
                     wall_w += w;
                 }
             }
-            if !any_solid {
+            if !any_solid || (phi_upper < level && !clamped) {
                 return None;
             }
             let wall_shift = if wall_w > 0.0 {

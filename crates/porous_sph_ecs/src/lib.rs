@@ -7,6 +7,7 @@
 //! writes back; `Topology` applies spawns and despawns as commands.
 
 pub mod components;
+pub mod external_removal;
 pub mod plugin;
 pub mod porous_stage;
 pub mod resources;

@@ -59,7 +59,18 @@ pub struct SphConfig {
     /// enters a solid particle's sphere. Default `true`; turning it off leaves the walls'
     /// pressure as the only barrier (for measurements of what the guard changes).
     pub wall_guard: bool,
+    /// Smallest Δt (s) a substep may take before the run stops with
+    /// [`SphError::TimestepCollapsed`] instead of grinding on. Default [`DEFAULT_MIN_DT`].
+    pub min_dt: f32,
 }
+
+/// Default of [`SphConfig::min_dt`] (s): below it a simulated second needs more than 10⁷
+/// substeps (days of wall time at this code's speed); the scene loader refuses scenes whose
+/// first Δt is below the same floor.
+pub const DEFAULT_MIN_DT: f32 = 1e-7;
+
+/// Number of recent Δt kept for [`SphError::TimestepCollapsed`].
+pub const DT_HISTORY_LEN: usize = 8;
 
 impl Default for SphConfig {
     fn default() -> Self {
@@ -78,6 +89,7 @@ impl Default for SphConfig {
             gravity_ramp: 0.0,
             full_gravity: Vec3A::new(0.0, 0.0, -9.81),
             wall_guard: true,
+            min_dt: DEFAULT_MIN_DT,
         }
     }
 }
@@ -194,6 +206,8 @@ pub struct SphState {
     /// Positions (sorted order) before this substep's drift: the start of each particle's
     /// motion for the wall guard ([`porous_sph_core::wall_guard`]).
     pub(crate) prev_pos: Vec<Vec3A>,
+    /// The last [`DT_HISTORY_LEN`] substeps' Δt (s), oldest first.
+    pub(crate) dt_history: std::collections::VecDeque<f32>,
 }
 
 impl SphState {
@@ -402,6 +416,32 @@ pub enum SphError {
         particle: u64,
         /// Substep index.
         step: u64,
+    },
+    /// Δt fell below [`SphConfig::min_dt`]: the bound that set it, the particle that set the
+    /// bound and the recent Δt history.
+    #[error(
+        "time step collapsed to {dt:.3e} s (below {min_dt:.1e} s) at substep {step}, t = {time:.6} s: \
+         {bound} bound set by particle id {particle} ({quantity} = {value:.4e}); last steps {history:?} s"
+    )]
+    TimestepCollapsed {
+        /// The Δt that would have been taken (s).
+        dt: f32,
+        /// The floor (s).
+        min_dt: f32,
+        /// Which bound of `choose_dt` set it: "CFL", "force", "viscous" or "gravity".
+        bound: &'static str,
+        /// The quantity behind the bound ("speed" m/s, "acceleration" m/s², "h" m).
+        quantity: &'static str,
+        /// Its value at the particle.
+        value: f32,
+        /// Stable id of the particle that set the bound.
+        particle: u64,
+        /// Substep index.
+        step: u64,
+        /// Simulated time (s).
+        time: f64,
+        /// The previous substeps' Δt (s), oldest first.
+        history: Vec<f32>,
     },
     /// The driver needed more substeps than allowed.
     #[error("more than {0} substeps for one advance: the time step collapsed")]

@@ -152,6 +152,7 @@ pub fn install_with(world: &mut World, ambiguity: LogLevel) {
     world.init_resource::<ParticleIds>();
     world.init_resource::<SphFault>();
     crate::porous_stage::init_porous_resources(world);
+    world.add_observer(crate::external_removal::book_external_removal);
     world.add_schedule(build_schedule(ambiguity));
 }
 

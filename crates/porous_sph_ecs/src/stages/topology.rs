@@ -56,7 +56,10 @@ pub fn apply_topology(
                 if count_outflow {
                     ledger.outflow_mass += p.mass[slot];
                 }
-                commands.entity(state.entities[slot]).despawn();
+                commands
+                    .entity(state.entities[slot])
+                    .insert(crate::external_removal::Booked)
+                    .despawn();
             }
         };
     for id in std::mem::take(&mut requests.despawn) {

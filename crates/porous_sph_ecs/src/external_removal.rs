@@ -1,0 +1,36 @@
+//! The ledger sees every particle that leaves, also those a host despawns itself.
+//!
+//! `Topology` books what it removes (outflow, or absorbed mass already moved into a body) and
+//! marks those entities [`Booked`]. Any other removal of a particle (a host's `world.despawn`,
+//! a despawned body taking its particles with it) is caught by an observer on the removal of
+//! [`Particle`] and booked as outflow: a fluid particle's mass, a porous particle's absorbed
+//! liquid. So `liquid_mass_rel_change` stays honest whatever the host does.
+
+use crate::components::{AbsorbedMass, Fluid, Mass, Particle};
+use crate::resources::SphLedger;
+use bevy_ecs::lifecycle::Remove;
+use bevy_ecs::prelude::*;
+
+/// Marks a particle whose removal the pipeline has booked already.
+#[derive(Component, Debug, Default, Clone, Copy)]
+pub struct Booked;
+
+/// Observer: books the liquid of a particle removed outside the pipeline as outflow.
+pub fn book_external_removal(
+    ev: On<Remove<Particle>>,
+    particles: Query<(Option<&Mass>, Has<Fluid>, Option<&AbsorbedMass>, Has<Booked>)>,
+    ledger: Option<ResMut<SphLedger>>,
+) {
+    let Some(mut ledger) = ledger else { return };
+    let Ok((mass, fluid, absorbed, booked)) = particles.get(ev.entity) else {
+        return;
+    };
+    if booked {
+        return;
+    }
+    if fluid {
+        ledger.outflow_mass += mass.map_or(0.0, |m| m.0);
+    } else if let Some(a) = absorbed {
+        ledger.outflow_mass += a.0;
+    }
+}
