@@ -2,6 +2,7 @@
 //! write the output contract, `check` a scene, `report` the validation ladders.
 
 pub mod check;
+pub mod fuzz;
 pub mod plot;
 pub mod report;
 pub mod run;

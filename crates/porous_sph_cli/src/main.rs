@@ -42,6 +42,25 @@ enum Command {
     },
     /// Run the validation ladders and write docs/report.md (run from the repository root).
     Report,
+    /// Fuzz the scene loader with deterministic mutants of the scenes under DIR (batches in
+    /// child processes, so an abort is caught) and print the counts.
+    Fuzz {
+        /// Minutes to run.
+        #[arg(long, default_value_t = 10.0)]
+        minutes: f64,
+        /// Seed of the mutants.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Folder of seed scenes (searched recursively).
+        #[arg(long, default_value = "assets/scenes")]
+        scenes: PathBuf,
+        /// Mutants per child process.
+        #[arg(long, default_value_t = 500)]
+        batch: u64,
+        /// Internal: check mutants FIRST..FIRST+COUNT in this process and print the counts.
+        #[arg(long, num_args = 2, value_names = ["FIRST", "COUNT"], hide = true)]
+        worker: Option<Vec<u64>>,
+    },
 }
 
 fn main() -> Result<()> {
@@ -65,9 +84,31 @@ fn main() -> Result<()> {
             eprintln!("{summary}");
         }
         Command::Check { scene } => {
-            let parsed = porous_sph_io::scene::load_scene(&scene)?;
-            let dir = scene.parent().map(PathBuf::from).unwrap_or_default();
-            print!("{}", porous_sph_cli::check::check_summary(&parsed, &dir)?);
+            print!("{}", porous_sph_cli::check::check_path(&scene)?);
+        }
+        Command::Fuzz {
+            minutes,
+            seed,
+            scenes,
+            batch,
+            worker,
+        } => {
+            let opts = porous_sph_cli::fuzz::FuzzOptions {
+                minutes,
+                seed,
+                scenes,
+                batch,
+            };
+            match worker {
+                Some(range) => porous_sph_cli::fuzz::worker(&opts, range[0], range[1])?,
+                None => {
+                    let stats = porous_sph_cli::fuzz::run(&opts)?;
+                    println!("{stats}");
+                    if !stats.clean() {
+                        anyhow::bail!("the fuzz found failures");
+                    }
+                }
+            }
         }
         Command::Report => {
             let md = porous_sph_cli::report::report(&std::env::current_dir()?)?;

@@ -4,32 +4,78 @@
 //! lower corner, offset by dx/2 so a box [a, b] of width n·dx gets exactly n particles a side).
 //! Walls are sampled as `layers` lattice layers outside the free region, so that the first
 //! layer sits dx/2 outside the wall plane and the fluid's first layer dx/2 inside it.
+//!
+//! The lattice of a box is counted in checked `u64` arithmetic by [`lattice_dims`] before
+//! anything is allocated; filtered shapes (spheres, cylinders, containers, funnels, meshes)
+//! walk their bounding lattice lazily and only store the points they keep. Callers that take
+//! shapes from untrusted input check [`lattice_count`] against their budget first: a lattice
+//! that does not fit [`MAX_LATTICE_POINTS`] samples to nothing rather than overflowing.
 
 use glam::Vec3A;
 
-/// Points of a lattice of spacing `dx` inside the axis-aligned box [min, max].
-pub fn fill_box(min: Vec3A, max: Vec3A, dx: f32) -> Vec<Vec3A> {
-    let n = ((max - min) / dx).round().max(Vec3A::ONE);
-    let (nx, ny, nz) = (n.x as usize, n.y as usize, n.z as usize);
-    let mut out = Vec::with_capacity(nx * ny * nz);
-    for k in 0..nz {
-        for j in 0..ny {
-            for i in 0..nx {
-                out.push(min + Vec3A::new(i as f32 + 0.5, j as f32 + 0.5, k as f32 + 0.5) * dx);
-            }
-        }
+/// Largest number of lattice points one sampling call walks (2^40, about 1.1e12); a box
+/// whose lattice is larger, or whose extent is not finite, samples to no point. Loaders
+/// enforce far smaller budgets before sampling; this bound only keeps the arithmetic exact.
+pub const MAX_LATTICE_POINTS: u64 = 1 << 40;
+
+/// Lattice points per axis of the box [min, max] at spacing `dx` (at least 1 per axis, as
+/// [`fill_box`] samples), or `None` when an extent or `dx` is not finite and positive or the
+/// total exceeds [`MAX_LATTICE_POINTS`].
+pub fn lattice_dims(min: Vec3A, max: Vec3A, dx: f32) -> Option<[u64; 3]> {
+    if !(dx.is_finite() && dx > 0.0) {
+        return None;
     }
+    let mut dims = [1u64; 3];
+    let mut total = 1u64;
+    for (a, d) in dims.iter_mut().enumerate() {
+        let n = ((max[a] - min[a]) / dx).round();
+        if n.is_nan() || n > MAX_LATTICE_POINTS as f32 {
+            return None;
+        }
+        // Saturating float-to-int conversion; negative widths keep one layer.
+        *d = (n as u64).max(1);
+        total = total.checked_mul(*d)?;
+    }
+    (total <= MAX_LATTICE_POINTS).then_some(dims)
+}
+
+/// Lattice points of [min, max] at spacing `dx` (checked; `None` as for [`lattice_dims`]).
+pub fn lattice_count(min: Vec3A, max: Vec3A, dx: f32) -> Option<u64> {
+    lattice_dims(min, max, dx).map(|d| d[0] * d[1] * d[2])
+}
+
+/// The lattice points of the box [min, max], lazily, in the order of [`fill_box`]; empty when
+/// [`lattice_dims`] refuses the box.
+pub fn lattice_points(min: Vec3A, max: Vec3A, dx: f32) -> impl Iterator<Item = Vec3A> {
+    let [nx, ny, nz] = lattice_dims(min, max, dx).unwrap_or([0; 3]);
+    (0..nz).flat_map(move |k| {
+        (0..ny).flat_map(move |j| {
+            (0..nx)
+                .map(move |i| min + Vec3A::new(i as f32 + 0.5, j as f32 + 0.5, k as f32 + 0.5) * dx)
+        })
+    })
+}
+
+/// Largest number of points reserved up front by a sampling call (2^24); beyond, the vector
+/// grows as points are kept.
+const MAX_RESERVED_POINTS: u64 = 1 << 24;
+
+/// Points of a lattice of spacing `dx` inside the axis-aligned box [min, max] (none when
+/// [`lattice_dims`] refuses the box).
+pub fn fill_box(min: Vec3A, max: Vec3A, dx: f32) -> Vec<Vec3A> {
+    let n = lattice_count(min, max, dx).unwrap_or(0);
+    let mut out = Vec::with_capacity(n.min(MAX_RESERVED_POINTS) as usize);
+    out.extend(lattice_points(min, max, dx));
     out
 }
 
 /// Lattice points inside the sphere.
 pub fn fill_sphere(center: Vec3A, radius: f32, dx: f32) -> Vec<Vec3A> {
-    fill_box(
+    lattice_points(
         center - Vec3A::splat(radius),
         center + Vec3A::splat(radius),
         dx,
     )
-    .into_iter()
     .filter(|p| (*p - center).length() <= radius)
     .collect()
 }
@@ -41,8 +87,7 @@ pub fn fill_cylinder(base: Vec3A, axis: Vec3A, radius: f32, dx: f32) -> Vec<Vec3
     let dir = axis / len;
     let lo = base.min(base + axis) - Vec3A::splat(radius);
     let hi = base.max(base + axis) + Vec3A::splat(radius);
-    fill_box(lo, hi, dx)
-        .into_iter()
+    lattice_points(lo, hi, dx)
         .filter(|p| {
             let d = *p - base;
             let t = d.dot(dir);
@@ -58,8 +103,7 @@ pub fn container(min: Vec3A, max: Vec3A, dx: f32, layers: u32, open_top: bool) -
     let top = if open_top { max.z } else { max.z + t };
     let lo = min - Vec3A::splat(t);
     let hi = Vec3A::new(max.x + t, max.y + t, top);
-    fill_box(lo, hi, dx)
-        .into_iter()
+    lattice_points(lo, hi, dx)
         .filter(|p| {
             let inside = p.x > min.x
                 && p.x < max.x
@@ -73,14 +117,22 @@ pub fn container(min: Vec3A, max: Vec3A, dx: f32, layers: u32, open_top: bool) -
 }
 
 /// A square wall patch of half-width `half_extent` through `point`, `layers` thick behind the
-/// plane (opposite to `normal`).
+/// plane (opposite to `normal`); none when its lattice exceeds [`MAX_LATTICE_POINTS`].
 pub fn plane(point: Vec3A, normal: Vec3A, half_extent: f32, dx: f32, layers: u32) -> Vec<Vec3A> {
     let n = normal.normalize();
     let helper = if n.x.abs() < 0.9 { Vec3A::X } else { Vec3A::Y };
     let u = n.cross(helper).normalize();
     let v = n.cross(u);
-    let m = (half_extent / dx).round() as i32;
-    let mut out = Vec::new();
+    let m = (half_extent / dx).round();
+    // Checked as a lattice: a patch wider than MAX_LATTICE_POINTS samples to nothing.
+    let side = 2.0 * m as f64;
+    if !(side.is_finite() && side * side * layers as f64 <= MAX_LATTICE_POINTS as f64) {
+        return Vec::new();
+    }
+    let m = m as i64;
+    let mut out = Vec::with_capacity(
+        ((side * side) as u64 * layers as u64).min(MAX_RESERVED_POINTS) as usize,
+    );
     for l in 0..layers {
         for a in -m..m {
             for b in -m..m {
@@ -110,8 +162,7 @@ pub fn funnel(
     let hi = top_center + Vec3A::new(rmax, rmax, 0.0);
     let slope = (top_radius - bottom_radius) / height;
     let cos = 1.0 / (1.0 + slope * slope).sqrt();
-    fill_box(lo, hi, dx)
-        .into_iter()
+    lattice_points(lo, hi, dx)
         .filter(|p| {
             let depth = top_center.z - p.z;
             let r_cone = top_radius - slope * depth;
@@ -162,8 +213,7 @@ impl TriMesh {
     /// Lattice points inside the mesh.
     pub fn fill(&self, dx: f32) -> Vec<Vec3A> {
         let (lo, hi) = self.bounds();
-        fill_box(lo, hi, dx)
-            .into_iter()
+        lattice_points(lo, hi, dx)
             .filter(|p| self.winding_number(*p) > 0.5)
             .collect()
     }

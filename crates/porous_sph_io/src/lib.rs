@@ -1,6 +1,8 @@
 //! Files in and out of porous-sph: RON scene schema with validation and located errors,
 //! particle export (PLY, VTK), metrics lines and PNG previews.
 
+pub mod check;
+pub mod fuzz;
 pub mod output;
 pub mod scene;
 pub mod snapshot;

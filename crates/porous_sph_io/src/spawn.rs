@@ -1,7 +1,7 @@
 //! Turning a validated [`Scene`] into particles: sampling every shape on the lattice of
 //! spacing dx, the solver configuration, and spawning it all into a `World`.
 
-use crate::scene::{self, BoundaryShape, Material, Region, Scene, Shape};
+use crate::scene::{self, BoundaryShape, Material, Region, Scene, SceneError, Shape};
 use bevy_ecs::prelude::*;
 use glam::{Vec3, Vec3A};
 use porous_sph_core::fluid::{Eos, FluidParams, IncompressibleSettings, PressureSolver, Shifting};
@@ -24,28 +24,54 @@ pub const SOUND_SPEED_FACTOR: f64 = 10.0;
 /// transient buffers; rounded up from the peak RSS measured by `porous-sph report`.
 pub const BYTES_PER_PARTICLE: u64 = 800;
 
-/// Errors of turning a scene into particles.
+/// Longest first Δt floor, in seconds: a scene whose first time step
+/// ([`SceneBuild::first_dt`]) is shorter needs more than 10⁷ substeps per simulated second
+/// and is refused with the bound that sets it (sound speed, viscosity, gravity, `max_dt`).
+pub const MIN_FIRST_DT: f64 = 1e-7;
+
+/// Most lattice points all shapes of a scene may walk while they are sampled (2^32, about
+/// 4.3e9: tens of seconds of sampling), whatever they keep.
+pub const MAX_SAMPLED_LATTICE_POINTS: f64 = 4_294_967_296.0;
+
+/// Most inside tests of mesh sampling (lattice points of a mesh's bounds × its triangles,
+/// 2^36 ≈ 6.9e10: minutes of sampling).
+pub const MAX_MESH_WORK: f64 = 68_719_476_736.0;
+
+/// A fluid sample is removed at spawn when its centre lies within this fraction of a spacing
+/// of a wall or porous sample in every axis (Chebyshev distance < 0.5 dx): inside the cube of
+/// side dx that the solid sample stands for. A block resting on a floor keeps every particle
+/// (its first layer is dx/2 above the floor plane, the wall's top layer dx/2 below: one full
+/// spacing apart), while fluid written inside a wall, a solid or a porous body is removed,
+/// whatever the offset between the two lattices.
+pub const FLUID_CLEARANCE: f32 = 0.5;
+
+/// Errors of turning a scene into particles. Each is located in the scene file (see
+/// [`SpawnError::scene_error`]): its display is `FILE:LINE:COLUMN: FIELD: MESSAGE`.
 #[derive(Debug, thiserror::Error)]
 pub enum SpawnError {
     /// A mesh file could not be read.
-    #[error("{path}: cannot load mesh: {message}")]
+    #[error("{error}")]
     Mesh {
         /// The mesh path.
         path: PathBuf,
         /// What went wrong.
         message: String,
+        /// The located error.
+        error: SceneError,
     },
     /// A shape (fluid block, porous body or solid boundary) samples to no particle at the
-    /// scene's spacing.
-    #[error("{what} samples to no particle at spacing {spacing} m: it is thinner than one spacing or lies outside the domain; enlarge it or refine `spacing`")]
+    /// scene's spacing, or a fluid block lies entirely inside walls or porous bodies.
+    #[error("{error}")]
     EmptyShape {
         /// Which shape (`fluid_blocks[0]`, `body \`sponge\``, `boundaries[2]`).
         what: String,
         /// The scene's spacing (m).
         spacing: f64,
+        /// The located error.
+        error: SceneError,
     },
-    /// The scene would need more memory than the machine has.
-    #[error("scene needs about {needed_mib} MiB for {particles} particles but only {available_mib} MiB are available")]
+    /// The scene would need more memory than is available.
+    #[error("{error}")]
     TooLarge {
         /// Particle count.
         particles: u64,
@@ -53,7 +79,30 @@ pub enum SpawnError {
         needed_mib: u64,
         /// Available memory (MiB).
         available_mib: u64,
+        /// Path of the object that costs most (`boundaries[0]`).
+        largest: String,
+        /// The located error.
+        error: SceneError,
     },
+    /// The scene's predicted work is absurd: its shapes' lattices are too large to walk, or
+    /// its first Δt is below [`MIN_FIRST_DT`].
+    #[error("{error}")]
+    TooMuchWork {
+        /// The located error.
+        error: SceneError,
+    },
+}
+
+impl SpawnError {
+    /// The located error: file, line, column, field and message.
+    pub fn scene_error(&self) -> &SceneError {
+        match self {
+            Self::Mesh { error, .. }
+            | Self::EmptyShape { error, .. }
+            | Self::TooLarge { error, .. }
+            | Self::TooMuchWork { error } => error,
+        }
+    }
 }
 
 /// A porous body after sampling.
@@ -104,6 +153,128 @@ pub struct SceneBuild {
     pub volume_floor: f64,
     /// Shrinking policy.
     pub shrink: scene::ShrinkPolicy,
+    /// Fluid samples removed at spawn per fluid block because they lay inside a wall, a solid
+    /// or a porous body ([`FLUID_CLEARANCE`]).
+    pub removed_fluid: Vec<u64>,
+    /// Where the scene came from (locates [`SceneBuild::check_memory`]'s refusal).
+    pub origin: scene::SceneOrigin,
+}
+
+/// Removes the fluid samples whose centre lies within [`FLUID_CLEARANCE`] spacing of a wall
+/// or porous sample on every axis (inside the cube the solid sample stands for); returns how
+/// many each block lost. Distances are plain (not through periodic wraps).
+fn remove_fluid_in_solids(
+    fluid: &mut [(Vec<Vec3A>, Vec3)],
+    boundaries: &[(String, Vec<Vec3A>, Option<Motion>)],
+    porous: &[PorousBody],
+    dx: f32,
+) -> Vec<u64> {
+    use std::collections::HashMap;
+    let cell = |p: Vec3A| -> [i64; 3] { [0, 1, 2].map(|a| (p[a] / dx).floor() as i64) };
+    let mut grid: HashMap<[i64; 3], Vec<Vec3A>> = HashMap::new();
+    let solids = boundaries
+        .iter()
+        .flat_map(|b| b.1.iter())
+        .chain(porous.iter().flat_map(|b| b.points.iter()));
+    for &p in solids {
+        grid.entry(cell(p)).or_default().push(p);
+    }
+    let reach = FLUID_CLEARANCE * dx;
+    let blocked = |p: Vec3A| -> bool {
+        let c = cell(p);
+        for i in -1..=1 {
+            for j in -1..=1 {
+                for k in -1..=1 {
+                    if let Some(list) = grid.get(&[c[0] + i, c[1] + j, c[2] + k]) {
+                        if list.iter().any(|q| (p - *q).abs().max_element() < reach) {
+                            return true;
+                        }
+                    }
+                }
+            }
+        }
+        false
+    };
+    fluid
+        .iter_mut()
+        .map(|(pts, _)| {
+            if grid.is_empty() {
+                return 0;
+            }
+            let before = pts.len();
+            pts.retain(|p| !blocked(*p));
+            (before - pts.len()) as u64
+        })
+        .collect()
+}
+
+/// Refuses a first Δt below [`MIN_FIRST_DT`], naming the bound that sets it and the field
+/// behind that bound (`v_ref_src`: the object that sets the automatic sound speed).
+fn first_dt_floor(
+    scene: &Scene,
+    config: &SphConfig,
+    v_ref_src: &(String, String),
+) -> Result<(), SpawnError> {
+    let dt = f64::from(config.first_dt());
+    if dt >= MIN_FIRST_DT {
+        return Ok(());
+    }
+    let (h, fp, tp) = (
+        f64::from(config.nominal_h()),
+        &config.fluid,
+        &config.timestep,
+    );
+    let mut bounds: Vec<(f64, String, String)> = vec![(
+        f64::from(tp.max_dt),
+        "solver.max_dt".into(),
+        "`max_dt`".into(),
+    )];
+    if fp.pressure_solver.is_wcsph() {
+        let c = f64::from(fp.sound_speed);
+        let (path, why) = if scene.solver.sound_speed > 0.0 {
+            ("solver.sound_speed".to_owned(), "as given".to_owned())
+        } else {
+            (
+                v_ref_src.0.clone(),
+                format!(
+                    "automatic, {SOUND_SPEED_FACTOR} × the speed of {}",
+                    v_ref_src.1
+                ),
+            )
+        };
+        bounds.push((
+            f64::from(tp.cfl) * h / c,
+            path,
+            format!("the CFL bound cfl·h/c with the sound speed c = {c:.4e} m/s ({why})"),
+        ));
+    }
+    if fp.kinematic_viscosity > 0.0 {
+        bounds.push((
+            f64::from(tp.viscous_factor) * h * h / f64::from(fp.kinematic_viscosity),
+            "fluid.kinematic_viscosity".into(),
+            "the viscous bound 0.1 h²/ν".into(),
+        ));
+    }
+    let g = f64::from(fp.gravity.length());
+    if g > 0.0 {
+        bounds.push((
+            f64::from(tp.force_factor) * (h / g).sqrt(),
+            "gravity".into(),
+            "the force bound 0.25 √(h/g)".into(),
+        ));
+    }
+    let (_, path, what) = bounds
+        .into_iter()
+        .min_by(|a, b| a.0.total_cmp(&b.0))
+        .unwrap_or((dt, String::new(), "the step bounds".into()));
+    let message = format!(
+        "the first time step would be {dt:.3e} s, below the floor of {MIN_FIRST_DT:e} s (more \
+         than {:.0e} substeps per simulated second); it is set by {what} at h = {h:.4e} m",
+        1.0 / MIN_FIRST_DT
+    );
+    Err(SpawnError::TooMuchWork {
+        error: scene.origin.error(&path, message),
+    })
 }
 
 fn v3(a: [f64; 3]) -> Vec3A {
@@ -112,23 +283,77 @@ fn v3(a: [f64; 3]) -> Vec3A {
 
 /// Checks that `path` reads as an OBJ mesh with at least one triangle; the error says why not.
 pub(crate) fn check_mesh(path: &Path) -> Result<(), String> {
-    match load_mesh(path, 1.0, [0.0; 3]) {
-        Ok(_) => Ok(()),
-        Err(SpawnError::Mesh { message, .. }) => Err(message),
-        Err(e) => Err(e.to_string()),
-    }
+    mesh_info(path, 1.0, [0.0; 3]).map(|_| ())
 }
 
-fn load_mesh(path: &Path, scale: f64, offset: [f64; 3]) -> Result<TriMesh, SpawnError> {
+/// Bounds, volume and size of a mesh file after `scale` and `offset`, in double precision
+/// (for the extent cap and the pre-sampling estimate).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MeshInfo {
+    /// Lower corner of the bounds (m).
+    pub min: [f64; 3],
+    /// Upper corner of the bounds (m).
+    pub max: [f64; 3],
+    /// Enclosed volume (m³), |Σ signed tetrahedra| (exact for a closed mesh).
+    pub volume: f64,
+    /// Triangle count.
+    pub triangles: u64,
+}
+
+fn read_obj(path: &Path) -> Result<Vec<tobj::Model>, String> {
     let opts = tobj::LoadOptions {
         triangulate: true,
         single_index: true,
         ..Default::default()
     };
-    let (models, _) = tobj::load_obj(path, &opts).map_err(|e| SpawnError::Mesh {
-        path: path.to_path_buf(),
-        message: e.to_string(),
-    })?;
+    let (models, _) = tobj::load_obj(path, &opts).map_err(|e| e.to_string())?;
+    if models.iter().all(|m| m.mesh.indices.len() < 3) {
+        return Err("the mesh has no triangles".into());
+    }
+    Ok(models)
+}
+
+/// Reads a mesh's [`MeshInfo`].
+///
+/// # Errors
+/// The file is not an OBJ mesh with at least one triangle (the message says why).
+pub fn mesh_info(path: &Path, scale: f64, offset: [f64; 3]) -> Result<MeshInfo, String> {
+    let models = read_obj(path)?;
+    let mut info = MeshInfo {
+        min: [f64::INFINITY; 3],
+        max: [f64::NEG_INFINITY; 3],
+        volume: 0.0,
+        triangles: 0,
+    };
+    let mut signed = 0.0;
+    for m in &models {
+        let vertex = |i: u32| -> Option<[f64; 3]> {
+            let k = 3 * i as usize;
+            let v = m.mesh.positions.get(k..k + 3)?;
+            Some([0, 1, 2].map(|a| f64::from(v[a]) * scale + offset[a]))
+        };
+        for v in m.mesh.positions.chunks_exact(3) {
+            for a in 0..3 {
+                let x = f64::from(v[a]) * scale + offset[a];
+                info.min[a] = info.min[a].min(x);
+                info.max[a] = info.max[a].max(x);
+            }
+        }
+        for t in m.mesh.indices.chunks_exact(3) {
+            info.triangles += 1;
+            if let (Some(a), Some(b), Some(c)) = (vertex(t[0]), vertex(t[1]), vertex(t[2])) {
+                signed += (a[0] * (b[1] * c[2] - b[2] * c[1]) - a[1] * (b[0] * c[2] - b[2] * c[0])
+                    + a[2] * (b[0] * c[1] - b[1] * c[0]))
+                    / 6.0;
+            }
+        }
+    }
+    info.volume = signed.abs();
+    Ok(info)
+}
+
+fn load_mesh(path: &Path, scale: f64, offset: [f64; 3]) -> Result<TriMesh, String> {
+    let models = read_obj(path)?;
     let mut mesh = TriMesh::default();
     for m in models {
         let base = mesh.vertices.len() as u32;
@@ -143,17 +368,15 @@ fn load_mesh(path: &Path, scale: f64, offset: [f64; 3]) -> Result<TriMesh, Spawn
             mesh.triangles.push([base + t[0], base + t[1], base + t[2]]);
         }
     }
-    if mesh.triangles.is_empty() {
-        return Err(SpawnError::Mesh {
-            path: path.to_path_buf(),
-            message: "the mesh has no triangles".into(),
-        });
-    }
     Ok(mesh)
 }
 
-/// Lattice points of a shape (mesh paths relative to `dir`).
-pub fn sample_shape(shape: &Shape, dx: f32, dir: &Path) -> Result<Vec<Vec3A>, SpawnError> {
+/// Lattice points of a shape (mesh paths relative to `dir`). Nothing checks the shape's
+/// lattice size here: [`build_scene`] does before it samples.
+///
+/// # Errors
+/// A mesh file that cannot be read (the message says why).
+pub fn sample_shape(shape: &Shape, dx: f32, dir: &Path) -> Result<Vec<Vec3A>, String> {
     Ok(match shape {
         Shape::Box { min, max } => sampling::fill_box(v3(*min), v3(*max), dx),
         Shape::Sphere { center, radius } => sampling::fill_sphere(v3(*center), *radius as f32, dx),
@@ -250,47 +473,144 @@ fn container(
         .collect()
 }
 
-/// Particle count of `scene` estimated from its shapes' volumes and areas before anything is
-/// sampled (meshes count 0: their volume needs the file), plus what emitters add over the
-/// duration: a scene far too large for the machine is refused by [`precheck_memory`] before
-/// its particles take the memory.
-pub fn estimate_particles(scene: &Scene) -> u64 {
-    let dx = scene.spacing;
+/// What one object of a scene costs, estimated before anything is sampled.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Cost {
+    /// Path of the object in the scene (`fluid_blocks[0]`, `boundaries[1]`, `emitters[0]`).
+    pub path: String,
+    /// Particles it is expected to create (for emitters, over the run).
+    pub particles: f64,
+    /// Lattice points its sampling walks (its bounding lattice).
+    pub lattice: f64,
+    /// Inside tests its sampling makes beyond the lattice walk (mesh: lattice × triangles).
+    pub mesh_work: f64,
+}
+
+/// Lattice points per axis of [lo, hi] at spacing dx, as `sampling::fill_box` counts them, in
+/// f64 (no overflow whatever the extent).
+fn axis_points(lo: f64, hi: f64, dx: f64) -> f64 {
+    let n = ((hi - lo) / dx).round();
+    if n.is_nan() {
+        f64::INFINITY
+    } else {
+        n.max(1.0)
+    }
+}
+
+fn box_points(lo: [f64; 3], hi: [f64; 3], dx: f64) -> f64 {
+    (0..3).map(|a| axis_points(lo[a], hi[a], dx)).product()
+}
+
+/// Estimated particles and walked lattice of a filled shape; meshes are read for their
+/// volume and bounds (a mesh that cannot be read counts nothing: building reports it).
+fn shape_cost(path: String, shape: &Shape, dx: f64, dir: &Path) -> Cost {
     let cell = dx * dx * dx;
-    let volume = |shape: &Shape| -> f64 {
-        match shape {
-            Shape::Box { min, max } => (0..3).map(|a| (max[a] - min[a]).max(0.0)).product(),
-            Shape::Sphere { radius, .. } => 4.0 / 3.0 * std::f64::consts::PI * radius.powi(3),
-            Shape::Cylinder { axis, radius, .. } => {
-                std::f64::consts::PI
-                    * radius
-                    * radius
-                    * (axis[0] * axis[0] + axis[1] * axis[1] + axis[2] * axis[2]).sqrt()
+    let (particles, lattice, mesh_work) = match shape {
+        Shape::Box { min, max } => {
+            let n = box_points(*min, *max, dx);
+            (n, n, 0.0)
+        }
+        Shape::Sphere { center, radius } => {
+            let lattice = box_points(center.map(|c| c - radius), center.map(|c| c + radius), dx);
+            let v = 4.0 / 3.0 * std::f64::consts::PI * radius.powi(3) / cell;
+            (v.min(lattice), lattice, 0.0)
+        }
+        Shape::Cylinder { base, axis, radius } => {
+            let top = [0, 1, 2].map(|a| base[a] + axis[a]);
+            let lo = [0, 1, 2].map(|a| base[a].min(top[a]) - radius);
+            let hi = [0, 1, 2].map(|a| base[a].max(top[a]) + radius);
+            let lattice = box_points(lo, hi, dx);
+            let len = (axis[0] * axis[0] + axis[1] * axis[1] + axis[2] * axis[2]).sqrt();
+            let v = std::f64::consts::PI * radius * radius * len / cell;
+            (v.min(lattice), lattice, 0.0)
+        }
+        Shape::Mesh {
+            path: file,
+            scale,
+            offset,
+        } => {
+            let p = if Path::new(file).is_absolute() {
+                PathBuf::from(file)
+            } else {
+                dir.join(file)
+            };
+            match mesh_info(&p, *scale, *offset) {
+                Ok(info) => {
+                    let lattice = box_points(info.min, info.max, dx);
+                    let v = info.volume / cell;
+                    (v.min(lattice), lattice, lattice * info.triangles as f64)
+                }
+                Err(_) => (0.0, 0.0, 0.0),
             }
-            Shape::Mesh { .. } => 0.0,
         }
     };
-    let mut particles = 0.0;
-    for b in &scene.fluid_blocks {
-        particles += volume(&b.shape) / cell;
+    Cost {
+        path,
+        particles,
+        lattice,
+        mesh_work,
     }
-    for b in &scene.bodies {
-        particles += volume(&b.shape) / cell;
+}
+
+/// The cost of every object of `scene` (mesh paths relative to `dir`), before anything is
+/// sampled: filled shapes by their volume, walls by their shell, containers over the periodic
+/// span they fill (they lose the walls normal to periodic axes and stretch across the
+/// periodic box along them), meshes by their enclosed volume, emitters by what they add over
+/// the duration.
+pub fn estimate_costs(scene: &Scene, dir: &Path) -> Vec<Cost> {
+    let dx = scene.spacing;
+    let cell = dx * dx * dx;
+    let periodic = scene.domain.as_ref().map(|d| (d.periodic, d.min, d.max));
+    let mut costs = Vec::new();
+    for (k, b) in scene.fluid_blocks.iter().enumerate() {
+        costs.push(shape_cost(format!("fluid_blocks[{k}]"), &b.shape, dx, dir));
     }
-    for b in &scene.boundaries {
-        let thickness = b.layers as f64 * dx;
-        particles += match &b.shape {
+    for (k, b) in scene.bodies.iter().enumerate() {
+        costs.push(shape_cost(format!("bodies[{k}]"), &b.shape, dx, dir));
+    }
+    for (k, b) in scene.boundaries.iter().enumerate() {
+        let path = format!("boundaries[{k}]");
+        let layers = f64::from(b.layers);
+        let t = layers * dx;
+        let cost = match &b.shape {
             BoundaryShape::Container { min, max, open_top } => {
-                let mut e: Vec<f64> = (0..3).map(|a| max[a] - min[a] + 2.0 * thickness).collect();
+                let mut lo = min.map(|x| x - t);
+                let mut hi = max.map(|x| x + t);
                 if *open_top {
-                    e[2] -= thickness;
+                    hi[2] = max[2];
                 }
-                let inner: f64 = (0..3).map(|a| max[a] - min[a]).product();
-                (e[0] * e[1] * e[2] - inner).max(0.0) / cell
+                let mut inner = [0.0; 3];
+                for a in 0..3 {
+                    let per = periodic.filter(|p| p.0[a]);
+                    if let Some((_, pmin, pmax)) = per {
+                        lo[a] = pmin[a];
+                        hi[a] = pmax[a];
+                    }
+                    inner[a] = if per.is_some() {
+                        axis_points(lo[a], hi[a], dx)
+                    } else {
+                        ((max[a] - min[a]) / dx).round().max(0.0)
+                    };
+                }
+                let lattice = box_points(lo, hi, dx);
+                let interior: f64 = inner.iter().product();
+                Cost {
+                    path,
+                    particles: (lattice - interior).max(0.0),
+                    lattice,
+                    mesh_work: 0.0,
+                }
             }
-            BoundaryShape::Solid { shape } => volume(shape) / cell,
+            BoundaryShape::Solid { shape } => shape_cost(path, shape, dx, dir),
             BoundaryShape::Plane { half_extent, .. } => {
-                4.0 * half_extent * half_extent * thickness / cell
+                let side = 2.0 * (half_extent / dx).round();
+                let n = side * side * layers;
+                Cost {
+                    path,
+                    particles: n,
+                    lattice: n,
+                    mesh_work: 0.0,
+                }
             }
             BoundaryShape::Funnel {
                 top_radius,
@@ -298,41 +618,193 @@ pub fn estimate_particles(scene: &Scene) -> u64 {
                 height,
                 ..
             } => {
+                let rmax = top_radius.max(*bottom_radius) + t;
+                let lattice = axis_points(-rmax, rmax, dx).powi(2) * axis_points(0.0, *height, dx);
                 let slant = ((top_radius - bottom_radius).powi(2) + height * height).sqrt();
-                std::f64::consts::PI * (top_radius + bottom_radius) * slant * thickness / cell
+                let shell = std::f64::consts::PI * (top_radius + bottom_radius) * slant * t / cell;
+                Cost {
+                    path,
+                    particles: shell.min(lattice),
+                    lattice,
+                    mesh_work: 0.0,
+                }
             }
         };
+        costs.push(cost);
     }
-    for e in &scene.emitters {
+    for (k, e) in scene.emitters.iter().enumerate() {
         let active = (e.stop.unwrap_or(f64::INFINITY).min(scene.duration) - e.start).max(0.0);
-        particles += std::f64::consts::PI * e.radius * e.radius * e.speed * active / cell;
-    }
-    particles.round() as u64
-}
-
-/// Refuses `scene` when its estimated particle count ([`estimate_particles`]) needs more than
-/// `available` bytes, before any particle is sampled.
-///
-/// # Errors
-/// [`SpawnError::TooLarge`].
-pub fn precheck_memory(scene: &Scene, available: u64) -> Result<(), SpawnError> {
-    let particles = estimate_particles(scene);
-    let need = particles.saturating_mul(BYTES_PER_PARTICLE);
-    if need > available {
-        return Err(SpawnError::TooLarge {
-            particles,
-            needed_mib: need >> 20,
-            available_mib: available >> 20,
+        costs.push(Cost {
+            path: format!("emitters[{k}]"),
+            particles: std::f64::consts::PI * e.radius * e.radius * e.speed * active / cell,
+            lattice: 0.0,
+            mesh_work: 0.0,
         });
     }
-    Ok(())
+    costs
+}
+
+/// Particle count of `scene` estimated from its shapes' volumes and areas before anything is
+/// sampled, plus what emitters add over the duration ([`estimate_costs`], mesh paths as
+/// [`load_scene`](crate::scene::load_scene) resolved them): a scene far too large for the
+/// machine is refused by [`precheck_memory`] before its particles take the memory.
+pub fn estimate_particles(scene: &Scene) -> u64 {
+    let total: f64 = estimate_costs(scene, Path::new(""))
+        .iter()
+        .map(|c| c.particles)
+        .sum();
+    // Saturating float-to-int conversion.
+    total.round() as u64
+}
+
+fn mib(bytes: f64) -> u64 {
+    (bytes / f64::from(1u32 << 20)) as u64
+}
+
+/// Refuses `scene` when its estimated particles ([`estimate_costs`]) need more than
+/// `available` bytes, before any particle is sampled; the error is located at the object that
+/// costs most. Also refuses what [`check_work`] refuses.
+///
+/// # Errors
+/// [`SpawnError::TooLarge`], [`SpawnError::TooMuchWork`].
+pub fn precheck_memory(scene: &Scene, available: u64) -> Result<(), SpawnError> {
+    precheck_memory_in(scene, Path::new(""), available)
+}
+
+/// [`precheck_memory`] with mesh paths relative to `dir`.
+///
+/// # Errors
+/// [`SpawnError::TooLarge`], [`SpawnError::TooMuchWork`].
+pub fn precheck_memory_in(scene: &Scene, dir: &Path, available: u64) -> Result<(), SpawnError> {
+    let costs = check_work(scene, dir)?;
+    memory_verdict(&scene.origin, &costs, available)
+}
+
+fn memory_verdict(
+    origin: &scene::SceneOrigin,
+    costs: &[Cost],
+    available: u64,
+) -> Result<(), SpawnError> {
+    let particles: f64 = costs.iter().map(|c| c.particles).sum();
+    let need = particles * BYTES_PER_PARTICLE as f64;
+    if need <= available as f64 {
+        return Ok(());
+    }
+    let largest = costs
+        .iter()
+        .max_by(|a, b| a.particles.total_cmp(&b.particles))
+        .map_or_else(String::new, |c| c.path.clone());
+    let part = costs
+        .iter()
+        .find(|c| c.path == largest)
+        .map_or(0.0, |c| c.particles);
+    let what = if largest.starts_with("emitters") {
+        "emits over the run"
+    } else {
+        "samples to"
+    };
+    let message = format!(
+        "scene needs about {} MiB for {} particles but only {} MiB are available; the largest \
+         part, {largest}, {what} about {} particles ({} MiB at {} B a particle): coarsen \
+         `spacing` or shrink it",
+        mib(need),
+        fmt_count(particles),
+        available >> 20,
+        fmt_count(part),
+        mib(part * BYTES_PER_PARTICLE as f64),
+        BYTES_PER_PARTICLE
+    );
+    Err(SpawnError::TooLarge {
+        particles: particles.round() as u64,
+        needed_mib: mib(need),
+        available_mib: available >> 20,
+        error: origin.error(&largest, message),
+        largest,
+    })
+}
+
+/// A count for messages: exact below 1e7, else as `2.7e14`.
+fn fmt_count(x: f64) -> String {
+    if x < 1e7 {
+        format!("{}", x.round())
+    } else {
+        format!("{x:.2e}")
+    }
+}
+
+/// Refuses a scene whose sampling would walk absurd lattices (more than
+/// [`MAX_SAMPLED_LATTICE_POINTS`] in all, or more than [`MAX_MESH_WORK`] mesh inside tests),
+/// naming the object that walks most; returns the costs otherwise.
+///
+/// # Errors
+/// [`SpawnError::TooMuchWork`].
+pub fn check_work(scene: &Scene, dir: &Path) -> Result<Vec<Cost>, SpawnError> {
+    check_work_within(scene, dir, MAX_SAMPLED_LATTICE_POINTS, MAX_MESH_WORK)
+}
+
+/// [`check_work`] with other limits: at most `max_lattice` lattice points walked and
+/// `max_mesh_work` mesh inside tests (both at most the defaults make sense).
+///
+/// # Errors
+/// [`SpawnError::TooMuchWork`].
+pub fn check_work_within(
+    scene: &Scene,
+    dir: &Path,
+    max_lattice: f64,
+    max_mesh_work: f64,
+) -> Result<Vec<Cost>, SpawnError> {
+    let costs = estimate_costs(scene, dir);
+    let lattice: f64 = costs.iter().map(|c| c.lattice).sum();
+    let mesh: f64 = costs.iter().map(|c| c.mesh_work).sum();
+    let worst = |key: fn(&Cost) -> f64| {
+        costs
+            .iter()
+            .max_by(|a, b| key(a).total_cmp(&key(b)))
+            .cloned()
+    };
+    let refuse = |c: Cost, message: String| SpawnError::TooMuchWork {
+        error: scene.origin.error(&c.path, message),
+    };
+    if !(lattice <= max_lattice) {
+        if let Some(c) = worst(|c| c.lattice) {
+            let message = format!(
+                "sampling the scene would walk {} lattice points (at most {} are walked); \
+                 {} alone walks {} at spacing {} m: coarsen `spacing` or shrink it",
+                fmt_count(lattice),
+                fmt_count(max_lattice),
+                c.path,
+                fmt_count(c.lattice),
+                scene.spacing
+            );
+            return Err(refuse(c, message));
+        }
+    }
+    if !(mesh <= max_mesh_work) {
+        if let Some(c) = worst(|c| c.mesh_work) {
+            let message = format!(
+                "sampling the mesh would take {} inside tests (lattice points of its bounds × \
+                 triangles; at most {} are made): coarsen `spacing`, shrink the mesh or use \
+                 fewer triangles",
+                fmt_count(c.mesh_work),
+                fmt_count(max_mesh_work)
+            );
+            return Err(refuse(c, message));
+        }
+    }
+    Ok(costs)
 }
 
 /// Samples the scene and derives the solver configuration. `dir` resolves mesh paths.
 ///
+/// Before sampling, [`check_work`] bounds the lattices walked; after, fluid samples inside
+/// walls or porous bodies are removed ([`FLUID_CLEARANCE`]; counted in
+/// [`SceneBuild::removed_fluid`]) and the first Δt is checked against [`MIN_FIRST_DT`].
+///
 /// # Errors
-/// A mesh that cannot be read.
+/// Located in the scene file: a mesh that cannot be read, a shape that samples to no
+/// particle, a fluid block entirely inside solids, absurd work (lattices, first Δt).
 pub fn build_scene(scene: &Scene, dir: &Path) -> Result<SceneBuild, SpawnError> {
+    check_work(scene, dir)?;
     let dx = scene.spacing as f32;
     let g = v3(scene.gravity);
     let periodic = match &scene.domain {
@@ -349,18 +821,50 @@ pub fn build_scene(scene: &Scene, dir: &Path) -> Result<SceneBuild, SpawnError> 
     let height = |p: &Vec3A| up.dot(*p);
     let mut z_lo = f32::MAX;
     let mut z_hi = f32::MIN;
-    let empty = |what: String| SpawnError::EmptyShape {
-        what,
-        spacing: scene.spacing,
+    // The object at the top of the liquid's fall (for the first-Δt message).
+    let mut z_hi_src = String::new();
+    let empty = |what: String, path: String| {
+        let message = format!(
+            "{what} samples to no particle at spacing {} m: it is thinner than one spacing or \
+             lies outside the domain; enlarge it or refine `spacing`",
+            scene.spacing
+        );
+        SpawnError::EmptyShape {
+            what,
+            spacing: scene.spacing,
+            error: scene.origin.error(&path, message),
+        }
+    };
+    let sample = |shape: &Shape, path: String| {
+        sample_shape(shape, dx, dir).map_err(|message| {
+            let file = match shape {
+                Shape::Mesh { path, .. } => PathBuf::from(path),
+                _ => PathBuf::new(),
+            };
+            let error = scene.origin.error(
+                &format!("{path}.path"),
+                format!("cannot load mesh `{}`: {message}", file.display()),
+            );
+            SpawnError::Mesh {
+                path: file,
+                message,
+                error,
+            }
+        })
     };
     for (k, b) in scene.fluid_blocks.iter().enumerate() {
-        let pts = sample_shape(&b.shape, dx, dir)?;
+        let pts = sample(&b.shape, format!("fluid_blocks[{k}].shape"))?;
         if pts.is_empty() {
-            return Err(empty(format!("fluid_blocks[{k}]")));
+            let path = format!("fluid_blocks[{k}].shape");
+            return Err(empty(format!("fluid_blocks[{k}]"), path));
         }
+        let before = z_hi;
         for p in &pts {
             z_lo = z_lo.min(height(p));
             z_hi = z_hi.max(height(p));
+        }
+        if z_hi > before {
+            z_hi_src = format!("fluid_blocks[{k}].shape");
         }
         fluid.push((pts, Vec3::from(v3(b.velocity))));
     }
@@ -370,7 +874,9 @@ pub fn build_scene(scene: &Scene, dir: &Path) -> Result<SceneBuild, SpawnError> 
             BoundaryShape::Container { min, max, open_top } => {
                 container(v3(*min), v3(*max), dx, b.layers, *open_top, &periodic)
             }
-            BoundaryShape::Solid { shape } => sample_shape(shape, dx, dir)?,
+            BoundaryShape::Solid { shape } => {
+                sample(shape, format!("boundaries[{k}].shape.shape"))?
+            }
             BoundaryShape::Plane {
                 point,
                 normal,
@@ -391,7 +897,8 @@ pub fn build_scene(scene: &Scene, dir: &Path) -> Result<SceneBuild, SpawnError> 
             ),
         };
         if pts.is_empty() {
-            return Err(empty(format!("boundaries[{k}]")));
+            let path = format!("boundaries[{k}].shape");
+            return Err(empty(format!("boundaries[{k}]"), path));
         }
         for p in &pts {
             z_lo = z_lo.min(height(p));
@@ -406,21 +913,26 @@ pub fn build_scene(scene: &Scene, dir: &Path) -> Result<SceneBuild, SpawnError> 
         })
         .collect();
     let mut porous = Vec::new();
-    for b in &scene.bodies {
+    for (k, b) in scene.bodies.iter().enumerate() {
         let material = porous_materials
             .iter()
             .position(|(n, _)| *n == b.material)
             .unwrap_or(0);
         let mat = &porous_materials[material].1;
-        let points = sample_shape(&b.shape, dx, dir)?;
+        let points = sample(&b.shape, format!("bodies[{k}].shape"))?;
         if points.is_empty() {
-            return Err(empty(format!("body `{}`", b.name)));
+            let path = format!("bodies[{k}].shape");
+            return Err(empty(format!("body `{}`", b.name), path));
         }
         // Liquid can leave a porous body anywhere (seepage, dripping): it may fall from the
         // body's top.
+        let before = z_hi;
         for p in &points {
             z_lo = z_lo.min(height(p));
             z_hi = z_hi.max(height(p));
+        }
+        if z_hi > before {
+            z_hi_src = format!("bodies[{k}].shape");
         }
         let permeability = points
             .iter()
@@ -446,6 +958,24 @@ pub fn build_scene(scene: &Scene, dir: &Path) -> Result<SceneBuild, SpawnError> 
             velocity: Vec3::from(v3(b.velocity)),
         });
     }
+    let removed_fluid = remove_fluid_in_solids(&mut fluid, &boundaries, &porous, dx);
+    for (k, (pts, _)) in fluid.iter().enumerate() {
+        if pts.is_empty() {
+            let message = format!(
+                "fluid_blocks[{k}] lies entirely inside walls, solids or porous bodies: all its \
+                 {} samples are within {FLUID_CLEARANCE} spacing of a solid sample and were \
+                 removed; move it into the free space",
+                removed_fluid[k]
+            );
+            return Err(SpawnError::EmptyShape {
+                what: format!("fluid_blocks[{k}]"),
+                spacing: scene.spacing,
+                error: scene
+                    .origin
+                    .error(&format!("fluid_blocks[{k}].shape"), message),
+            });
+        }
+    }
     let emitters: Vec<Emitter> = scene
         .emitters
         .iter()
@@ -467,14 +997,33 @@ pub fn build_scene(scene: &Scene, dir: &Path) -> Result<SceneBuild, SpawnError> 
     } else {
         0.0
     };
-    for e in &scene.emitters {
+    // What sets v_ref, for the first-Δt message: a path and a phrase.
+    let mut v_ref_src = (
+        z_hi_src,
+        format!(
+            "the fall from the top of the liquid and porous bodies over {} m",
+            z_hi - z_lo
+        ),
+    );
+    for (k, e) in scene.emitters.iter().enumerate() {
         let e_height = height(&v3(e.position));
         let drop = (e_height - z_lo.min(e_height)).max(0.0) as f64;
-        v_ref = v_ref.max((e.speed * e.speed + 2.0 * gmag * drop).sqrt());
+        let v = (e.speed * e.speed + 2.0 * gmag * drop).sqrt();
+        if v > v_ref {
+            v_ref = v;
+            v_ref_src = (
+                format!("emitters[{k}].position"),
+                format!("the jet of emitters[{k}] falling {drop:.4e} m to the lowest solid"),
+            );
+        }
     }
-    for (pts, v) in &fluid {
-        if !pts.is_empty() {
-            v_ref = v_ref.max(v.length() as f64);
+    for (k, (pts, v)) in fluid.iter().enumerate() {
+        if !pts.is_empty() && v.length() as f64 > v_ref {
+            v_ref = v.length() as f64;
+            v_ref_src = (
+                format!("fluid_blocks[{k}].velocity"),
+                format!("the initial speed of fluid_blocks[{k}]"),
+            );
         }
     }
     let sound_speed = if scene.solver.sound_speed > 0.0 {
@@ -543,7 +1092,10 @@ pub fn build_scene(scene: &Scene, dir: &Path) -> Result<SceneBuild, SpawnError> 
         full_gravity: g,
         ..Default::default()
     };
+    first_dt_floor(scene, &config, &v_ref_src)?;
     Ok(SceneBuild {
+        removed_fluid,
+        origin: scene.origin.clone(),
         config,
         fluid,
         boundaries,
@@ -593,19 +1145,41 @@ impl SceneBuild {
         }
     }
 
-    /// Estimated peak memory (bytes), including fluid that emitters will add over `duration`.
+    /// Estimated peak memory (bytes), including fluid that emitters will add over `duration`
+    /// (saturating).
     pub fn memory_estimate(&self, duration: f64) -> u64 {
+        let particles: f64 = self.costs(duration).iter().map(|c| c.particles).sum();
+        // Saturating float-to-int conversion.
+        (particles * BYTES_PER_PARTICLE as f64) as u64
+    }
+
+    /// Particles per object as sampled (emitters: what they add over `duration`), with the
+    /// objects' paths in the scene.
+    fn costs(&self, duration: f64) -> Vec<Cost> {
         let dx = self.config.spacing as f64;
-        let emitted: f64 = self
-            .emitters
-            .iter()
-            .map(|e| {
-                let active = (e.stop.min(duration) - e.start).max(0.0);
-                std::f64::consts::PI * (e.radius as f64).powi(2) * e.speed as f64 * active
-                    / dx.powi(3)
-            })
-            .sum();
-        (self.counts().total() + emitted as u64) * BYTES_PER_PARTICLE
+        let cost = |path: String, particles: f64| Cost {
+            path,
+            particles,
+            lattice: 0.0,
+            mesh_work: 0.0,
+        };
+        let mut costs = Vec::new();
+        for (k, f) in self.fluid.iter().enumerate() {
+            costs.push(cost(format!("fluid_blocks[{k}]"), f.0.len() as f64));
+        }
+        for (k, b) in self.porous.iter().enumerate() {
+            costs.push(cost(format!("bodies[{k}]"), b.points.len() as f64));
+        }
+        for (k, b) in self.boundaries.iter().enumerate() {
+            costs.push(cost(format!("boundaries[{k}]"), b.1.len() as f64));
+        }
+        for (k, e) in self.emitters.iter().enumerate() {
+            let active = (e.stop.min(duration) - e.start).max(0.0);
+            let n = std::f64::consts::PI * (e.radius as f64).powi(2) * e.speed as f64 * active
+                / dx.powi(3);
+            costs.push(cost(format!("emitters[{k}]"), n));
+        }
+        costs
     }
 
     /// The first Δt (s): [`SphConfig::first_dt`], the bounds at the nominal h at rest.
@@ -618,15 +1192,7 @@ impl SceneBuild {
     /// # Errors
     /// [`SpawnError::TooLarge`].
     pub fn check_memory(&self, duration: f64, available: u64) -> Result<(), SpawnError> {
-        let need = self.memory_estimate(duration);
-        if need > available {
-            return Err(SpawnError::TooLarge {
-                particles: self.counts().total(),
-                needed_mib: need >> 20,
-                available_mib: available >> 20,
-            });
-        }
-        Ok(())
+        memory_verdict(&self.origin, &self.costs(duration), available)
     }
 
     /// Spawns everything into a world that has the plugin installed (replaces its config).

@@ -28,7 +28,7 @@ fn shapes_thinner_than_one_spacing_are_refused_by_name() {
         Err(e @ SpawnError::EmptyShape { .. }) => {
             let msg = e.to_string();
             assert!(
-                msg.starts_with("body `sheet` samples to no particle at spacing 0.01 m"),
+                msg.starts_with("empty.ron:3:43: bodies[0].shape: body `sheet` samples to no particle at spacing 0.01 m"),
                 "{msg}"
             );
         }
@@ -41,7 +41,7 @@ fn shapes_thinner_than_one_spacing_are_refused_by_name() {
         Err(e @ SpawnError::EmptyShape { .. }) => {
             assert!(
                 e.to_string()
-                    .starts_with("fluid_blocks[0] samples to no particle"),
+                    .contains("fluid_blocks[0].shape: fluid_blocks[0] samples to no particle"),
                 "{e}"
             );
         }

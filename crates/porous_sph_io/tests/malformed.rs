@@ -1,10 +1,21 @@
-//! Every scene under `assets/scenes/malformed/` has exactly one defect; loading it must fail
-//! with the expected line, column, field and message. The positions were counted by hand from
-//! the files, so a broken locator fails here.
+//! Every scene under `assets/scenes/malformed/` has exactly one defect; checking it (loading,
+//! estimating and building it as `porous-sph check` and `run` do, against a fixed 1 GiB memory
+//! budget so the result does not depend on the machine) must fail with the expected line,
+//! column, field and message. The positions were counted by hand from the files, so a broken
+//! locator fails here.
 
 use std::path::PathBuf;
 
+use porous_sph_io::check::{check_file, Budget};
 use porous_sph_io::scene::load_scene;
+
+/// The memory budget of the table (1 GiB) with the default work limits.
+fn budget() -> Budget {
+    Budget {
+        bytes: 1 << 30,
+        ..Budget::machine()
+    }
+}
 
 /// One malformed scene and the error it must produce.
 struct Case {
@@ -289,6 +300,144 @@ const CASES: &[Case] = &[
         "the scene has no particle source: add at least one fluid block, body, boundary or \
          emitter",
     ),
+    case(
+        "periodic_container_huge_span.ron",
+        9,
+        35,
+        "domain.max",
+        "max reaches y = 1e30 m, beyond the extent cap of 65536 spacings (163.84 m at spacing \
+         0.0025 m): single-precision positions there resolve less than 1/128 of a spacing, and \
+         the lattices, neighbour grid and first Δt follow the extent; keep every object within \
+         163.84 m of the origin",
+    ),
+    case(
+        "periodic_container_memory.ron",
+        9,
+        18,
+        "boundaries[0]",
+        "scene needs about 44311 MiB for 5.81e7 particles but only 1024 MiB are available; the \
+         largest part, boundaries[0], samples to about 5.81e7 particles (44311 MiB at 800 B a \
+         particle): coarsen `spacing` or shrink it",
+    ),
+    case(
+        "periodic_domain_too_long.ron",
+        9,
+        35,
+        "domain.max",
+        "max reaches y = 1e19 m, beyond the extent cap of 65536 spacings (163.84 m",
+    ),
+    case(
+        "periodic_container_all_axes.ron",
+        8,
+        26,
+        "boundaries[0].shape",
+        "a container keeps no wall when the domain is periodic along x, y and z (the walls \
+         normal to periodic axes are left out): remove it or make an axis non-periodic",
+    ),
+    case(
+        "periodic_axis_too_thin.ron",
+        8,
+        46,
+        "domain.max[2]",
+        "the domain is periodic along z but only 0.01 m long there, less than the kernel \
+         support 2h = 0.024 m: a particle would meet its own image; make it at least 0.024 m \
+         long or turn that axis' periodicity off",
+    ),
+    case(
+        "mesh_too_fine.ron",
+        12,
+        9,
+        "bodies[0]",
+        "scene needs about 762939 MiB for 1.00e9 particles but only 1024 MiB are available; the \
+         largest part, bodies[0], samples to about 1.00e9 particles",
+    ),
+    case(
+        "mesh_scale_huge.ron",
+        13,
+        57,
+        "bodies[0].shape.scale",
+        "the mesh scaled by 1e39 and offset by (0, 0, 0) reaches x = 1e39 m, beyond the extent \
+         cap of 65536 spacings (655.36 m at spacing 0.01 m); keep every object within 655.36 m \
+         of the origin",
+    ),
+    case(
+        "deep_some.ron",
+        5,
+        174,
+        "duration",
+        "brackets nested deeper than 32 levels (a scene needs fewer than 10)",
+    ),
+    case(
+        "long_string.ron",
+        4,
+        11,
+        "name",
+        "a string of 5000 characters; at most 4096 are accepted (names and mesh paths)",
+    ),
+    case(
+        "duplicate_field.ron",
+        7,
+        5,
+        "spacing",
+        "field `spacing` is given more than once in `Scene`",
+    ),
+    case(
+        "shape_samples_to_nothing.ron",
+        13,
+        20,
+        "bodies[0].shape",
+        "body `sheet` samples to no particle at spacing 0.01 m: it is thinner than one spacing \
+         or lies outside the domain; enlarge it or refine `spacing`",
+    ),
+    case(
+        "emitter_far_away.ron",
+        8,
+        27,
+        "emitters[0].position",
+        "position reaches z = 1e19 m, beyond the extent cap of 65536 spacings (655.36 m at \
+         spacing 0.01 m)",
+    ),
+    case(
+        "body_far_away.ron",
+        13,
+        29,
+        "bodies[0].shape.min",
+        "min reaches z = 1e19 m, beyond the extent cap of 65536 spacings",
+    ),
+    case(
+        "porosity_tiny.ron",
+        9,
+        23,
+        "materials[\"foam\"].porosity",
+        "porosity must be at least 0.001 (got 1e-300): the pore volume φ dx³ is kept in single \
+         precision, and below that the saturation no longer agrees with the absorbed mass",
+    ),
+    case(
+        "first_dt_below_floor.ron",
+        7,
+        34,
+        "fluid.kinematic_viscosity",
+        "the first time step would be 1.440e-8 s, below the floor of 1e-7 s (more than 1e7 \
+         substeps per simulated second); it is set by the viscous bound 0.1 h²/ν at h = \
+         1.2000e-3 m",
+    ),
+    case(
+        "fluid_block_too_fast.ron",
+        7,
+        81,
+        "fluid_blocks[0].velocity",
+        "velocity must have |v| <= 1000 m/s (the automatic sound speed, 10 |v|, is capped at \
+         1e4 m/s), got |v| = 1e30 m/s",
+    ),
+    case(
+        "fluid_inside_wall.ron",
+        7,
+        28,
+        "fluid_blocks[0].shape",
+        "fluid_blocks[0] lies entirely inside walls, solids or porous bodies: all its 300 \
+         samples are within 0.5 spacing of a solid sample and were removed; move it into the \
+         free space",
+    ),
 ];
 
 fn malformed_dir() -> PathBuf {
@@ -300,7 +449,7 @@ fn every_malformed_scene_fails_at_the_expected_place_with_the_expected_message()
     let mut failures = Vec::new();
     for c in CASES {
         let path = malformed_dir().join(c.file);
-        match load_scene(&path) {
+        match check_file(&path, budget()) {
             Ok(_) => failures.push(format!("{}: loaded without error", c.file)),
             Err(e) => {
                 let got = (e.line, e.column, e.field.as_str());

@@ -138,24 +138,67 @@ impl Entry {
 pub(crate) struct SourceIndex {
     entries: Vec<Entry>,
     syntax_error: Option<(Pos, String)>,
+    /// Position of the first bracket opened at nesting depth d + 1, for each depth reached.
+    first_open_at_depth: Vec<Pos>,
+    /// The first string literal of more than [`LONG_STRING`] characters: start and length.
+    long_string: Option<(Pos, usize)>,
 }
+
+/// Strings longer than this many characters are remembered by the index (for limits).
+const LONG_STRING: usize = 256;
 
 impl SourceIndex {
     /// Scans `source`. Never fails; malformed text gives a partial index.
     pub fn new(source: &str) -> Self {
         let (tokens, lex_error) = lex(source);
+        let long_string = tokens.iter().find_map(|t| match &t.tok {
+            Tok::Str(s) if s.len() > LONG_STRING => {
+                let n = s.chars().count();
+                (n > LONG_STRING).then_some((t.start, n))
+            }
+            _ => None,
+        });
         let mut parser = Parser {
             tokens,
             at: 0,
             stack: Vec::new(),
             entries: Vec::new(),
             error: None,
+            first_open_at_depth: Vec::new(),
         };
         parser.root();
         let syntax_error = lex_error.or(parser.error);
         Self {
             entries: parser.entries,
             syntax_error,
+            first_open_at_depth: parser.first_open_at_depth,
+            long_string,
+        }
+    }
+
+    /// The first violation of the parser limits: brackets nested deeper than `max_depth`
+    /// (at the first bracket too deep), or a string of more than `max_string` characters
+    /// (`max_string` at least [`LONG_STRING`]), with a message.
+    pub fn limit_error(&self, max_depth: usize, max_string: usize) -> Option<(Pos, String)> {
+        let deep = self.first_open_at_depth.get(max_depth).map(|&pos| {
+            let message = format!(
+                "brackets nested deeper than {max_depth} levels (a scene needs fewer than 10)"
+            );
+            (pos, message)
+        });
+        let long = self
+            .long_string
+            .filter(|&(_, n)| n > max_string.max(LONG_STRING))
+            .map(|(pos, n)| {
+                let message = format!(
+                    "a string of {n} characters; at most {max_string} are accepted (names and \
+                     mesh paths)"
+                );
+                (pos, message)
+            });
+        match (deep, long) {
+            (Some(a), Some(b)) => Some(if b.0 < a.0 { b } else { a }),
+            (a, b) => a.or(b),
         }
     }
 
@@ -202,7 +245,7 @@ impl SourceIndex {
     /// A second occurrence of an entry of the map at `map_path`: its key and the position of
     /// its key.
     pub fn duplicate_key(&self, map_path: &str) -> Option<(&str, Pos)> {
-        let mut seen: Vec<&str> = Vec::new();
+        let mut seen = std::collections::HashSet::new();
         let mut entries: Vec<&Entry> = self
             .entries
             .iter()
@@ -210,10 +253,9 @@ impl SourceIndex {
             .collect();
         entries.sort_by_key(|e| e.start);
         for e in entries {
-            if seen.contains(&e.path.as_str()) {
+            if !seen.insert(e.path.as_str()) {
                 return Some((&e.path, e.key.unwrap_or(e.start)));
             }
-            seen.push(&e.path);
         }
         None
     }
@@ -612,6 +654,7 @@ struct Parser {
     stack: Vec<char>,
     entries: Vec<Entry>,
     error: Option<(Pos, String)>,
+    first_open_at_depth: Vec<Pos>,
 }
 
 impl Parser {
@@ -687,6 +730,9 @@ impl Parser {
         }
         self.at += 1;
         self.stack.push(open);
+        if self.first_open_at_depth.len() < self.stack.len() {
+            self.first_open_at_depth.push(open_pos);
+        }
         let close = closer(open);
         let first_entry = self.entries.len();
         let mut positional = 0;

@@ -145,7 +145,10 @@
 //! value written in the file when the value itself is a default. The checks run in the
 //! declaration order of the schema, so the first problem reported is always the same one.
 
+use std::borrow::Cow;
+use std::io::Read as _;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 use ron::error::{Error as RonError, Position, SpannedError};
 use ron::extensions::Extensions;
@@ -210,6 +213,50 @@ impl SceneError {
     }
 }
 
+/// Largest scene file read, in bytes (1 MiB): scenes are a few kB (meshes live in their own
+/// files); anything larger is refused before it is parsed.
+pub const MAX_SCENE_BYTES: usize = 1 << 20;
+
+/// Deepest bracket nesting accepted (the shipped scenes nest 6 deep); deeper text is refused
+/// before the RON parser sees it (which takes seconds on `Some(` nested 10⁵ deep).
+pub const MAX_NESTING: usize = 32;
+
+/// Longest string accepted, in characters (names, mesh paths).
+pub const MAX_STRING_CHARS: usize = 4096;
+
+/// Where a scene came from, to locate errors found after parsing (see [`Scene::origin`]).
+///
+/// Every origin compares equal to every other: it is not part of the scene's content.
+#[derive(Debug, Clone, Default)]
+pub struct SceneOrigin {
+    file: PathBuf,
+    index: Option<Arc<SourceIndex>>,
+}
+
+impl PartialEq for SceneOrigin {
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
+}
+
+impl SceneOrigin {
+    /// The scene file (`scene` for a scene built in code).
+    pub fn file(&self) -> &Path {
+        if self.index.is_none() && self.file.as_os_str().is_empty() {
+            Path::new("scene")
+        } else {
+            &self.file
+        }
+    }
+
+    /// An error about the value at `path` (see [`SceneError::field`]), located at that value
+    /// or the nearest enclosing value written in the file (1:1 for a scene built in code).
+    pub fn error(&self, path: &str, message: impl Into<String>) -> SceneError {
+        let pos = self.index.as_ref().map_or(Pos::START, |i| i.locate(path));
+        SceneError::at(self.file(), pos, path, message.into())
+    }
+}
+
 /// The RON options every scene is read and written with.
 fn ron_options() -> ron::Options {
     ron::Options::default()
@@ -227,7 +274,22 @@ fn ron_options() -> ron::Options {
 /// a value out of range, or an inconsistency (an unknown material, a duplicate name, no particle
 /// source).
 pub fn parse_scene(source: &str, file: &Path) -> Result<Scene, SceneError> {
+    if source.len() > MAX_SCENE_BYTES {
+        let message = format!(
+            "the scene is {} bytes; at most {MAX_SCENE_BYTES} bytes (1 MiB) are read (scenes are \
+             a few kB, meshes live in their own files)",
+            source.len()
+        );
+        return Err(SceneError::at(file, Pos::START, "", message));
+    }
+    let source = normalise_source(source);
+    let source = source.as_ref();
     let index = SourceIndex::new(source);
+    // Limits first: the RON parser is slow on pathological nesting and long strings.
+    if let Some((pos, message)) = index.limit_error(MAX_NESTING, MAX_STRING_CHARS) {
+        let path = index.path_at(pos).to_owned();
+        return Err(SceneError::at(file, pos, &path, message));
+    }
     // A newer schema may not parse at all as v1: say so before anything else.
     if let Ok(probe) = ron_options().from_str::<VersionProbe>(source) {
         if let Some(version) = probe.version {
@@ -245,7 +307,36 @@ pub fn parse_scene(source: &str, file: &Path) -> Result<Scene, SceneError> {
     }
     validate::validate(&scene).map_err(|e| SceneError::invalid(file, &index, e))?;
     normalise_directions(&mut scene);
+    scene.origin = SceneOrigin {
+        file: file.to_owned(),
+        index: Some(Arc::new(index)),
+    };
     Ok(scene)
+}
+
+/// The text as the parser reads it: without a leading UTF-8 byte-order mark, and with
+/// old-Mac line ends (a lone CR) as line feeds, so `//` comments end where the line does.
+/// Lines and columns are those an editor shows.
+fn normalise_source(source: &str) -> Cow<'_, str> {
+    let source = source.strip_prefix('\u{feff}').unwrap_or(source);
+    let bytes = source.as_bytes();
+    let lone_cr = bytes
+        .iter()
+        .enumerate()
+        .any(|(i, &b)| b == b'\r' && bytes.get(i + 1) != Some(&b'\n'));
+    if !lone_cr {
+        return Cow::Borrowed(source);
+    }
+    let mut out = String::with_capacity(source.len());
+    let mut chars = source.chars().peekable();
+    while let Some(c) = chars.next() {
+        if c == '\r' && chars.peek() != Some(&'\n') {
+            out.push('\n');
+        } else {
+            out.push(c);
+        }
+    }
+    Cow::Owned(out)
 }
 
 /// Reads, parses and validates a scene file, then resolves mesh paths relative to the file's
@@ -256,14 +347,31 @@ pub fn parse_scene(source: &str, file: &Path) -> Result<Scene, SceneError> {
 /// A [`SceneError`] if the file cannot be read (at 1:1), for every problem [`parse_scene`]
 /// reports, and if a mesh file does not exist or is not an OBJ mesh with triangles.
 pub fn load_scene(path: &Path) -> Result<Scene, SceneError> {
-    let source = std::fs::read_to_string(path).map_err(|e| {
+    let cannot = |e: std::io::Error| {
         let message = format!("cannot read the scene file: {e}");
         SceneError::at(path, Pos::START, "", message)
-    })?;
-    let mut scene = parse_scene(&source, path)?;
+    };
+    // Never read more than the limit (plus one byte to tell that it is exceeded).
+    let mut source = String::new();
+    std::fs::File::open(path)
+        .map_err(cannot)?
+        .take(MAX_SCENE_BYTES as u64 + 1)
+        .read_to_string(&mut source)
+        .map_err(cannot)?;
     let dir = path.parent().unwrap_or_else(|| Path::new(""));
-    resolve_meshes(&mut scene, dir)
-        .map_err(|e| SceneError::invalid(path, &SourceIndex::new(&source), e))?;
+    parse_scene_in(&source, path, dir)
+}
+
+/// [`parse_scene`], then resolves mesh paths relative to `dir` and checks the meshes as
+/// [`load_scene`] does (files that exist, triangles, the extent cap).
+///
+/// # Errors
+/// As [`load_scene`].
+pub fn parse_scene_in(source: &str, file: &Path, dir: &Path) -> Result<Scene, SceneError> {
+    let mut scene = parse_scene(source, file)?;
+    let origin = scene.origin.clone();
+    resolve_meshes(&mut scene, dir).map_err(|e| origin.error(&e.path, e.message))?;
+    validate::mesh_extents(&scene).map_err(|e| origin.error(&e.path, e.message))?;
     Ok(scene)
 }
 
@@ -348,7 +456,12 @@ fn ron_error(file: &Path, source: &str, index: &SourceIndex, err: &SpannedError)
             format!("missing required field `{field}`{}", within(outer)),
         ),
         RonError::DuplicateStructField { field, outer } => (
-            locate::field(&path, field),
+            // The position is usually at the repeated field itself: name it once.
+            if locate::last_field(&path) == *field {
+                path
+            } else {
+                locate::field(&path, field)
+            },
             format!("field `{field}` is given more than once{}", within(outer)),
         ),
         RonError::ExpectedFloat => (path, format!("expected a number, found {}", found())),
@@ -450,11 +563,13 @@ fn resolve_mesh(shape: &mut Shape, path: &str, dir: &Path) -> Result<(), Invalid
     };
     let field = locate::field(path, "path");
     let written = Path::new(file.as_str());
-    let resolved = if written.is_absolute() {
+    // Absolute, so that building the scene later finds it whatever directory it is given.
+    let joined = if written.is_absolute() {
         written.to_path_buf()
     } else {
         dir.join(written)
     };
+    let resolved = std::path::absolute(&joined).unwrap_or(joined);
     if !resolved.is_file() {
         return Err(Invalid {
             path: field,

@@ -65,6 +65,11 @@ pub struct Scene {
     /// What the run writes. Default: every [`Output`] field at its default.
     #[serde(default)]
     pub output: Output,
+    /// Where the scene was read from (not part of the file): locates the errors found when
+    /// the scene is built (a shape that samples to nothing, the memory refusal). Set by
+    /// [`parse_scene`](super::parse_scene); comparisons ignore it.
+    #[serde(skip)]
+    pub origin: super::SceneOrigin,
 }
 
 fn default_frame_rate() -> f64 {

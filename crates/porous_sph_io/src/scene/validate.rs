@@ -30,6 +30,43 @@ const ORTHONORMAL_TOLERANCE: f64 = 1e-6;
 /// Largest permeability accepted, in m².
 const MAX_PERMEABILITY: f64 = 1e-3;
 
+/// Smallest permeability accepted, in m² (granite's order): below it the Darcy speed
+/// K ρ g / μ of water is under 1e-13 m/s, a body takes no liquid in any scene's duration, and
+/// its transmissibilities sink to round-off against the other terms of the implicit solve.
+pub const MIN_PERMEABILITY: f64 = 1e-20;
+
+/// Smallest porosity accepted (dimensionless): the pore volume φ dx³ of a porous particle
+/// is stored in single precision, and below 1e-3 the saturation m / (ρ φ dx³) no longer
+/// agrees with the absorbed mass (1e-300 rounds φ to 0).
+pub const MIN_POROSITY: f64 = 1e-3;
+
+/// Smallest solid density accepted, in kg/m³ (aerogels are about 1 kg/m³): a porous
+/// particle's mass ρ_s dx³ must not vanish in single precision.
+pub const MIN_SOLID_DENSITY: f64 = 1.0;
+
+/// Smallest pore-liquid viscosity accepted, in Pa·s (below any liquid's; liquid hydrogen is
+/// 1.3e-5 Pa·s): the mobility K / μ stays below 1e2 m²/(Pa·s).
+pub const MIN_LIQUID_VISCOSITY: f64 = 1e-5;
+
+/// Smallest capillary exponent α accepted (dimensionless): 1/α is an exponent of the
+/// capillary law, and beyond 100 the saturation's powers underflow.
+pub const MIN_CAPILLARY_ALPHA: f64 = 1e-2;
+
+/// Largest pore pressure stiffness accepted, in Pa (as the background pressure): beyond,
+/// pressures overflow single precision at a few times the rest density.
+pub const MAX_PORE_PRESSURE: f64 = 1e9;
+
+/// The extent cap, in spacings: every position a scene writes (and every point its shapes
+/// reach) lies within this many spacings of the origin on each axis. Single-precision
+/// positions there still resolve 1/128 of a spacing (2^16 · 2^-23 = 2^-7); farther objects
+/// would be coarsely placed, their lattices and neighbour grids huge, and their fall heights
+/// would drive the first Δt towards zero.
+pub const MAX_EXTENT_SPACINGS: f64 = 65536.0;
+
+/// Largest speed of an object (fluid block, body, translating boundary), in m/s: the
+/// automatic sound speed is 10× the largest speed and is capped at 1e4 m/s.
+pub const MAX_OBJECT_SPEED: f64 = 1000.0;
+
 /// Checks every value of `scene` against its documented range, in declaration order.
 pub(crate) fn validate(scene: &Scene) -> Check {
     version(u64::from(scene.version))?;
@@ -110,6 +147,10 @@ pub(crate) fn validate(scene: &Scene) -> Check {
         self::domain("domain", domain)?;
     }
     output("output", &scene.output)?;
+    extents(scene)?;
+    if let Some(domain) = &scene.domain {
+        periodic_lengths(domain, scene)?;
+    }
     if scene.fluid_blocks.is_empty()
         && scene.bodies.is_empty()
         && scene.boundaries.is_empty()
@@ -282,6 +323,17 @@ fn porous_material(path: &str, m: &PorousMaterial) -> Check {
         Excl(1.0),
         "",
     )?;
+    if m.porosity < MIN_POROSITY {
+        return fail(
+            field(path, "porosity"),
+            format!(
+                "porosity must be at least {} (got {}): the pore volume φ dx³ is kept in single \
+                 precision, and below that the saturation no longer agrees with the absorbed mass",
+                num(MIN_POROSITY),
+                num(m.porosity)
+            ),
+        );
+    }
     permeability(&field(path, "permeability"), &m.permeability)?;
     let kc = m.capillary_pressure;
     range(
@@ -299,12 +351,20 @@ fn porous_material(path: &str, m: &PorousMaterial) -> Check {
         Incl(1.0),
         "",
     )?;
+    at_least(
+        &field(path, "capillary_alpha"),
+        alpha,
+        MIN_CAPILLARY_ALPHA,
+        "",
+        "1/α is an exponent of the capillary law, and beyond 100 the saturation's powers \
+         underflow",
+    )?;
     range(&field(path, "beta"), m.beta, Excl(0.0), Incl(50.0), "")?;
     range(
         &field(path, "pore_pressure"),
         m.pore_pressure,
         Incl(0.0),
-        Unbounded,
+        Incl(MAX_PORE_PRESSURE),
         "Pa",
     )?;
     range(
@@ -330,6 +390,14 @@ fn porous_material(path: &str, m: &PorousMaterial) -> Check {
         Incl(1e3),
         "Pa·s",
     )?;
+    at_least(
+        &field(path, "liquid_viscosity"),
+        mu,
+        MIN_LIQUID_VISCOSITY,
+        " Pa·s",
+        "below any liquid's, the mobility K/μ would let a body exchange its pore volume \
+         within a substep",
+    )?;
     let rho = m.solid_density;
     range(
         &field(path, "solid_density"),
@@ -338,6 +406,14 @@ fn porous_material(path: &str, m: &PorousMaterial) -> Check {
         Incl(1e5),
         "kg/m³",
     )?;
+    at_least(
+        &field(path, "solid_density"),
+        rho,
+        MIN_SOLID_DENSITY,
+        " kg/m³",
+        "a porous particle's mass ρ_s dx³ would vanish in single precision (aerogels are about \
+         1 kg/m³)",
+    )?;
     Ok(())
 }
 
@@ -345,6 +421,7 @@ fn permeability(path: &str, p: &Permeability) -> Check {
     match p {
         Permeability::Isotropic(k) => {
             range(path, *k, Excl(0.0), Incl(MAX_PERMEABILITY), "m²")?;
+            at_least(path, *k, MIN_PERMEABILITY, " m²", PERMEABILITY_FLOOR_WHY)?;
         }
         Permeability::Tensor { principal, axes } => {
             let valid = |k: &f64| k.is_finite() && *k > 0.0 && *k <= MAX_PERMEABILITY;
@@ -358,6 +435,15 @@ fn permeability(path: &str, p: &Permeability) -> Check {
                         vec3(principal)
                     ),
                 );
+            }
+            for k in principal {
+                at_least(
+                    &field(path, "principal"),
+                    *k,
+                    MIN_PERMEABILITY,
+                    " m²",
+                    PERMEABILITY_FLOOR_WHY,
+                )?;
             }
             let axes_path = field(path, "axes");
             for (i, axis) in axes.iter().enumerate() {
@@ -440,7 +526,26 @@ fn region(path: &str, r: &Region) -> Check {
 
 fn fluid_block(path: &str, b: &FluidBlock) -> Check {
     shape(&field(path, "shape"), &b.shape)?;
-    finite3(&field(path, "velocity"), &b.velocity)
+    speed(&field(path, "velocity"), &b.velocity)
+}
+
+/// A finite velocity no faster than [`MAX_OBJECT_SPEED`].
+fn speed(path: &str, v: &[f64; 3]) -> Check {
+    finite3(path, v)?;
+    let s = norm(v);
+    if s > MAX_OBJECT_SPEED {
+        return fail(
+            path,
+            format!(
+                "{} must have |v| <= {} m/s (the automatic sound speed, 10 |v|, is capped at \
+                 1e4 m/s), got |v| = {} m/s",
+                last_field(path),
+                num(MAX_OBJECT_SPEED),
+                approx(s)
+            ),
+        );
+    }
+    Ok(())
 }
 
 fn body(path: &str, b: &Body, scene: &Scene) -> Check {
@@ -465,7 +570,7 @@ fn body(path: &str, b: &Body, scene: &Scene) -> Check {
         Incl(1.0),
         "",
     )?;
-    finite3(&field(path, "velocity"), &b.velocity)?;
+    speed(&field(path, "velocity"), &b.velocity)?;
     if let Some(m) = &b.motion {
         motion(&field(path, "motion"), m)?;
     }
@@ -611,7 +716,7 @@ fn motion(path: &str, m: &Motion) -> Check {
             start,
             stop,
         } => {
-            finite3(&field(path, "velocity"), velocity)?;
+            speed(&field(path, "velocity"), velocity)?;
             start_stop(path, *start, *stop)
         }
         Motion::Rotate {
@@ -800,6 +905,248 @@ fn non_zero3(path: &str, v: &[f64; 3]) -> Check {
             ),
         )
     }
+}
+
+const PERMEABILITY_FLOOR_WHY: &str = "below it no liquid moves in any scene's duration (a \
+     Darcy speed under 1e-13 m/s) and the transmissibilities sink to round-off";
+
+/// `value` (already range-checked) at least `floor`, with the reason in the message.
+fn at_least(path: &str, value: f64, floor: f64, unit: &str, why: &str) -> Check {
+    if value >= floor {
+        return Ok(());
+    }
+    fail(
+        path,
+        format!(
+            "{} must be at least {}{unit}, got {}: {why}",
+            last_field(path),
+            num(floor),
+            num(value)
+        ),
+    )
+}
+
+/// Every position written in the scene, and every point its shapes reach, within the extent
+/// cap ([`MAX_EXTENT_SPACINGS`] spacings of the origin on each axis).
+fn extents(scene: &Scene) -> Check {
+    let cap = MAX_EXTENT_SPACINGS * scene.spacing;
+    let within = |path: &str, lo: [f64; 3], hi: [f64; 3]| -> Check {
+        for a in 0..3 {
+            let far = if lo[a].abs() > hi[a].abs() {
+                lo[a]
+            } else {
+                hi[a]
+            };
+            if !(far.abs() <= cap) {
+                return fail(
+                    path,
+                    format!(
+                        "{} reaches {} = {} m, beyond the extent cap of {} spacings ({} m at \
+                         spacing {} m): single-precision positions there resolve less than 1/128 \
+                         of a spacing, and the lattices, neighbour grid and first Δt follow the \
+                         extent; keep every object within {} m of the origin",
+                        last_field(path),
+                        ["x", "y", "z"][a],
+                        num(far),
+                        num(MAX_EXTENT_SPACINGS),
+                        approx(cap),
+                        num(scene.spacing),
+                        approx(cap)
+                    ),
+                );
+            }
+        }
+        Ok(())
+    };
+    let point = |path: &str, p: &[f64; 3]| within(path, *p, *p);
+    let ball = |path: &str, c: &[f64; 3], r: f64| {
+        within(
+            path,
+            [c[0] - r, c[1] - r, c[2] - r],
+            [c[0] + r, c[1] + r, c[2] + r],
+        )
+    };
+    let shape = |path: &str, s: &Shape| -> Check {
+        match s {
+            Shape::Box { min, max } => {
+                point(&field(path, "min"), min)?;
+                point(&field(path, "max"), max)
+            }
+            Shape::Sphere { center, radius } => {
+                point(&field(path, "center"), center)?;
+                ball(&field(path, "radius"), center, *radius)
+            }
+            Shape::Cylinder { base, axis, radius } => {
+                point(&field(path, "base"), base)?;
+                let top = [base[0] + axis[0], base[1] + axis[1], base[2] + axis[2]];
+                point(&field(path, "axis"), &top)?;
+                ball(&field(path, "radius"), base, *radius)?;
+                ball(&field(path, "radius"), &top, *radius)
+            }
+            // Checked by `mesh_extents` once the file is read.
+            Shape::Mesh { offset, .. } => point(&field(path, "offset"), offset),
+        }
+    };
+    let motion = |path: &str, m: &Option<Motion>| -> Check {
+        match m {
+            Some(Motion::Rotate { center, .. }) => point(&field(path, "center"), center),
+            Some(Motion::Keyframes { positions, .. }) => {
+                let p = field(path, "positions");
+                for (i, x) in positions.iter().enumerate() {
+                    point(&index(&p, i), x)?;
+                }
+                Ok(())
+            }
+            _ => Ok(()),
+        }
+    };
+    for (i, b) in scene.fluid_blocks.iter().enumerate() {
+        shape(&field(&index("fluid_blocks", i), "shape"), &b.shape)?;
+    }
+    for (i, b) in scene.bodies.iter().enumerate() {
+        let path = index("bodies", i);
+        shape(&field(&path, "shape"), &b.shape)?;
+        motion(&field(&path, "motion"), &b.motion)?;
+    }
+    for (i, b) in scene.boundaries.iter().enumerate() {
+        let path = index("boundaries", i);
+        let s = field(&path, "shape");
+        let t = f64::from(b.layers) * scene.spacing;
+        match &b.shape {
+            BoundaryShape::Container { min, max, .. } => {
+                point(&field(&s, "min"), &min.map(|x| x - t))?;
+                point(&field(&s, "max"), &max.map(|x| x + t))?;
+            }
+            BoundaryShape::Solid { shape: inner } => shape(&field(&s, "shape"), inner)?,
+            BoundaryShape::Plane {
+                point: p,
+                half_extent,
+                ..
+            } => {
+                point(&field(&s, "point"), p)?;
+                ball(&field(&s, "half_extent"), p, half_extent * 2f64.sqrt() + t)?;
+            }
+            BoundaryShape::Funnel {
+                top_center,
+                top_radius,
+                height,
+                ..
+            } => {
+                point(&field(&s, "top_center"), top_center)?;
+                ball(&field(&s, "top_radius"), top_center, top_radius + t)?;
+                let bottom = [top_center[0], top_center[1], top_center[2] - height];
+                point(&field(&s, "height"), &bottom)?;
+            }
+        }
+        motion(&field(&path, "motion"), &b.motion)?;
+    }
+    for (i, e) in scene.emitters.iter().enumerate() {
+        let path = index("emitters", i);
+        point(&field(&path, "position"), &e.position)?;
+        ball(&field(&path, "radius"), &e.position, e.radius)?;
+    }
+    for (i, s) in scene.sinks.iter().enumerate() {
+        let path = index("sinks", i);
+        point(&field(&path, "min"), &s.min)?;
+        point(&field(&path, "max"), &s.max)?;
+    }
+    if let Some(d) = &scene.domain {
+        point("domain.min", &d.min)?;
+        point("domain.max", &d.max)?;
+    }
+    Ok(())
+}
+
+/// Along each periodic axis the domain is at least one kernel support (2h) long: a thinner
+/// periodic box makes a particle its own neighbour through the wrap.
+fn periodic_lengths(d: &Domain, scene: &Scene) -> Check {
+    let support = 2.0 * scene.solver.smoothing_ratio * scene.spacing;
+    for a in 0..3 {
+        let length = d.max[a] - d.min[a];
+        if d.periodic[a] && length < support {
+            return fail(
+                index("domain.max", a),
+                format!(
+                    "the domain is periodic along {} but only {} m long there, less than the \
+                     kernel support 2h = {} m: a particle would meet its own image; make it at \
+                     least {} m long or turn that axis' periodicity off",
+                    ["x", "y", "z"][a],
+                    approx(length),
+                    approx(support),
+                    approx(support)
+                ),
+            );
+        }
+    }
+    if d.periodic.iter().all(|&p| p) {
+        for (i, b) in scene.boundaries.iter().enumerate() {
+            if matches!(b.shape, BoundaryShape::Container { .. }) {
+                return fail(
+                    field(&index("boundaries", i), "shape"),
+                    "a container keeps no wall when the domain is periodic along x, y and z (the \
+                     walls normal to periodic axes are left out): remove it or make an axis \
+                     non-periodic",
+                );
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The extents of the meshes of a loaded scene (mesh paths resolved) within the extent cap.
+pub(crate) fn mesh_extents(scene: &Scene) -> Check {
+    let cap = MAX_EXTENT_SPACINGS * scene.spacing;
+    let check = |path: &str, s: &Shape| -> Check {
+        let Shape::Mesh {
+            path: file,
+            scale,
+            offset,
+        } = s
+        else {
+            return Ok(());
+        };
+        let Ok(info) = crate::spawn::mesh_info(std::path::Path::new(file), *scale, *offset) else {
+            return Ok(()); // reported by the mesh check itself
+        };
+        for a in 0..3 {
+            let far = info.min[a].abs().max(info.max[a].abs());
+            if !(far <= cap) {
+                return fail(
+                    field(path, "scale"),
+                    format!(
+                        "the mesh scaled by {} and offset by {} reaches {} = {} m, beyond the \
+                         extent cap of {} spacings ({} m at spacing {} m); keep every object \
+                         within {} m of the origin",
+                        num(*scale),
+                        vec3(offset),
+                        ["x", "y", "z"][a],
+                        approx(if info.min[a].abs() > info.max[a].abs() {
+                            info.min[a]
+                        } else {
+                            info.max[a]
+                        }),
+                        num(MAX_EXTENT_SPACINGS),
+                        approx(cap),
+                        num(scene.spacing),
+                        approx(cap)
+                    ),
+                );
+            }
+        }
+        Ok(())
+    };
+    for (i, b) in scene.fluid_blocks.iter().enumerate() {
+        check(&field(&index("fluid_blocks", i), "shape"), &b.shape)?;
+    }
+    for (i, b) in scene.bodies.iter().enumerate() {
+        check(&field(&index("bodies", i), "shape"), &b.shape)?;
+    }
+    for (i, b) in scene.boundaries.iter().enumerate() {
+        if let BoundaryShape::Solid { shape } = &b.shape {
+            check(&field(&index("boundaries", i), "shape.shape"), shape)?;
+        }
+    }
+    Ok(())
 }
 
 /// One end of an interval.
