@@ -326,7 +326,9 @@ pub enum Outcome {
 pub fn run_case(source: &str, file: &Path, budget: Budget) -> (Outcome, Duration) {
     let dir = file.parent().unwrap_or_else(|| Path::new(""));
     let start = Instant::now();
-    let result = catch_unwind(AssertUnwindSafe(|| check_source(source, file, dir, budget)));
+    let result = catch_unwind(AssertUnwindSafe(|| {
+        check_source(source, file, dir, budget).map(|checked| neighbour_grid(&checked))
+    }));
     let outcome = match result {
         Ok(Ok(_)) => Outcome::Accepted,
         Ok(Err(e)) => Outcome::Rejected(e),
@@ -339,6 +341,23 @@ pub fn run_case(source: &str, file: &Path, budget: Budget) -> (Outcome, Duration
         ),
     };
     (outcome, start.elapsed())
+}
+
+/// Builds the neighbour grid over an accepted scene's particles, as the first substep does
+/// (periodic lengths and extents reach the grid's cell arithmetic there).
+fn neighbour_grid(checked: &crate::check::Checked) {
+    let b = &checked.build;
+    let periodic = &b.config.periodic;
+    let pts: Vec<glam::Vec3A> = b
+        .fluid
+        .iter()
+        .flat_map(|f| f.0.iter())
+        .chain(b.boundaries.iter().flat_map(|w| w.1.iter()))
+        .chain(b.porous.iter().flat_map(|p| p.points.iter()))
+        .map(|&p| periodic.wrap(p))
+        .collect();
+    let support = 2.0 * b.config.nominal_h();
+    let _ = porous_sph_core::neighbors::CellGrid::build(&pts, support, periodic);
 }
 
 /// Whether a rejection is located: the file is the scene's, the field is named, and the
