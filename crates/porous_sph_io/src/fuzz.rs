@@ -180,7 +180,8 @@ fn mutate_once(text: &str, rng: &mut Rng) -> String {
         // Replace a number by an edge case (the most productive mutation: twice as likely).
         0 | 1 if !nums.is_empty() => {
             let (a, b) = *rng.pick(&nums);
-            s.replace_range(a..b, *rng.pick(NUMBERS));
+            let number = NUMBERS[rng.below(NUMBERS.len())];
+            s.replace_range(a..b, number);
         }
         // Flip one digit of a number.
         2 if !nums.is_empty() => {

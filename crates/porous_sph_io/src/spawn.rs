@@ -33,6 +33,10 @@ pub const MIN_FIRST_DT: f64 = 1e-7;
 /// 4.3e9: tens of seconds of sampling), whatever they keep.
 pub const MAX_SAMPLED_LATTICE_POINTS: f64 = 4_294_967_296.0;
 
+/// Most permeability-region tests of building a scene (porous particles × region segments,
+/// 2^32 ≈ 4.3e9: tens of seconds).
+pub const MAX_REGION_TESTS: f64 = 4_294_967_296.0;
+
 /// Most inside tests of mesh sampling (lattice points of a mesh's bounds × its triangles,
 /// 2^36 ≈ 6.9e10: minutes of sampling).
 pub const MAX_MESH_WORK: f64 = 68_719_476_736.0;
@@ -57,7 +61,7 @@ pub enum SpawnError {
         /// What went wrong.
         message: String,
         /// The located error.
-        error: SceneError,
+        error: Box<SceneError>,
     },
     /// A shape (fluid block, porous body or solid boundary) samples to no particle at the
     /// scene's spacing, or a fluid block lies entirely inside walls or porous bodies.
@@ -68,7 +72,7 @@ pub enum SpawnError {
         /// The scene's spacing (m).
         spacing: f64,
         /// The located error.
-        error: SceneError,
+        error: Box<SceneError>,
     },
     /// The scene would need more memory than is available.
     #[error("{error}")]
@@ -82,14 +86,14 @@ pub enum SpawnError {
         /// Path of the object that costs most (`boundaries[0]`).
         largest: String,
         /// The located error.
-        error: SceneError,
+        error: Box<SceneError>,
     },
     /// The scene's predicted work is absurd: its shapes' lattices are too large to walk, or
     /// its first Δt is below [`MIN_FIRST_DT`].
     #[error("{error}")]
     TooMuchWork {
         /// The located error.
-        error: SceneError,
+        error: Box<SceneError>,
     },
 }
 
@@ -273,7 +277,7 @@ fn first_dt_floor(
         1.0 / MIN_FIRST_DT
     );
     Err(SpawnError::TooMuchWork {
-        error: scene.origin.error(&path, message),
+        error: Box::new(scene.origin.error(&path, message)),
     })
 }
 
@@ -484,6 +488,8 @@ pub struct Cost {
     pub lattice: f64,
     /// Inside tests its sampling makes beyond the lattice walk (mesh: lattice × triangles).
     pub mesh_work: f64,
+    /// Permeability-region tests of a porous body (particles × region segments).
+    pub region_tests: f64,
 }
 
 /// Lattice points per axis of [lo, hi] at spacing dx, as `sampling::fill_box` counts them, in
@@ -549,6 +555,7 @@ fn shape_cost(path: String, shape: &Shape, dx: f64, dir: &Path) -> Cost {
         particles,
         lattice,
         mesh_work,
+        region_tests: 0.0,
     }
 }
 
@@ -566,7 +573,18 @@ pub fn estimate_costs(scene: &Scene, dir: &Path) -> Vec<Cost> {
         costs.push(shape_cost(format!("fluid_blocks[{k}]"), &b.shape, dx, dir));
     }
     for (k, b) in scene.bodies.iter().enumerate() {
-        costs.push(shape_cost(format!("bodies[{k}]"), &b.shape, dx, dir));
+        let mut cost = shape_cost(format!("bodies[{k}]"), &b.shape, dx, dir);
+        // Each particle is tested against every region (a path: every segment).
+        let tests: f64 = b
+            .permeability_regions
+            .iter()
+            .map(|r| match &r.region {
+                Region::Path { points, .. } => points.len().saturating_sub(1).max(1) as f64,
+                _ => 1.0,
+            })
+            .sum();
+        cost.region_tests = cost.particles * tests;
+        costs.push(cost);
     }
     for (k, b) in scene.boundaries.iter().enumerate() {
         let path = format!("boundaries[{k}]");
@@ -599,6 +617,7 @@ pub fn estimate_costs(scene: &Scene, dir: &Path) -> Vec<Cost> {
                     particles: (lattice - interior).max(0.0),
                     lattice,
                     mesh_work: 0.0,
+                    region_tests: 0.0,
                 }
             }
             BoundaryShape::Solid { shape } => shape_cost(path, shape, dx, dir),
@@ -610,6 +629,7 @@ pub fn estimate_costs(scene: &Scene, dir: &Path) -> Vec<Cost> {
                     particles: n,
                     lattice: n,
                     mesh_work: 0.0,
+                    region_tests: 0.0,
                 }
             }
             BoundaryShape::Funnel {
@@ -627,6 +647,7 @@ pub fn estimate_costs(scene: &Scene, dir: &Path) -> Vec<Cost> {
                     particles: shell.min(lattice),
                     lattice,
                     mesh_work: 0.0,
+                    region_tests: 0.0,
                 }
             }
         };
@@ -639,6 +660,7 @@ pub fn estimate_costs(scene: &Scene, dir: &Path) -> Vec<Cost> {
             particles: std::f64::consts::PI * e.radius * e.radius * e.speed * active / cell,
             lattice: 0.0,
             mesh_work: 0.0,
+            region_tests: 0.0,
         });
     }
     costs
@@ -718,7 +740,7 @@ fn memory_verdict(
         particles: particles.round() as u64,
         needed_mib: mib(need),
         available_mib: available >> 20,
-        error: origin.error(&largest, message),
+        error: Box::new(origin.error(&largest, message)),
         largest,
     })
 }
@@ -763,9 +785,9 @@ pub fn check_work_within(
             .cloned()
     };
     let refuse = |c: Cost, message: String| SpawnError::TooMuchWork {
-        error: scene.origin.error(&c.path, message),
+        error: Box::new(scene.origin.error(&c.path, message)),
     };
-    if !(lattice <= max_lattice) {
+    if lattice.is_nan() || lattice > max_lattice {
         if let Some(c) = worst(|c| c.lattice) {
             let message = format!(
                 "sampling the scene would walk {} lattice points (at most {} are walked); \
@@ -779,7 +801,23 @@ pub fn check_work_within(
             return Err(refuse(c, message));
         }
     }
-    if !(mesh <= max_mesh_work) {
+    let regions: f64 = costs.iter().map(|c| c.region_tests).sum();
+    if regions.is_nan() || regions > MAX_REGION_TESTS {
+        if let Some(c) = worst(|c| c.region_tests) {
+            let message = format!(
+                "assigning the permeability regions would take {} tests (particles × region \
+                 segments; at most {} are made): use fewer regions or path points, or coarsen \
+                 `spacing`",
+                fmt_count(regions),
+                fmt_count(MAX_REGION_TESTS)
+            );
+            let path = format!("{}.permeability_regions", c.path);
+            return Err(SpawnError::TooMuchWork {
+                error: Box::new(scene.origin.error(&path, message)),
+            });
+        }
+    }
+    if mesh.is_nan() || mesh > max_mesh_work {
         if let Some(c) = worst(|c| c.mesh_work) {
             let message = format!(
                 "sampling the mesh would take {} inside tests (lattice points of its bounds × \
@@ -832,7 +870,7 @@ pub fn build_scene(scene: &Scene, dir: &Path) -> Result<SceneBuild, SpawnError> 
         SpawnError::EmptyShape {
             what,
             spacing: scene.spacing,
-            error: scene.origin.error(&path, message),
+            error: Box::new(scene.origin.error(&path, message)),
         }
     };
     let sample = |shape: &Shape, path: String| {
@@ -841,10 +879,10 @@ pub fn build_scene(scene: &Scene, dir: &Path) -> Result<SceneBuild, SpawnError> 
                 Shape::Mesh { path, .. } => PathBuf::from(path),
                 _ => PathBuf::new(),
             };
-            let error = scene.origin.error(
+            let error = Box::new(scene.origin.error(
                 &format!("{path}.path"),
                 format!("cannot load mesh `{}`: {message}", file.display()),
-            );
+            ));
             SpawnError::Mesh {
                 path: file,
                 message,
@@ -970,9 +1008,11 @@ pub fn build_scene(scene: &Scene, dir: &Path) -> Result<SceneBuild, SpawnError> 
             return Err(SpawnError::EmptyShape {
                 what: format!("fluid_blocks[{k}]"),
                 spacing: scene.spacing,
-                error: scene
-                    .origin
-                    .error(&format!("fluid_blocks[{k}].shape"), message),
+                error: Box::new(
+                    scene
+                        .origin
+                        .error(&format!("fluid_blocks[{k}].shape"), message),
+                ),
             });
         }
     }
@@ -1162,6 +1202,7 @@ impl SceneBuild {
             particles,
             lattice: 0.0,
             mesh_work: 0.0,
+            region_tests: 0.0,
         };
         let mut costs = Vec::new();
         for (k, f) in self.fluid.iter().enumerate() {

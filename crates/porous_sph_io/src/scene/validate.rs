@@ -5,6 +5,8 @@
 //! names the path of the offending value (see [`locate`](super::locate) for the syntax) and
 //! says what would be valid.
 
+use std::collections::HashMap;
+
 use super::locate::{field, index, key, last_field};
 use super::schema::{
     Body, Boundary, BoundaryShape, Domain, Emitter, Eos, FluidBlock, FluidMaterial, Material,
@@ -109,9 +111,11 @@ pub(crate) fn validate(scene: &Scene) -> Check {
     for (i, block) in scene.fluid_blocks.iter().enumerate() {
         fluid_block(&index("fluid_blocks", i), block)?;
     }
+    // Names seen so far, with their first index (hash maps: a long list stays linear).
+    let mut seen = HashMap::new();
     for (i, body) in scene.bodies.iter().enumerate() {
         let path = index("bodies", i);
-        if let Some(first) = scene.bodies[..i].iter().position(|b| b.name == body.name) {
+        if let Some(&first) = seen.get(body.name.as_str()) {
             return fail(
                 field(&path, "name"),
                 format!(
@@ -120,27 +124,23 @@ pub(crate) fn validate(scene: &Scene) -> Check {
                 ),
             );
         }
+        seen.insert(body.name.as_str(), i);
         self::body(&path, body, scene)?;
     }
     for (i, boundary) in scene.boundaries.iter().enumerate() {
         self::boundary(&index("boundaries", i), boundary)?;
     }
+    let mut seen = HashMap::new();
     for (i, emitter) in scene.emitters.iter().enumerate() {
         let path = index("emitters", i);
-        let earlier = scene.emitters[..i].iter().map(|e| e.name.as_deref());
-        unique_name(
-            &path,
-            "emitter",
-            emitter.name.as_deref(),
-            "emitters",
-            earlier,
-        )?;
+        let name = emitter.name.as_deref();
+        unique_name(&path, "emitter", name, "emitters", &mut seen, i)?;
         self::emitter(&path, emitter)?;
     }
+    let mut seen = HashMap::new();
     for (i, sink) in scene.sinks.iter().enumerate() {
         let path = index("sinks", i);
-        let earlier = scene.sinks[..i].iter().map(|s| s.name.as_deref());
-        unique_name(&path, "sink", sink.name.as_deref(), "sinks", earlier)?;
+        unique_name(&path, "sink", sink.name.as_deref(), "sinks", &mut seen, i)?;
         self::sink(&path, sink)?;
     }
     if let Some(domain) = &scene.domain {
@@ -589,18 +589,11 @@ fn body(path: &str, b: &Body, scene: &Scene) -> Check {
         }
     }
     let regions_path = field(path, "permeability_regions");
+    let mut seen = HashMap::new();
     for (i, r) in b.permeability_regions.iter().enumerate() {
         let region_path = index(&regions_path, i);
-        let earlier = b.permeability_regions[..i]
-            .iter()
-            .map(|r| r.name.as_deref());
-        unique_name(
-            &region_path,
-            "region",
-            r.name.as_deref(),
-            &regions_path,
-            earlier,
-        )?;
+        let name = r.name.as_deref();
+        unique_name(&region_path, "region", name, &regions_path, &mut seen, i)?;
         permeability_region(&region_path, r)?;
         representable(&field(&region_path, "permeability"), &r.permeability, scene)?;
     }
@@ -823,30 +816,31 @@ fn start_stop(path: &str, start: f64, stop: Option<f64>) -> Check {
     Ok(())
 }
 
-/// `name`, when given, is non-empty and differs from the `earlier` names of the same list.
+/// `name` of element `i`, when given, is non-empty and differs from the names `seen` earlier
+/// in the same list (which it joins).
 fn unique_name<'a>(
     path: &str,
     what: &str,
-    name: Option<&str>,
+    name: Option<&'a str>,
     list: &str,
-    earlier: impl Iterator<Item = Option<&'a str>>,
+    seen: &mut HashMap<&'a str, usize>,
+    i: usize,
 ) -> Check {
     let Some(name) = name else {
         return Ok(());
     };
     let name_path = field(path, "name");
     non_empty(&name_path, name)?;
-    for (i, other) in earlier.enumerate() {
-        if other == Some(name) {
-            return fail(
-                name_path,
-                format!(
-                    "{what} name `{name}` is already used by {}; {what} names must be unique",
-                    index(list, i)
-                ),
-            );
-        }
+    if let Some(&first) = seen.get(name) {
+        return fail(
+            name_path,
+            format!(
+                "{what} name `{name}` is already used by {}; {what} names must be unique",
+                index(list, first)
+            ),
+        );
     }
+    seen.insert(name, i);
     Ok(())
 }
 
@@ -937,7 +931,7 @@ fn extents(scene: &Scene) -> Check {
             } else {
                 hi[a]
             };
-            if !(far.abs() <= cap) {
+            if exceeds(far.abs(), cap) {
                 return fail(
                     path,
                     format!(
@@ -1110,7 +1104,7 @@ pub(crate) fn mesh_extents(scene: &Scene) -> Check {
         };
         for a in 0..3 {
             let far = info.min[a].abs().max(info.max[a].abs());
-            if !(far <= cap) {
+            if exceeds(far, cap) {
                 return fail(
                     field(path, "scale"),
                     format!(
@@ -1147,6 +1141,11 @@ pub(crate) fn mesh_extents(scene: &Scene) -> Check {
         }
     }
     Ok(())
+}
+
+/// `x` above `cap`, or NaN.
+fn exceeds(x: f64, cap: f64) -> bool {
+    x.is_nan() || x > cap
 }
 
 /// One end of an interval.
