@@ -48,8 +48,8 @@ enum Command {
         /// Minutes to run.
         #[arg(long, default_value_t = 10.0)]
         minutes: f64,
-        /// Seed of the mutants.
-        #[arg(long, default_value_t = 1)]
+        /// Seed of the mutants (the test suite's short run uses seed 1).
+        #[arg(long, default_value_t = 2)]
         seed: u64,
         /// Folder of seed scenes (searched recursively).
         #[arg(long, default_value = "assets/scenes")]

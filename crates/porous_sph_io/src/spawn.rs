@@ -67,7 +67,7 @@ pub enum SpawnError {
     /// scene's spacing, or a fluid block lies entirely inside walls or porous bodies.
     #[error("{error}")]
     EmptyShape {
-        /// Which shape (`fluid_blocks[0]`, `body \`sponge\``, `boundaries[2]`).
+        /// Which shape (`fluid_blocks[0]`, ``body `sponge` ``, `boundaries[2]`).
         what: String,
         /// The scene's spacing (m).
         spacing: f64,

@@ -60,7 +60,10 @@ fn pathological_text_is_refused_fast_and_located() {
         .err()
         .map(|e| e.message)
         .unwrap_or_default();
-    assert!(e.starts_with("the scene is 1048577 bytes"), "{e}");
+    assert!(
+        e.starts_with("the scene file is 3145728 bytes; at most 1048576"),
+        "{e}"
+    );
 }
 
 #[test]

@@ -130,6 +130,27 @@
 //! # Ok::<(), porous_sph_io::scene::SceneError>(())
 //! ```
 //!
+//! # Limits
+//!
+//! Checked before anything is allocated, so that no scene makes the loader panic, abort or
+//! hang (docs/loader.md has the reasons and the fuzz harness that checks them):
+//!
+//! - the text: at most [`MAX_SCENE_BYTES`] (1 MiB), brackets nested at most [`MAX_NESTING`]
+//!   (32) deep, strings of at most [`MAX_STRING_CHARS`] (4096) characters; a UTF-8
+//!   byte-order mark is skipped and CR-only line ends read as line ends;
+//! - the extent cap: every position and every point a shape reaches within
+//!   [`MAX_EXTENT_SPACINGS`] (65536) spacings of the origin; a periodic axis at least one
+//!   kernel support (2h) long; object speeds at most [`MAX_OBJECT_SPEED`] (1000 m/s);
+//! - physical floors where single-precision arithmetic breaks: porosity ≥ [`MIN_POROSITY`],
+//!   permeability ≥ [`MIN_PERMEABILITY`], pore-liquid viscosity ≥ [`MIN_LIQUID_VISCOSITY`],
+//!   solid density ≥ [`MIN_SOLID_DENSITY`], capillary α ≥ [`MIN_CAPILLARY_ALPHA`], pore
+//!   pressure ≤ [`MAX_PORE_PRESSURE`];
+//! - when the scene is built ([`crate::spawn::build_scene`]): the lattices its shapes walk,
+//!   the memory its particles need (periodic spans, meshes by volume, emitters over the run;
+//!   the refusal names the object that costs most), the first Δt against
+//!   [`crate::spawn::MIN_FIRST_DT`]; fluid sampled inside walls, solids or porous bodies is
+//!   removed ([`crate::spawn::FLUID_CLEARANCE`]).
+//!
 //! # Errors
 //!
 //! A [`SceneError`] displays as `FILE:LINE:COLUMN: FIELD: MESSAGE`, for example
@@ -142,7 +163,9 @@
 //! entries as `["key"]`; variant names do not appear (`bodies[0].shape.min`). Syntax and type
 //! errors come from the RON parser with its position; range errors found afterwards are located
 //! by a tolerant scan of the source text, at the offending value, or at the nearest enclosing
-//! value written in the file when the value itself is a default. The checks run in the
+//! value written in the file when the value itself is a default. Errors found when the scene
+//! is built (a shape that samples to nothing, the memory refusal) are located the same way
+//! through [`Scene::origin`]. The checks run in the
 //! declaration order of the schema, so the first problem reported is always the same one.
 
 use std::borrow::Cow;
@@ -167,6 +190,10 @@ pub use schema::{
 
 use locate::{Pos, SourceIndex};
 use validate::Invalid;
+pub use validate::{
+    MAX_EXTENT_SPACINGS, MAX_OBJECT_SPEED, MAX_PORE_PRESSURE, MIN_CAPILLARY_ALPHA,
+    MIN_LIQUID_VISCOSITY, MIN_PERMEABILITY, MIN_POROSITY, MIN_SOLID_DENSITY,
+};
 
 /// An invalid scene: where the problem is and what would be valid.
 ///
@@ -352,10 +379,17 @@ pub fn load_scene(path: &Path) -> Result<Scene, SceneError> {
         SceneError::at(path, Pos::START, "", message)
     };
     // Never read more than the limit (plus one byte to tell that it is exceeded).
+    let file = std::fs::File::open(path).map_err(cannot)?;
+    let size = file.metadata().map_or(0, |m| m.len());
+    if size > MAX_SCENE_BYTES as u64 {
+        let message = format!(
+            "the scene file is {size} bytes; at most {MAX_SCENE_BYTES} bytes (1 MiB) are read \
+             (scenes are a few kB, meshes live in their own files)"
+        );
+        return Err(SceneError::at(path, Pos::START, "", message));
+    }
     let mut source = String::new();
-    std::fs::File::open(path)
-        .map_err(cannot)?
-        .take(MAX_SCENE_BYTES as u64 + 1)
+    file.take(MAX_SCENE_BYTES as u64 + 1)
         .read_to_string(&mut source)
         .map_err(cannot)?;
     let dir = path.parent().unwrap_or_else(|| Path::new(""));
