@@ -644,8 +644,11 @@ fn is_ident(word: &str) -> bool {
         .is_some_and(|c| c.is_alphabetic() || c == '_')
 }
 
-/// Deepest bracket nesting the scan follows (ron's own limit is 128).
-const MAX_DEPTH: usize = 256;
+/// Deepest bracket nesting the scan follows: just beyond the scene limit
+/// ([`MAX_NESTING`](super::MAX_NESTING), 32), which refuses deeper text anyway. Kept small
+/// because every closing `Some(...)`-like wrapper renames the entries inside it: a chain of
+/// d wrappers costs O(d³) characters (at 256 a mutant of 1800 chains took 3.5 s).
+const MAX_DEPTH: usize = 40;
 
 struct Parser {
     tokens: Vec<Token>,

@@ -175,7 +175,6 @@ use std::sync::Arc;
 
 use ron::error::{Error as RonError, Position, SpannedError};
 use ron::extensions::Extensions;
-use serde::Deserialize;
 
 mod locate;
 mod schema;
@@ -317,9 +316,11 @@ pub fn parse_scene(source: &str, file: &Path) -> Result<Scene, SceneError> {
         let path = index.path_at(pos).to_owned();
         return Err(SceneError::at(file, pos, &path, message));
     }
-    // A newer schema may not parse at all as v1: say so before anything else.
-    if let Ok(probe) = ron_options().from_str::<VersionProbe>(source) {
-        if let Some(version) = probe.version {
+    // A newer schema may not parse at all as v1: say so before anything else. The version is
+    // read off the index (a second RON pass that skips every other field took most of the
+    // parse time on nested wrappers); a version that is not a plain integer is left to RON.
+    if let Some(pos) = index.find("version") {
+        if let Ok(version) = locate::token_text_at(source, pos).parse::<u64>() {
             validate::version(version).map_err(|e| SceneError::invalid(file, &index, e))?;
         }
     }
@@ -418,14 +419,6 @@ pub fn scene_to_ron(scene: &Scene) -> Result<String, ron::Error> {
     let config = ron::ser::PrettyConfig::default()
         .extensions(Extensions::UNWRAP_VARIANT_NEWTYPES | Extensions::IMPLICIT_SOME);
     ron_options().to_string_pretty(scene, config)
-}
-
-/// Only the version of a scene, read leniently before the full parse.
-#[derive(Deserialize)]
-#[serde(rename = "Scene")]
-struct VersionProbe {
-    #[serde(default)]
-    version: Option<u64>,
 }
 
 /// A RON parse error, located and explained.
