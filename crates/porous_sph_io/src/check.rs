@@ -96,6 +96,7 @@ pub fn warnings(scene: &Scene) -> Vec<String> {
         let emitters = count(scene.emitters.len(), "emitter", "emitters");
         let bodies = count(scene.bodies.len(), "porous body", "porous bodies");
         let what = match (scene.emitters.len(), scene.bodies.len()) {
+            (0, 1) => format!("{bodies}, which emits the liquid it holds"),
             (0, _) => format!("{bodies}, which emit the liquid they hold"),
             (_, 0) => emitters,
             _ => format!("{emitters} and {bodies}"),

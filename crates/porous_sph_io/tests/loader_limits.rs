@@ -35,12 +35,12 @@ fn pathological_text_is_refused_fast_and_located() {
     );
     refused_fast(
         &deep,
-        "p.ron:1:194: duration: brackets nested deeper than 32 levels",
+        "p.ron:1:114: duration: brackets nested deeper than 16 levels",
     );
-    // 1 MiB of wrapper chains just within the nesting limit (the locator renames the entries
+    // 1 MiB of wrapper chains just within the nesting limit (13 + 2 deep) (the locator renames the entries
     // of every wrapper, RON looks ahead at every `(`): found by the long fuzz run at 3.5 s.
-    let chain = format!("{}1{}", "Some(".repeat(29), ")".repeat(29));
-    let chains = vec![chain; MAX_SCENE_BYTES / 180 - 20].join(",");
+    let chain = format!("{}1{}", "Some(".repeat(13), ")".repeat(13));
+    let chains = vec![chain; MAX_SCENE_BYTES / 80 - 20].join(",");
     let wide = format!("(version: 1, name: \"w\", duration: 1, spacing: 0.01, x: [{chains}])");
     assert!(wide.len() < MAX_SCENE_BYTES);
     refused_fast(&wide, "p.ron:1:53: x: unknown field `x` in `Scene`");
@@ -48,7 +48,7 @@ fn pathological_text_is_refused_fast_and_located() {
         format!("(version: 1, name: \"w\", duration: 1, spacing: 0.01, fluid_blocks: [{chains}])");
     refused_fast(&inside, "fluid_blocks[0]");
     let parens = format!("({}", "(".repeat(200_000));
-    refused_fast(&parens, "brackets nested deeper than 32 levels");
+    refused_fast(&parens, "brackets nested deeper than 16 levels");
     let emoji = format!(
         "(version: 1, name: \"{}\", duration: 1, spacing: 0.01)",
         "\\u{1F600}".repeat(5_000_000)

@@ -363,9 +363,9 @@ const CASES: &[Case] = &[
     case(
         "deep_some.ron",
         5,
-        174,
+        94,
         "duration",
-        "brackets nested deeper than 32 levels (a scene needs fewer than 10)",
+        "brackets nested deeper than 16 levels (a scene needs fewer than 10)",
     ),
     case(
         "long_string.ron",

@@ -645,10 +645,11 @@ fn is_ident(word: &str) -> bool {
 }
 
 /// Deepest bracket nesting the scan follows: just beyond the scene limit
-/// ([`MAX_NESTING`](super::MAX_NESTING), 32), which refuses deeper text anyway. Kept small
+/// ([`MAX_NESTING`](super::MAX_NESTING), 16), which refuses deeper text anyway. Kept small
 /// because every closing `Some(...)`-like wrapper renames the entries inside it: a chain of
-/// d wrappers costs O(d³) characters (at 256 a mutant of 1800 chains took 3.5 s).
-const MAX_DEPTH: usize = 40;
+/// d wrappers costs O(d³) characters (at 256 a mutant of 1800 chains took 3.5 s, at 40
+/// 0.38 s).
+const MAX_DEPTH: usize = 20;
 
 struct Parser {
     tokens: Vec<Token>,

@@ -136,7 +136,7 @@
 //! hang (docs/loader.md has the reasons and the fuzz harness that checks them):
 //!
 //! - the text: at most [`MAX_SCENE_BYTES`] (1 MiB), brackets nested at most [`MAX_NESTING`]
-//!   (32) deep, strings of at most [`MAX_STRING_CHARS`] (4096) characters; a UTF-8
+//!   (16) deep, strings of at most [`MAX_STRING_CHARS`] (4096) characters; a UTF-8
 //!   byte-order mark is skipped and CR-only line ends read as line ends;
 //! - the extent cap: every position and every point a shape reaches within
 //!   [`MAX_EXTENT_SPACINGS`] (65536) spacings of the origin; a periodic axis at least one
@@ -243,9 +243,11 @@ impl SceneError {
 /// files); anything larger is refused before it is parsed.
 pub const MAX_SCENE_BYTES: usize = 1 << 20;
 
-/// Deepest bracket nesting accepted (the shipped scenes nest 6 deep); deeper text is refused
-/// before the RON parser sees it (which takes seconds on `Some(` nested 10⁵ deep).
-pub const MAX_NESTING: usize = 32;
+/// Deepest bracket nesting accepted (the shipped scenes nest at most 6 deep, 8 with every
+/// optional value written `Some(...)`); deeper text is refused before the RON parser sees it
+/// (which takes seconds on `Some(` nested 10⁵ deep), and the locator's work per wrapper chain
+/// grows with the cube of the depth.
+pub const MAX_NESTING: usize = 16;
 
 /// Longest string accepted, in characters (names, mesh paths).
 pub const MAX_STRING_CHARS: usize = 4096;
