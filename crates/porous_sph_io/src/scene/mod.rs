@@ -130,6 +130,27 @@
 //! # Ok::<(), porous_sph_io::scene::SceneError>(())
 //! ```
 //!
+//! # Limits
+//!
+//! Checked before anything is allocated, so that no scene makes the loader panic, abort or
+//! hang (docs/loader.md has the reasons and the fuzz harness that checks them):
+//!
+//! - the text: at most [`MAX_SCENE_BYTES`] (1 MiB), brackets nested at most [`MAX_NESTING`]
+//!   (16) deep, strings of at most [`MAX_STRING_CHARS`] (4096) characters; a UTF-8
+//!   byte-order mark is skipped and CR-only line ends read as line ends;
+//! - the extent cap: every position and every point a shape reaches within
+//!   [`MAX_EXTENT_SPACINGS`] (65536) spacings of the origin; a periodic axis at least one
+//!   kernel support (2h) long; object speeds at most [`MAX_OBJECT_SPEED`] (1000 m/s);
+//! - physical floors where single-precision arithmetic breaks: porosity ≥ [`MIN_POROSITY`],
+//!   permeability ≥ [`MIN_PERMEABILITY`], pore-liquid viscosity ≥ [`MIN_LIQUID_VISCOSITY`],
+//!   solid density ≥ [`MIN_SOLID_DENSITY`], capillary α ≥ [`MIN_CAPILLARY_ALPHA`], pore
+//!   pressure ≤ [`MAX_PORE_PRESSURE`];
+//! - when the scene is built ([`crate::spawn::build_scene`]): the lattices its shapes walk,
+//!   the memory its particles need (periodic spans, meshes by volume, emitters over the run;
+//!   the refusal names the object that costs most), the first Δt against
+//!   [`crate::spawn::MIN_FIRST_DT`]; fluid sampled inside walls, solids or porous bodies is
+//!   removed ([`crate::spawn::FLUID_CLEARANCE`]).
+//!
 //! # Errors
 //!
 //! A [`SceneError`] displays as `FILE:LINE:COLUMN: FIELD: MESSAGE`, for example
@@ -142,14 +163,18 @@
 //! entries as `["key"]`; variant names do not appear (`bodies[0].shape.min`). Syntax and type
 //! errors come from the RON parser with its position; range errors found afterwards are located
 //! by a tolerant scan of the source text, at the offending value, or at the nearest enclosing
-//! value written in the file when the value itself is a default. The checks run in the
+//! value written in the file when the value itself is a default. Errors found when the scene
+//! is built (a shape that samples to nothing, the memory refusal) are located the same way
+//! through [`Scene::origin`]. The checks run in the
 //! declaration order of the schema, so the first problem reported is always the same one.
 
+use std::borrow::Cow;
+use std::io::Read as _;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 use ron::error::{Error as RonError, Position, SpannedError};
 use ron::extensions::Extensions;
-use serde::Deserialize;
 
 mod locate;
 mod schema;
@@ -164,6 +189,10 @@ pub use schema::{
 
 use locate::{Pos, SourceIndex};
 use validate::Invalid;
+pub use validate::{
+    MAX_EXTENT_SPACINGS, MAX_OBJECT_SPEED, MAX_PORE_PRESSURE, MIN_CAPILLARY_ALPHA,
+    MIN_LIQUID_VISCOSITY, MIN_PERMEABILITY, MIN_POROSITY, MIN_SOLID_DENSITY,
+};
 
 /// An invalid scene: where the problem is and what would be valid.
 ///
@@ -210,6 +239,52 @@ impl SceneError {
     }
 }
 
+/// Largest scene file read, in bytes (1 MiB): scenes are a few kB (meshes live in their own
+/// files); anything larger is refused before it is parsed.
+pub const MAX_SCENE_BYTES: usize = 1 << 20;
+
+/// Deepest bracket nesting accepted (the shipped scenes nest at most 6 deep, 8 with every
+/// optional value written `Some(...)`); deeper text is refused before the RON parser sees it
+/// (which takes seconds on `Some(` nested 10⁵ deep), and the locator's work per wrapper chain
+/// grows with the cube of the depth.
+pub const MAX_NESTING: usize = 16;
+
+/// Longest string accepted, in characters (names, mesh paths).
+pub const MAX_STRING_CHARS: usize = 4096;
+
+/// Where a scene came from, to locate errors found after parsing (see [`Scene::origin`]).
+///
+/// Every origin compares equal to every other: it is not part of the scene's content.
+#[derive(Debug, Clone, Default)]
+pub struct SceneOrigin {
+    file: PathBuf,
+    index: Option<Arc<SourceIndex>>,
+}
+
+impl PartialEq for SceneOrigin {
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
+}
+
+impl SceneOrigin {
+    /// The scene file (`scene` for a scene built in code).
+    pub fn file(&self) -> &Path {
+        if self.index.is_none() && self.file.as_os_str().is_empty() {
+            Path::new("scene")
+        } else {
+            &self.file
+        }
+    }
+
+    /// An error about the value at `path` (see [`SceneError::field`]), located at that value
+    /// or the nearest enclosing value written in the file (1:1 for a scene built in code).
+    pub fn error(&self, path: &str, message: impl Into<String>) -> SceneError {
+        let pos = self.index.as_ref().map_or(Pos::START, |i| i.locate(path));
+        SceneError::at(self.file(), pos, path, message.into())
+    }
+}
+
 /// The RON options every scene is read and written with.
 fn ron_options() -> ron::Options {
     ron::Options::default()
@@ -227,10 +302,27 @@ fn ron_options() -> ron::Options {
 /// a value out of range, or an inconsistency (an unknown material, a duplicate name, no particle
 /// source).
 pub fn parse_scene(source: &str, file: &Path) -> Result<Scene, SceneError> {
+    if source.len() > MAX_SCENE_BYTES {
+        let message = format!(
+            "the scene is {} bytes; at most {MAX_SCENE_BYTES} bytes (1 MiB) are read (scenes are \
+             a few kB, meshes live in their own files)",
+            source.len()
+        );
+        return Err(SceneError::at(file, Pos::START, "", message));
+    }
+    let source = normalise_source(source);
+    let source = source.as_ref();
     let index = SourceIndex::new(source);
-    // A newer schema may not parse at all as v1: say so before anything else.
-    if let Ok(probe) = ron_options().from_str::<VersionProbe>(source) {
-        if let Some(version) = probe.version {
+    // Limits first: the RON parser is slow on pathological nesting and long strings.
+    if let Some((pos, message)) = index.limit_error(MAX_NESTING, MAX_STRING_CHARS) {
+        let path = index.path_at(pos).to_owned();
+        return Err(SceneError::at(file, pos, &path, message));
+    }
+    // A newer schema may not parse at all as v1: say so before anything else. The version is
+    // read off the index (a second RON pass that skips every other field took most of the
+    // parse time on nested wrappers); a version that is not a plain integer is left to RON.
+    if let Some(pos) = index.find("version") {
+        if let Ok(version) = locate::token_text_at(source, pos).parse::<u64>() {
             validate::version(version).map_err(|e| SceneError::invalid(file, &index, e))?;
         }
     }
@@ -245,7 +337,36 @@ pub fn parse_scene(source: &str, file: &Path) -> Result<Scene, SceneError> {
     }
     validate::validate(&scene).map_err(|e| SceneError::invalid(file, &index, e))?;
     normalise_directions(&mut scene);
+    scene.origin = SceneOrigin {
+        file: file.to_owned(),
+        index: Some(Arc::new(index)),
+    };
     Ok(scene)
+}
+
+/// The text as the parser reads it: without a leading UTF-8 byte-order mark, and with
+/// old-Mac line ends (a lone CR) as line feeds, so `//` comments end where the line does.
+/// Lines and columns are those an editor shows.
+fn normalise_source(source: &str) -> Cow<'_, str> {
+    let source = source.strip_prefix('\u{feff}').unwrap_or(source);
+    let bytes = source.as_bytes();
+    let lone_cr = bytes
+        .iter()
+        .enumerate()
+        .any(|(i, &b)| b == b'\r' && bytes.get(i + 1) != Some(&b'\n'));
+    if !lone_cr {
+        return Cow::Borrowed(source);
+    }
+    let mut out = String::with_capacity(source.len());
+    let mut chars = source.chars().peekable();
+    while let Some(c) = chars.next() {
+        if c == '\r' && chars.peek() != Some(&'\n') {
+            out.push('\n');
+        } else {
+            out.push(c);
+        }
+    }
+    Cow::Owned(out)
 }
 
 /// Reads, parses and validates a scene file, then resolves mesh paths relative to the file's
@@ -256,14 +377,38 @@ pub fn parse_scene(source: &str, file: &Path) -> Result<Scene, SceneError> {
 /// A [`SceneError`] if the file cannot be read (at 1:1), for every problem [`parse_scene`]
 /// reports, and if a mesh file does not exist or is not an OBJ mesh with triangles.
 pub fn load_scene(path: &Path) -> Result<Scene, SceneError> {
-    let source = std::fs::read_to_string(path).map_err(|e| {
+    let cannot = |e: std::io::Error| {
         let message = format!("cannot read the scene file: {e}");
         SceneError::at(path, Pos::START, "", message)
-    })?;
-    let mut scene = parse_scene(&source, path)?;
+    };
+    // Never read more than the limit (plus one byte to tell that it is exceeded).
+    let file = std::fs::File::open(path).map_err(cannot)?;
+    let size = file.metadata().map_or(0, |m| m.len());
+    if size > MAX_SCENE_BYTES as u64 {
+        let message = format!(
+            "the scene file is {size} bytes; at most {MAX_SCENE_BYTES} bytes (1 MiB) are read \
+             (scenes are a few kB, meshes live in their own files)"
+        );
+        return Err(SceneError::at(path, Pos::START, "", message));
+    }
+    let mut source = String::new();
+    file.take(MAX_SCENE_BYTES as u64 + 1)
+        .read_to_string(&mut source)
+        .map_err(cannot)?;
     let dir = path.parent().unwrap_or_else(|| Path::new(""));
-    resolve_meshes(&mut scene, dir)
-        .map_err(|e| SceneError::invalid(path, &SourceIndex::new(&source), e))?;
+    parse_scene_in(&source, path, dir)
+}
+
+/// [`parse_scene`], then resolves mesh paths relative to `dir` and checks the meshes as
+/// [`load_scene`] does (files that exist, triangles, the extent cap).
+///
+/// # Errors
+/// As [`load_scene`].
+pub fn parse_scene_in(source: &str, file: &Path, dir: &Path) -> Result<Scene, SceneError> {
+    let mut scene = parse_scene(source, file)?;
+    let origin = scene.origin.clone();
+    resolve_meshes(&mut scene, dir).map_err(|e| origin.error(&e.path, e.message))?;
+    validate::mesh_extents(&scene).map_err(|e| origin.error(&e.path, e.message))?;
     Ok(scene)
 }
 
@@ -276,14 +421,6 @@ pub fn scene_to_ron(scene: &Scene) -> Result<String, ron::Error> {
     let config = ron::ser::PrettyConfig::default()
         .extensions(Extensions::UNWRAP_VARIANT_NEWTYPES | Extensions::IMPLICIT_SOME);
     ron_options().to_string_pretty(scene, config)
-}
-
-/// Only the version of a scene, read leniently before the full parse.
-#[derive(Deserialize)]
-#[serde(rename = "Scene")]
-struct VersionProbe {
-    #[serde(default)]
-    version: Option<u64>,
 }
 
 /// A RON parse error, located and explained.
@@ -348,7 +485,12 @@ fn ron_error(file: &Path, source: &str, index: &SourceIndex, err: &SpannedError)
             format!("missing required field `{field}`{}", within(outer)),
         ),
         RonError::DuplicateStructField { field, outer } => (
-            locate::field(&path, field),
+            // The position is usually at the repeated field itself: name it once.
+            if locate::last_field(&path) == *field {
+                path
+            } else {
+                locate::field(&path, field)
+            },
             format!("field `{field}` is given more than once{}", within(outer)),
         ),
         RonError::ExpectedFloat => (path, format!("expected a number, found {}", found())),
@@ -450,11 +592,13 @@ fn resolve_mesh(shape: &mut Shape, path: &str, dir: &Path) -> Result<(), Invalid
     };
     let field = locate::field(path, "path");
     let written = Path::new(file.as_str());
-    let resolved = if written.is_absolute() {
+    // Absolute, so that building the scene later finds it whatever directory it is given.
+    let joined = if written.is_absolute() {
         written.to_path_buf()
     } else {
         dir.join(written)
     };
+    let resolved = std::path::absolute(&joined).unwrap_or(joined);
     if !resolved.is_file() {
         return Err(Invalid {
             path: field,
