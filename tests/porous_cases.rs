@@ -181,10 +181,10 @@ fn external_despawns_are_booked_by_the_ledger() {
     use bevy_ecs::prelude::*;
     let (scene, _, mut w) = load_validation("t8_pour_fixed_cube");
     let dt = 1.0 / scene.frame_rate;
+    let (_, base) = frame_metrics(&mut w, 0, 0.0, None);
     for _ in 0..4 {
         advance(&mut w, dt).expect("stable");
     }
-    let (_, base) = frame_metrics(&mut w, 0, 0.0, None);
     let fluid: Vec<Entity> = w
         .query_filtered::<Entity, With<Fluid>>()
         .iter(&w)
@@ -196,14 +196,15 @@ fn external_despawns_are_booked_by_the_ledger() {
     for e in fluid {
         w.despawn(e);
     }
-    let bodies: Vec<Entity> = w
-        .query_filtered::<Entity, With<Body>>()
-        .iter(&w)
-        .collect();
+    let bodies: Vec<Entity> = w.query_filtered::<Entity, With<Body>>().iter(&w).collect();
     for b in bodies {
         w.despawn(b);
     }
-    assert_eq!(w.query::<&AbsorbedMass>().iter(&w).count(), 0, "the body took its particles");
+    assert_eq!(
+        w.query::<&AbsorbedMass>().iter(&w).count(),
+        0,
+        "the body took its particles"
+    );
     advance(&mut w, dt).expect("stable after the despawns");
     let (m, _) = frame_metrics(&mut w, 1, 0.0, Some(&base));
     assert!(

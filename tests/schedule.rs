@@ -193,11 +193,18 @@ fn a_collapsed_time_step_stops_the_run_with_the_culprit_named() {
             dt,
             ..
         } => {
-            assert_eq!((*bound, *quantity, *particle), ("CFL", "speed", target), "{err}");
+            assert_eq!(
+                (*bound, *quantity, *particle),
+                ("CFL", "speed", target),
+                "{err}"
+            );
             assert!(*dt < 1e-7 && history.len() >= 4, "{err}");
         }
         other => panic!("expected a collapse, got {other}"),
     }
     let text = err.to_string();
-    assert!(text.contains("CFL bound set by particle id") && text.contains("last steps"), "{text}");
+    assert!(
+        text.contains("CFL bound set by particle id") && text.contains("last steps"),
+        "{text}"
+    );
 }

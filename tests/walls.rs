@@ -407,10 +407,20 @@ fn hard_walls_max_speed_agrees_between_dx_and_dx_over_2() {
     let mut speeds = Vec::new();
     for dx in [0.01, 0.005] {
         let (src, rules, v_ref) = drop_scene(0.1, dx, false);
-        let out = run_case(&format!("drop floor dz 0.1 dx {dx}"), &src, rules, Some(v_ref), true, |_| {});
+        let out = run_case(
+            &format!("drop floor dz 0.1 dx {dx}"),
+            &src,
+            rules,
+            Some(v_ref),
+            true,
+            |_| {},
+        );
         speeds.push(out.max_speed);
     }
     let ratio = speeds[0] / speeds[1];
     println!("hard 10 max speed dx / dx/2: {speeds:?}, ratio {ratio:.3}");
-    assert!((ratio - 1.0).abs() < 0.2, "max speed {speeds:?} differs by more than 20 %");
+    assert!(
+        (ratio - 1.0).abs() < 0.2,
+        "max speed {speeds:?} differs by more than 20 %"
+    );
 }

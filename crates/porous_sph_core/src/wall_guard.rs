@@ -370,7 +370,15 @@ mod tests {
             p.push(k as u64, Phase::Boundary, 0, *w, Vec3A::ZERO, 1.0, 1.2 * dx);
         }
         p.volume.iter_mut().for_each(|v| *v = vol);
-        p.push(999, Phase::Fluid, crate::state::NO_BODY, x, v, 0.5, 1.2 * dx);
+        p.push(
+            999,
+            Phase::Fluid,
+            crate::state::NO_BODY,
+            x,
+            v,
+            0.5,
+            1.2 * dx,
+        );
         let prev = p.pos.clone();
         (p, prev)
     }

@@ -4,9 +4,9 @@
 //! marks those entities [`Booked`]. Any other removal of a particle (a host's `world.despawn`,
 //! a despawned body taking its particles with it) is caught by an observer on the removal of
 //! [`Particle`] and booked as outflow: a fluid particle's mass, a porous particle's absorbed
-//! liquid. So `liquid_mass_rel_change` stays honest whatever the host does.
+//! liquid (absorbed and pending emission). So `liquid_mass_rel_change` stays honest whatever the host does.
 
-use crate::components::{AbsorbedMass, Fluid, Mass, Particle};
+use crate::components::{AbsorbedMass, Fluid, Mass, Particle, Porous};
 use crate::resources::SphLedger;
 use bevy_ecs::lifecycle::Remove;
 use bevy_ecs::prelude::*;
@@ -18,11 +18,17 @@ pub struct Booked;
 /// Observer: books the liquid of a particle removed outside the pipeline as outflow.
 pub fn book_external_removal(
     ev: On<Remove<Particle>>,
-    particles: Query<(Option<&Mass>, Has<Fluid>, Option<&AbsorbedMass>, Has<Booked>)>,
+    particles: Query<(
+        Option<&Mass>,
+        Has<Fluid>,
+        Option<&AbsorbedMass>,
+        Option<&Porous>,
+        Has<Booked>,
+    )>,
     ledger: Option<ResMut<SphLedger>>,
 ) {
     let Some(mut ledger) = ledger else { return };
-    let Ok((mass, fluid, absorbed, booked)) = particles.get(ev.entity) else {
+    let Ok((mass, fluid, absorbed, porous, booked)) = particles.get(ev.entity) else {
         return;
     };
     if booked {
@@ -30,7 +36,10 @@ pub fn book_external_removal(
     }
     if fluid {
         ledger.outflow_mass += mass.map_or(0.0, |m| m.0);
-    } else if let Some(a) = absorbed {
-        ledger.outflow_mass += a.0;
+    } else {
+        // A porous particle's liquid: absorbed, and debited at a seepage face but not yet
+        // emitted.
+        ledger.outflow_mass +=
+            absorbed.map_or(0.0, |a| a.0) + porous.map_or(0.0, |p| p.seep_pending);
     }
 }

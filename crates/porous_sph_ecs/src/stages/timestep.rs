@@ -2,9 +2,9 @@
 
 use crate::components::{BodyParticles, Motion, Position, Velocity};
 use crate::resources::{SphConfig, SphError, SphFault, SphState, SphStats, DT_HISTORY_LEN};
-use porous_sph_core::Phase;
 use bevy_ecs::prelude::*;
 use porous_sph_core::integrate::choose_dt;
+use porous_sph_core::Phase;
 use std::time::Instant;
 
 /// Ramps gravity in over `SphConfig::gravity_ramp` seconds (nothing to do without a ramp).
@@ -105,10 +105,13 @@ fn collapse_error(state: &SphState, config: &SphConfig, dt: f32) -> SphError {
     }
     let (_, bound, quantity, value, slot) = bounds
         .into_iter()
-        .fold(None, |best: Option<(f32, &'static str, &'static str, f32, usize)>, b| match best {
-            Some(x) if x.0 <= b.0 => Some(x),
-            _ => Some(b),
-        })
+        .fold(
+            None,
+            |best: Option<(f32, &'static str, &'static str, f32, usize)>, b| match best {
+                Some(x) if x.0 <= b.0 => Some(x),
+                _ => Some(b),
+            },
+        )
         .expect("the CFL bound is always there");
     SphError::TimestepCollapsed {
         dt,
