@@ -15,16 +15,20 @@ use bevy_ecs::prelude::*;
 #[derive(Component, Debug, Default, Clone, Copy)]
 pub struct Booked;
 
+/// What the observer reads of a particle being removed: mass, kind, absorbed liquid, porous
+/// state and whether the pipeline booked it.
+type RemovedParticle = (
+    Option<&'static Mass>,
+    Has<Fluid>,
+    Option<&'static AbsorbedMass>,
+    Option<&'static Porous>,
+    Has<Booked>,
+);
+
 /// Observer: books the liquid of a particle removed outside the pipeline as outflow.
 pub fn book_external_removal(
     ev: On<Remove<Particle>>,
-    particles: Query<(
-        Option<&Mass>,
-        Has<Fluid>,
-        Option<&AbsorbedMass>,
-        Option<&Porous>,
-        Has<Booked>,
-    )>,
+    particles: Query<RemovedParticle>,
     ledger: Option<ResMut<SphLedger>>,
 ) {
     let Some(mut ledger) = ledger else { return };
