@@ -208,3 +208,38 @@ fn a_collapsed_time_step_stops_the_run_with_the_culprit_named() {
         "{text}"
     );
 }
+
+/// Issue 10 §3: the landing on frame times spreads the last steps (the rest of a frame shorter
+/// than two steps is split in two equal steps), so no substep is shorter than half the one
+/// before it. A small dam break advanced in 40 frames of 1/60 s (about 20 substeps each,
+/// while the flow speeds up): every Δt ≥ ½ of the previous one.
+#[test]
+fn frame_landing_never_takes_a_sliver_step() {
+    #[derive(Resource, Default)]
+    struct Dts(Vec<f32>);
+    fn record(state: Res<SphState>, mut dts: ResMut<Dts>) {
+        dts.0.push(state.dt);
+    }
+    let mut w = dam_break(0.05, 0.005, 10.0, 0.4);
+    w.init_resource::<Dts>();
+    w.schedule_scope(SphSchedule, |_, s| {
+        s.add_systems(
+            record
+                .after(SphStepSystems::Timestep)
+                .before(SphStepSystems::Gather),
+        );
+    });
+    for _ in 0..40 {
+        advance(&mut w, 1.0 / 60.0).expect("stable");
+    }
+    let dts = &w.resource::<Dts>().0;
+    assert!(dts.len() > 200, "{} substeps", dts.len());
+    for k in 1..dts.len() {
+        assert!(
+            dts[k] >= 0.5 * dts[k - 1] * (1.0 - 1e-5),
+            "substep {k}: Δt {:e} after {:e}",
+            dts[k],
+            dts[k - 1]
+        );
+    }
+}

@@ -399,10 +399,12 @@ fn hard_walls_draining_sponge_droplets_stay_inside_the_container() {
 
 /// The convergence check on spurious speeds (a spurious speed does not converge): the
 /// largest fluid speed of a 10 cm drop onto a bare floor at dx = 1 cm and dx/2 agrees within
-/// 20 %. Heavy (≈ 1.5e7 particle-substeps at dx/2): `cargo test --release --test integration
-/// -- --ignored hard_walls_max_speed`.
+/// 20 %. Heavy (≈ 1.2e7 particle-substeps at dx/2): `cargo test --release --test integration
+/// -- --ignored hard_walls_max_speed`. Measured: 2.68 m/s at 1 cm, 4.35 m/s at 5 mm (ratio
+/// 0.62; fluid mass above 2.5·√(2gΔz) = 4.43 m/s: 0 at both): the sideways jet of a flat
+/// block's impact gets thinner and faster with resolution, so this does not converge yet.
 #[test]
-#[ignore = "heavy: dx/2 rung of the wall family, run by name"]
+#[ignore = "heavy, and fails: 2.68 m/s at dx = 1 cm vs 4.35 m/s at 5 mm (flat-impact jets sharpen with resolution); see README"]
 fn hard_walls_max_speed_agrees_between_dx_and_dx_over_2() {
     let mut speeds = Vec::new();
     for dx in [0.01, 0.005] {
