@@ -1,4 +1,4 @@
-//! Fluid acceptance cases (VALIDATION.md T1, T2, T3, T4, T10 and hard cases 1, 4, 5, 6, 8) at
+//! Fluid acceptance cases (docs/validation.md T1, T2, T3, T4, T10 and hard cases 1, 4, 5, 6, 8) at
 //! their CI rungs, each loading its scene from `assets/scenes/validation/`.
 
 use crate::common::*;
@@ -86,7 +86,7 @@ fn assert_front_within_16_percent(errs: &[f64], label: &str) {
     );
 }
 
-/// T2 at L/40. VALIDATION asks < 8 % mean error at L/80; this CI rung is held to 2× that
+/// T2 at L/40. docs/validation.md asks < 8 % mean error at L/80; this CI rung is held to 2× that
 /// (16 %). The front never more than 5 % behind the data; energy non-increasing; mass exact.
 #[test]
 fn t2_dam_break_front_mean_error_below_16_percent_at_l_over_40() {
@@ -135,7 +135,7 @@ fn t2_dam_break_with_shifting_keeps_the_front_within_16_percent() {
     assert_front_within_16_percent(&errs, "T2 with shifting");
 }
 
-/// T1 hydrostatic tank (VALIDATION.md; CI rung: H = 0.3 m instead of 0.9 m, dx = H/30, a
+/// T1 hydrostatic tank (docs/validation.md; CI rung: H = 0.3 m instead of 0.9 m, dx = H/30, a
 /// slab), with the scene's gravity ramp (1 s) and duration (5 s): L2 error of the pressure at
 /// probes on the centre line (SPH-interpolated, averaged over the last 0.25 s) < 2 % of ρgH;
 /// max speed after 5 s < 0.5 % of √(gH); density error within 2× of gH/c²; fluid kinetic
@@ -445,9 +445,9 @@ fn run_taylor_green(t_end: f64, tweak: impl FnOnce(&mut SphConfig)) -> TaylorGre
 
 /// T4 Taylor–Green at nx = 50 with δ+-SPH particle shifting (the scene turns it on):
 /// - fitted decay rate of |u|max over t ∈ [0.25, 2] s within 10 % of b = −8π²/Re
-///   (VALIDATION T4 tolerance at nx = 50);
+///   (docs/validation.md T4 tolerance at nx = 50);
 /// - L1 error of the speed at t = 2 s against the exact field at the particle positions,
-///   relative to Σ|u_exact| (VALIDATION: < 3 %): CI tolerance 6 % (the allowed 2× at the CI
+///   relative to Σ|u_exact| (docs/validation.md: < 3 %): CI tolerance 6 % (the allowed 2× at the CI
 ///   rung).
 ///
 /// Measured (2000 substeps): decay rate −0.782 vs b = −0.790 (−1.0 %), L1 2.86 %, |u|max
@@ -476,7 +476,7 @@ fn t4_taylor_green_decay_rate_within_10_percent_at_nx_50() {
     );
     assert!(
         r.l1 < 0.06,
-        "L1 speed error at t = 2 s {:.2} % ≥ 6 % (2× the 3 % of VALIDATION T4)",
+        "L1 speed error at t = 2 s {:.2} % ≥ 6 % (2× the 3 % of docs/validation.md T4)",
         100.0 * r.l1
     );
 }

@@ -1,5 +1,5 @@
 //! Workspace integration tests: headless schedule runs and the acceptance cases of
-//! VALIDATION.md at their CI-scale rungs. One binary, modules inside.
+//! docs/validation.md at their CI-scale rungs. One binary, modules inside.
 
 mod common;
 mod determinism;

@@ -121,7 +121,7 @@ fn every_shipped_scene_loads_and_builds() {
     assert!(n >= 15, "{n} scenes");
 }
 
-/// The two shrinking policies of DESIGN §3 on the T8 pour: both conserve liquid to 1e-9; the
+/// The two shrinking policies of docs/design.md §3 on the T8 pour: both conserve liquid to 1e-9; the
 /// clamped-h policy gives absorbed particles smaller h (≥ 0.5 h0), so its Δt can only be
 /// smaller. Prints the minimum Δt and absorbed mass of each for the comparison.
 #[test]

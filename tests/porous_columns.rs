@@ -62,7 +62,7 @@ fn crossing(profile: &[(f64, f64)], level: f64) -> Option<f64> {
 }
 
 /// T6 through the pipeline: the column standing in its reservoir (`water_level` z = 0) rises
-/// to the exact capillary equilibrium S(z) = 1 − (ρgz/k_c)^(1/α). Tolerances (VALIDATION.md
+/// to the exact capillary equilibrium S(z) = 1 − (ρgz/k_c)^(1/α). Tolerances (docs/validation.md
 /// T6): RMS(S − S_exact) < 0.03, z(S = 0.5) within one dx of 0.072 m, steady (the mean
 /// saturation changes by < 1e-4 over the last 20 s), liquid conserved to 1e-9 relative.
 #[test]
@@ -118,7 +118,7 @@ fn t6_scene_reaches_the_capillary_equilibrium_profile() {
 }
 
 /// T7 through the pipeline: the front x(S = 0.5) of the strip fed by its fixed S = 1 source
-/// follows x ∝ √t. Tolerances (VALIDATION.md T7): fitted exponent 0.50 ± 0.03 over ≥ 1.5
+/// follows x ∝ √t. Tolerances (docs/validation.md T7): fitted exponent 0.50 ± 0.03 over ≥ 1.5
 /// decades of t; profiles at t, 4t, 16t collapse against x/√t within 0.05 (mean |ΔS|); front
 /// monotone; S ∈ [0, 1 + 1e-6]; the front 0.057 √t m of the 1D finite-volume solution within
 /// 15 % (a magnitude check); liquid conserved to 1e-9 relative.
@@ -304,7 +304,7 @@ fn darcy_expected_flux(scene: &porous_sph::io::scene::Scene) -> f64 {
 }
 
 /// Darcy column with a ponded head (one layer) through the pipeline: q = (K/μ) ρ g (1 + h_p/L)
-/// within 2 % (VALIDATION.md), liquid conserved to 1e-9, the column saturated.
+/// within 2 % (docs/validation.md), liquid conserved to 1e-9, the column saturated.
 #[test]
 fn darcy_column_scene_with_ponded_head_flux_within_2_percent() {
     let (q, expected) = darcy_scene_flux("darcy_column");
@@ -319,7 +319,7 @@ fn darcy_column_scene_with_ponded_head_flux_within_2_percent() {
 }
 
 /// Two layers in series through the pipeline: the harmonic mean K_eff = ΣL_i/Σ(L_i/K_i) holds
-/// with the `Darcy` model within 5 % (VALIDATION.md).
+/// with the `Darcy` model within 5 % (docs/validation.md).
 #[test]
 fn darcy_column_scene_two_layers_harmonic_mean_within_5_percent() {
     let (q, expected) = darcy_scene_flux("darcy_column_two_layers");
@@ -335,7 +335,7 @@ fn darcy_column_scene_two_layers_harmonic_mean_within_5_percent() {
 
 /// An anisotropic, rotated permeability (principal 1e-9, 1e-9, 1e-10 m² on axes turned 0.5 rad
 /// about x) through the pipeline: the vertical flux is Darcy's with K_zz (3.0686e-10 m²) within
-/// 2 %, as the isotropic column (VALIDATION.md). The pair law is the lattice fit of
+/// 2 %, as the isotropic column (docs/validation.md). The pair law is the lattice fit of
 /// `porous::anisotropy`; the projection nᵀKn gives 1.77× in the continuum.
 #[test]
 fn darcy_column_scene_anisotropic_rotated_k_flux_within_2_percent() {
@@ -352,7 +352,7 @@ fn darcy_column_scene_anisotropic_rotated_k_flux_within_2_percent() {
 
 /// A saturated sponge held in air drains through its bottom face (seepage emission) to the
 /// capillary equilibrium above that face, S(z) = 1 − (ρ g (z − z_face)/k_c)^(1/α), zero above
-/// z_max = k_c/(ρg) (VALIDATION.md: a sponge drains only below z_max). Tolerances as T6: RMS of
+/// z_max = k_c/(ρg) (docs/validation.md: a sponge drains only below z_max). Tolerances as T6: RMS of
 /// the layer means against the exact profile < 0.03; steady (S̄ changes < 1e-3 over the last
 /// second); liquid (held + droplets + pending seepage + outflow) conserved to 1e-9 relative; what left is what
 /// the sponge lost.

@@ -1,4 +1,4 @@
-//! Hard case 10 (VALIDATION): walls hold. Water blocks dropped 2–30 cm onto a bare floor and
+//! Hard case 10 (docs/validation.md): walls hold. Water blocks dropped 2–30 cm onto a bare floor and
 //! onto a porous slab inside closed containers at two spacings, jets at 5 and 20 m/s into 1- and
 //! 3-layer walls, a draining sponge's droplets and absorption remnants of 1 %–100 % of nominal
 //! mass. Each asserts, at the end of **every substep**, that no fluid particle's centre is more

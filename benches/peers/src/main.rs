@@ -1,4 +1,4 @@
-//! Side-by-side of porous-sph (WCSPH) and salva3d (DFSPH) on the VALIDATION T2 dam break
+//! Side-by-side of porous-sph (WCSPH) and salva3d (DFSPH) on the docs/validation.md T2 dam break
 //! (Koshizuka & Oka 1996) as a thin slab with walls on all sides: wall time per simulated
 //! second, density error by one estimator applied to both codes' particle positions, and the
 //! surge front against the experiment.

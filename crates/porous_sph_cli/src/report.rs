@@ -398,7 +398,7 @@ pub fn report(root: &Path) -> Result<String> {
     let mut t7p = Vec::new();
     for dx in [2e-3, 1.4e-3] {
         let t0 = Instant::now();
-        // Explicit diffusion: Δt ∝ dx² (5e−6 s at 1 mm, VALIDATION.md T7).
+        // Explicit diffusion: Δt ∝ dx² (5e−6 s at 1 mm, docs/validation.md T7).
         let paper_dt = PAPER_T7_DT_AT_1MM * (dx / 1e-3) * (dx / 1e-3);
         let r = imbibition(&ImbibitionParams {
             dx,

@@ -1,4 +1,4 @@
-//! `porous-sph run`: simulate a scene and write the output contract (DESIGN §5).
+//! `porous-sph run`: simulate a scene and write the output contract (docs/design.md §5).
 
 use anyhow::{anyhow, bail, Context, Result};
 use bevy_ecs::world::World;

@@ -73,7 +73,7 @@ pub const INCOMPRESSIBLE_GRAVITY_DISPLACEMENT: f32 = 0.005;
 
 /// Chooses Δt from the CFL condition on the smallest fluid h, the force bound and the viscous
 /// bound (and, for the incompressible solver, the gravity bound). The porous diffusion never
-/// enters: it has its own multi-rate step (DESIGN §2).
+/// enters: it has its own multi-rate step (docs/design.md §2).
 pub fn choose_dt(p: &ParticleArrays, fp: &FluidParams, tp: &TimestepParams) -> TimestepInfo {
     let n = p.len();
     let is_fluid = |i: usize| p.phase[i] == Phase::Fluid;

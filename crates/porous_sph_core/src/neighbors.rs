@@ -10,7 +10,7 @@
 //! Layout choice: the grid sorts particles by cell ([`CellGrid::build`] returns the permutation),
 //! the caller gathers its arrays in that order, so neighbours are close in memory. The rejected
 //! alternative, `Vec<Vec<u32>>` per particle, costs one allocation per particle per substep and
-//! was measured slower (DESIGN §2).
+//! was measured slower (docs/design.md §2).
 
 use crate::periodic::Periodicity;
 use glam::Vec3A;
@@ -396,7 +396,7 @@ impl CellGrid {
     }
 
     /// Calls `f(i, j)` for every listed pair without materialising a list: the bare cell-list
-    /// enumeration that is the floor a neighbour stage is measured against (DESIGN §2).
+    /// enumeration that is the floor a neighbour stage is measured against (docs/design.md §2).
     /// Returns the number of pairs found, summed over fixed chunks.
     pub fn for_each_pair_count(
         &self,

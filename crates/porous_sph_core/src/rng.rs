@@ -1,4 +1,4 @@
-//! Seeded randomness keyed by particle id and step, never by `Entity` (DESIGN §2, determinism).
+//! Seeded randomness keyed by particle id and step, never by `Entity` (docs/design.md §2, determinism).
 
 /// SplitMix64 generator (Steele, Lea & Flood 2014): tiny, fast, statistically sound for sampling.
 #[derive(Debug, Clone)]

@@ -401,7 +401,7 @@ mod tests {
 
     /// A particle thrown straight at one or three wall layers, at 1 to 1000 m/s, over a wall
     /// particle or over the gap between four, stops on the surface: its centre stays above the
-    /// first layer's plane by at least 0.4 dx (VALIDATION's rule allows 0), no inward normal
+    /// first layer's plane by at least 0.4 dx (docs/validation.md's rule allows 0), no inward normal
     /// velocity is left (0.5 %), the tangential velocity is kept (25 %: the normal tilts), and the impulse it lost is
     /// booked to the wall's body.
     #[test]

@@ -1,4 +1,4 @@
-//! Porous acceptance cases at CI scale (VALIDATION.md: T6, T7, Darcy column, Fig. 4 orderings,
+//! Porous acceptance cases at CI scale (docs/validation.md: T6, T7, Darcy column, Fig. 4 orderings,
 //! hard case 7), through `porous::cases`.
 
 use porous_sph_core::porous::cases::*;
@@ -92,7 +92,7 @@ fn t7_imbibition_exponent_0_50_pm_0_03_profiles_collapse_monotone_and_bounded() 
     );
     assert!((n - 0.5).abs() < 0.03, "front exponent {n}");
     assert!(decades >= 1.5, "fit spans {decades} decades");
-    // Magnitude check against the 1D finite-volume value 0.057 √t (VALIDATION.md).
+    // Magnitude check against the 1D finite-volume value 0.057 √t (docs/validation.md).
     assert!((c - 0.057).abs() < 0.15 * 0.057, "front {c} √t");
     // Front monotone in time.
     let fronts: Vec<f64> = r.fronts.iter().copied().filter(|x| x.is_finite()).collect();

@@ -103,7 +103,7 @@ fn flux_divergence_of_linear_is_zero_and_of_quadratic_is_laplacian_within_5_perc
 /// Anisotropic K (principal values 1, 1, 0.1 and 1, 0.1, 0.1 on axes rotated off the lattice;
 /// 1, 1, 0.01 on the lattice axes): the flux divergence of Ψ = ½ xᵀHx at interior particles is
 /// K:H within 0.1 % ([`porous_sph_core::porous::anisotropy`]); the projection nᵀKn pair law
-/// that DESIGN §3 names gives (tr K·I + 2K)/5 in the continuum and is off by more than 5 %.
+/// that docs/design.md §3 names gives (tr K·I + 2K)/5 in the continuum and is off by more than 5 %.
 /// Interior: two supports (5 dx) inside the faces, so that every neighbour has a full moment
 /// (next to a surface the ±x_ij pairs no longer cancel the first-order term exactly).
 #[test]

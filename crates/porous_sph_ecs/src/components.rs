@@ -57,7 +57,7 @@ pub struct Porous {
     /// for; its pore-water pressure is hydrostatic below that level (0 above). `None`: 0.
     pub water_level: Option<f64>,
     /// Rest solid density ρ^s_0,i (kg/m³) of this particle in the rest configuration ([LAD08]
-    /// Eq. 5–6 read per particle, DESIGN §3); 0 until the first substep computes it.
+    /// Eq. 5–6 read per particle, docs/design.md §3); 0 until the first substep computes it.
     pub rest_solid_density: f64,
     /// Permeability tensor K (m²) of this particle, symmetric, row-major 3×3.
     pub permeability: [[f64; 3]; 3],

@@ -49,7 +49,7 @@ pub struct SphConfig {
     /// particle has moved skin/2, or particles were spawned or despawned.
     pub verlet_skin_ratio: f32,
     /// Gravity ramped in from zero over the first `gravity_ramp` seconds with
-    /// ½(sin((t/T − ½)π) + 1) (VALIDATION T1; Adami, Hu & Adams 2012), so a column at rest
+    /// ½(sin((t/T − ½)π) + 1) (docs/validation.md T1; Adami, Hu & Adams 2012), so a column at rest
     /// does not start with an impulse; 0 (the default) applies it at once. `fluid.gravity` is
     /// then the ramped value and [`SphConfig::full_gravity`] the target.
     pub gravity_ramp: f64,
@@ -307,7 +307,7 @@ pub struct SphLedger {
     pub guard_impulse_walls: [f64; 3],
 }
 
-/// Per-stage wall time of the last substep and accumulated, plus counters (DESIGN §7: one
+/// Per-stage wall time of the last substep and accumulated, plus counters (docs/design.md §7: one
 /// diagnostics resource with a `Duration` per stage).
 #[derive(Resource, Debug, Default, Clone)]
 pub struct SphStats {

@@ -30,7 +30,7 @@ struct BodyAcc {
     porous: bool,
 }
 
-/// Computes the frame metrics of DESIGN §5 from the world (components are the truth between
+/// Computes the frame metrics of docs/design.md §5 from the world (components are the truth between
 /// substeps; the density error comes from the last substep's arrays). On the first call pass
 /// `None` and keep the returned baseline.
 pub fn frame_metrics(

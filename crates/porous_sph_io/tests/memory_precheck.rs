@@ -1,5 +1,5 @@
 //! A scene too large for the machine is refused before its particles are sampled
-//! (DESIGN §4), and the pre-sampling estimate agrees with the sampled count.
+//! (docs/design.md §4), and the pre-sampling estimate agrees with the sampled count.
 
 use porous_sph_io::scene::parse_scene;
 use porous_sph_io::spawn::{build_scene, estimate_particles, precheck_memory, SpawnError};

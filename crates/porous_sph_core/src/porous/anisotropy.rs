@@ -9,7 +9,7 @@
 //!
 //! Σ_j w_ij a(n_ij) x_ij x_ijᵀ / m = K,  w_ij = V_j r|dW/dr|/(r² + 0.01h̄²),  m = Σ_j w_ij x_z²
 //!
-//! (m the isotropic moment the pair factor c_ij divides by). With a(n) = nᵀKn (DESIGN §3's
+//! (m the isotropic moment the pair factor c_ij divides by). With a(n) = nᵀKn (docs/design.md §3's
 //! "projection on the pair") the continuum average is ⟨n_a n_b n_c n_d⟩ = (δ_ab δ_cd + δ_ac
 //! δ_bd + δ_ad δ_bc)/15, which gives (tr K · I + 2K)/5, not K: with K = diag(1, 1, 0.1)·1e−9
 //! a vertical Darcy column carries 4.05× the flux of K_zz (measured on the lattice: 4.05).

@@ -1,4 +1,4 @@
-//! Porous-only validation cases (VALIDATION.md: T6 capillary column, T7 horizontal imbibition,
+//! Porous-only validation cases (docs/validation.md: T6 capillary column, T7 horizontal imbibition,
 //! Darcy column), reusable by the integration tests and the report. Each builds a simple cubic
 //! lattice (h = 1.2 dx, Wendland C2), fixed S = 1 source/sink layers as reservoirs, and runs the
 //! implicit `Darcy` solve ([`super::implicit::exchange_porous`]) alone.
@@ -211,7 +211,7 @@ fn model_step(
     }
 }
 
-/// Parameters of T6, the capillary equilibrium column (VALIDATION.md).
+/// Parameters of T6, the capillary equilibrium column (docs/validation.md).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ColumnParams {
     /// Column width in x and y (m), default 0.02.
@@ -450,7 +450,7 @@ pub fn capillary_column(p: &ColumnParams) -> ColumnResult {
     }
 }
 
-/// Parameters of T7, horizontal imbibition (VALIDATION.md).
+/// Parameters of T7, horizontal imbibition (docs/validation.md).
 #[derive(Debug, Clone, PartialEq)]
 pub struct ImbibitionParams {
     /// Strip length (m), default 0.2.
@@ -488,7 +488,7 @@ pub struct ImbibitionParams {
     /// Porous-flow model, default `Darcy` (implicit, Δt = `dt_fraction` t); `Paper` runs
     /// [`super::paper::step`] explicitly with the fixed step `paper_dt`.
     pub model: super::DiffusionModel,
-    /// Explicit step of the `Paper` model (s), default 5e−6 (VALIDATION.md: the singular
+    /// Explicit step of the `Paper` model (s), default 5e−6 (docs/validation.md: the singular
     /// diffusivity at α = 0.1 needs about that at dx = 1 mm).
     pub paper_dt: f64,
 }
@@ -704,7 +704,7 @@ pub fn imbibition(p: &ImbibitionParams) -> ImbibitionResult {
     out
 }
 
-/// Parameters of the Darcy column (VALIDATION.md).
+/// Parameters of the Darcy column (docs/validation.md).
 #[derive(Debug, Clone, PartialEq)]
 pub struct DarcyColumnParams {
     /// Layers from the top down: (thickness (m), K (m²)). Default one layer 0.1 m of 1e−9.

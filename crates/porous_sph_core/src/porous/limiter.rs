@@ -1,5 +1,5 @@
 //! Bounds by pair-flux limiting: scale the transfers of pairs, never clamp a particle afterwards
-//! (DESIGN §3, "Masses"). Used by every exchange of both models.
+//! (docs/design.md §3, "Masses"). Used by every exchange of both models.
 //!
 //! Input: for every directed edge e = (i → j) of the CSR neighbour list the mass `flow[e]` that
 //! i would give j over the step (bit-exactly `flow[(j→i)] = −flow[(i→j)]`), each particle's mass

@@ -92,7 +92,7 @@
 //! particle is ever clamped afterwards.
 //!
 //! # The `Paper` model ([`paper`])
-//! Eq 3 in sum form, Eq 7, Eq 8–9 as DESIGN §3 makes them buildable; explicit; limited.
+//! Eq 3 in sum form, Eq 7, Eq 8–9 as docs/design.md §3 makes them buildable; explicit; limited.
 //!
 //! # Call order per substep (what the ECS does)
 //! Every kernel runs on a compact [`zone::Zone`] (porous particles and their one-ring, rebuilt

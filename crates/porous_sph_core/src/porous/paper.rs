@@ -1,5 +1,5 @@
 //! The `Paper` porous-flow model: \[LAD08\] Eq 3 in its printed sum form, Eq 7 and Eq 8–9 made
-//! buildable as DESIGN §3 says, explicit (Eq 10) and pair-flux limited.
+//! buildable as docs/design.md §3 says, explicit (Eq 10) and pair-flux limited.
 //!
 //! - Eq 3 (and the same sum for ∇P^p): ∇A_i = Σ_j V_j A_j ∇_iW_ij over porous neighbours and
 //!   the fluid particles touching the body. This sum form is not exact for constants: at a

@@ -287,7 +287,7 @@ fn solid_density_sum(ctx: &PorousContext, solid_mass: &[f64], i: usize) -> f64 {
 
 /// The rest solid density ρ^s_0,i of every porous particle: the same sum as ρ^s_i over the
 /// rest configuration (call once at spawn; 0 for other phases). \[LAD08\] Eq 5–6, read per
-/// particle (DESIGN §3 traps).
+/// particle (docs/design.md §3 traps).
 pub fn rest_solid_density(ctx: &PorousContext, solid_mass: &[f64]) -> Vec<f64> {
     (0..ctx.len())
         .into_par_iter()
@@ -460,7 +460,7 @@ const PRESSURE_CHUNK: usize = 1024;
 /// Difference-form SPH gradient over porous neighbours, ∇A_i = L_i Σ_j V_j (A_j − A_i) ∇_iW_ij,
 /// with the kernel-gradient correction L_i = (Σ_j V_j (x_j − x_i) ⊗ ∇_iW_ij)⁻¹ \[BL01\] where it
 /// is well conditioned. Exact for constants everywhere and for linear fields wherever L_i is
-/// used (DESIGN §3: never the sum form outside the `Paper` model).
+/// used (docs/design.md §3: never the sum form outside the `Paper` model).
 /// Only particles for which `include` is true take part (as centre or neighbour).
 pub fn gradient_difference_form(
     ctx: &PorousContext,

@@ -6,7 +6,7 @@
 //! body) and a neighbour list in *local* indices, filtered to members. Every kernel of
 //! [`crate::porous`] takes a [`PorousContext`] and so runs unchanged on a zone.
 //!
-//! Two zones serve the porous stages (DESIGN §3; the ECS builds them whenever the parent list is
+//! Two zones serve the porous stages (docs/design.md §3; the ECS builds them whenever the parent list is
 //! rebuilt, i.e. when the Verlet list is rebuilt or the particle set changes):
 //!
 //! * the **porous zone** ([`Zone::porous`]): every porous particle and every particle in its

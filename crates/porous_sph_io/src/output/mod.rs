@@ -1,6 +1,6 @@
 //! Output files of a run: particle frames, metrics lines and PNG previews.
 //!
-//! `porous-sph run SCENE.ron --out DIR` writes (see `DESIGN.md` §5 "Output contract"):
+//! `porous-sph run SCENE.ron --out DIR` writes (see `docs/design.md` §5 "Output contract"):
 //!
 //! | file | writer | content |
 //! | --- | --- | --- |

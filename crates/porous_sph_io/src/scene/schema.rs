@@ -31,7 +31,7 @@ pub struct Scene {
     #[serde(default = "default_gravity")]
     pub gravity: [f64; 3],
     /// Gravity is ramped in from zero over this many seconds with ½(sin((t/T − ½)π) + 1)
-    /// (VALIDATION T1: a column released from its lattice starts without an impulse).
+    /// (docs/validation.md T1: a column released from its lattice starts without an impulse).
     /// Default 0 (gravity from the start); in [0, duration].
     #[serde(default)]
     pub gravity_ramp: f64,
@@ -191,7 +191,7 @@ pub enum NeighborSearch {
     BruteForce,
 }
 
-/// Porous-flow model (see `DESIGN.md` §3 "Two porous-flow models").
+/// Porous-flow model (see `docs/design.md` §3 "Two porous-flow models").
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub enum DiffusionModel {
     /// Two-point Darcy flux of one potential per particle, implicit in time. The default.
@@ -330,7 +330,7 @@ pub enum Material {
     Porous(PorousMaterial),
 }
 
-/// Parameters of a porous material (\[LAD08\] §3 and §6; symbols as in `DESIGN.md` §3).
+/// Parameters of a porous material (\[LAD08\] §3 and §6; symbols as in `docs/design.md` §3).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PorousMaterial {
@@ -527,7 +527,7 @@ pub struct Body {
     pub fixed_saturation: bool,
     /// Free-surface height (m, along −g) of the water the fixed particles stand for: their
     /// pore-water pressure is hydrostatic, P^w = ρ_f |g| (level − height), so every one of
-    /// them has the potential Ψ = ρ_f |g| level of still water at that level (DESIGN §3: a
+    /// them has the potential Ψ = ρ_f |g| level of still water at that level (docs/design.md §3: a
     /// reservoir continuous with the body). Default `None`: P^w = 0. Needs
     /// `fixed_saturation: true` and saturation 1; finite.
     #[serde(default)]
