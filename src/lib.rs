@@ -39,8 +39,8 @@ pub use porous_sph_ecs as ecs;
 pub use porous_sph_io as io;
 
 pub use porous_sph_ecs::{
-    FluidPlugin, PorousPlugin, PorousSphPlugins, SphCorePlugin, SphSchedule, SphStepSystems,
-    SphSystems,
+    ElasticPlugin, FluidPlugin, PorousPlugin, PorousSphPlugins, SphCorePlugin, SphSchedule,
+    SphStepSystems, SphSystems,
 };
 pub use porous_sph_io::spawn::{LoadError, LoadedScene};
 
@@ -74,16 +74,17 @@ impl LoadSceneExt for bevy_app::App {
 /// What the README uses: plugins, components, resources, sets, spawning and loading.
 pub mod prelude {
     pub use crate::{load_scene, LoadSceneExt};
+    pub use porous_sph_core::elastic::{ElasticMaterial, ElasticModel, GradientCorrection};
     pub use porous_sph_core::porous::PorousMaterial;
     pub use porous_sph_core::{DynamicsKind, Kernel, KernelKind, Phase};
     pub use porous_sph_ecs::{
         advance, fluid_bundle, install, spawn_boundary, spawn_fluid, step, AbsorbedMass, Body,
-        BodyBuilder, BodyError, BodyParticles, Boundary, Dynamics, Fluid, FluidPlugin,
-        ForceSystems, Mass, Motion, Particle, ParticleAbsorbed, ParticleEmitted, ParticleOf,
-        Porous, PorousFlow, PorousPlugin, PorousSettings, PorousSphPlugins, Position, Saturation,
-        SmoothingLength, SphConfig, SphCorePlugin, SphError, SphFault, SphFaulted, SphLedger,
-        SphRequests, SphSchedule, SphState, SphStats, SphStepSystems, SphSystems, StageSystems,
-        Velocity,
+        BodyBuilder, BodyError, BodyParticles, Boundary, ContactSettings, Dynamics, Elastic,
+        ElasticBody, ElasticPlugin, ElasticRest, Fluid, FluidPlugin, ForceSystems, Mass, Motion,
+        Particle, ParticleAbsorbed, ParticleEmitted, ParticleOf, Porous, PorousFlow, PorousPlugin,
+        PorousSettings, PorousSphPlugins, Position, Saturation, SmoothingLength, SphConfig,
+        SphCorePlugin, SphError, SphFault, SphFaulted, SphLedger, SphRequests, SphSchedule,
+        SphState, SphStats, SphStepSystems, SphSystems, StageSystems, Velocity,
     };
 }
 

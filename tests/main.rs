@@ -3,6 +3,7 @@
 
 mod common;
 mod determinism;
+mod elastic_bodies;
 mod fluid_cases;
 mod porous_cases;
 mod porous_columns;

@@ -5,6 +5,7 @@
 //! Everything here works on slices of packed per-particle arrays so it can be tested and
 //! benchmarked alone; the ECS crate gathers components into these arrays and scatters back.
 
+pub mod contact;
 pub mod elastic;
 pub mod fluid;
 pub mod integrate;

@@ -199,8 +199,10 @@ pub struct AbsorbedMass(pub f64);
 #[derive(Component, Debug, Clone, Copy, PartialEq, Default)]
 pub struct Saturation(pub f32);
 
-/// Marker: an elastic solid particle. Its force stage is not in this release: it acts as a
-/// wall for the fluid and moves by its [`Dynamics`] (fixed by default).
+/// Marker: an elastic solid particle. Its elasticity comes from its body's
+/// [`crate::ElasticBody`] ([`crate::ElasticPlugin`]); without one it is a wall for the fluid.
+/// It moves by its [`Dynamics`] (fixed by default; [`crate::BodyBuilder::elastic`] makes it
+/// free).
 #[derive(Component, Debug, Clone, Copy, PartialEq, Eq, Default)]
 #[component(on_add = set_phase(Phase::Elastic))]
 #[require(Particle, Dynamics::Fixed)]

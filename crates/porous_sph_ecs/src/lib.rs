@@ -7,6 +7,7 @@
 //! writes back; `Topology` applies spawns and despawns as commands.
 
 pub mod components;
+pub mod elastic_stage;
 pub mod external_removal;
 pub mod messages;
 pub mod plugin;
@@ -17,8 +18,9 @@ pub mod spawn;
 pub mod stages;
 
 pub use components::*;
+pub use elastic_stage::{ContactSettings, ElasticBody, ElasticRest};
 pub use messages::{ParticleAbsorbed, ParticleEmitted, SphFaulted};
-pub use plugin::{FluidPlugin, PorousPlugin, PorousSphPlugins, SphCorePlugin};
+pub use plugin::{ElasticPlugin, FluidPlugin, PorousPlugin, PorousSphPlugins, SphCorePlugin};
 pub use porous_stage::{PorousFlow, PorousSettings};
 pub use resources::*;
 pub use schedule::{

@@ -6,9 +6,10 @@
 //! | [`SphCorePlugin`] | config, packed state, statistics, ledger, requests, ids, fault, messages; `SphSchedule` with its sets; Δt, gravity ramp, scripted motion, gather, neighbour list, drift, scatter, topology, diagnostics; the driver in the host schedule; `bevy_time`'s `TimePlugin` when missing |
 //! | [`FluidPlugin`] | emitters, solid volumes and fluid density, equation of state and wall pressure, the forces (gravity, viscosity and cohesion, pressure or the incompressible solve), shifting, wall guard |
 //! | [`PorousPlugin`] | [`PorousSettings`](crate::PorousSettings) (materials, model, settings) and [`PorousFlow`](crate::PorousFlow) (state, caches): zones, porous density, porosity, saturation, pressures, mass exchange, absorption, emission, porous scatter |
+//! | [`ElasticPlugin`] | [`ContactSettings`](crate::ContactSettings); the elastic Δt bound, elastic forces over rest neighbourhoods ([`ElasticRest`](crate::ElasticRest) on each body), contacts, the fluid's reaction on free solids |
 //!
-//! Elastic solids, cloth and rigid bodies will be plugins of the same group, adding their
-//! forces to [`ForceSystems::NonPressure`] and their particles to the drift by [`Dynamics`].
+//! Cloth and rigid bodies will be plugins of the same group, adding their forces to
+//! [`ForceSystems::NonPressure`] and their particles to the drift by [`Dynamics`].
 //!
 //! [`Dynamics`]: crate::Dynamics
 
@@ -22,7 +23,8 @@ use bevy_ecs::prelude::*;
 use bevy_ecs::schedule::{LogLevel, ScheduleLabel};
 use bevy_time::{Time, TimePlugin};
 
-/// Every built-in physics: [`SphCorePlugin`], [`FluidPlugin`], [`PorousPlugin`]. Members can be
+/// Every built-in physics: [`SphCorePlugin`], [`FluidPlugin`], [`PorousPlugin`],
+/// [`ElasticPlugin`]. Members can be
 /// configured with `.set(SphCorePlugin { .. })` or left out with `.disable::<PorousPlugin>()`.
 ///
 /// ```
@@ -41,6 +43,7 @@ impl PluginGroup for PorousSphPlugins {
             .add(SphCorePlugin::default())
             .add(FluidPlugin)
             .add(PorousPlugin)
+            .add(ElasticPlugin)
     }
 }
 
@@ -136,6 +139,24 @@ impl Plugin for PorousPlugin {
             .get_mut(SphSchedule)
             .expect("PorousPlugin needs SphCorePlugin first (use PorousSphPlugins)");
         crate::porous_stage::add_porous_systems(schedule);
+    }
+}
+
+/// SPH elastic solids (issue 12, [BIT09] with the Bonet–Lok or quadratic gradient
+/// correction): bodies with an [`ElasticBody`](crate::ElasticBody) get elastic forces, contacts
+/// and the fluid's reaction, and bound Δt by their wave speed ([`crate::elastic_stage`]).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct ElasticPlugin;
+
+impl Plugin for ElasticPlugin {
+    fn build(&self, app: &mut App) {
+        let world = app.world_mut();
+        crate::elastic_stage::init_elastic_resources(world);
+        let mut schedules = world.resource_mut::<Schedules>();
+        let schedule = schedules
+            .get_mut(SphSchedule)
+            .expect("ElasticPlugin needs SphCorePlugin first (use PorousSphPlugins)");
+        crate::elastic_stage::add_elastic_systems(schedule);
     }
 }
 

@@ -305,6 +305,42 @@ pub struct SphLedger {
     pub guard_impulse_by_body: Vec<[f64; 3]>,
     /// Momentum the wall guard's corrections gave solids without a body (kg·m/s).
     pub guard_impulse_walls: [f64; 3],
+    /// Momentum free bodies' contacts gave fixed and kinematic bodies (kg·m/s), indexed by
+    /// body index (`porous_sph_core::contact`); the free bodies lost as much.
+    pub contact_impulse_by_body: Vec<[f64; 3]>,
+    /// Momentum free bodies' contacts gave solids without a body (kg·m/s).
+    pub contact_impulse_walls: [f64; 3],
+}
+
+/// Upper bounds on Δt (s) that physics plugins register beside the fluid's
+/// ([`porous_sph_core::integrate::choose_dt`]); `ChooseDt` takes the smallest. A plugin sets
+/// its bound in [`crate::StageSystems::StepLimits`] (for example the elastic wave-speed bound
+/// C h / c_p) and removes it when it no longer applies.
+#[derive(Resource, Debug, Default, Clone)]
+pub struct StepLimits {
+    bounds: Vec<(&'static str, f32)>,
+}
+
+impl StepLimits {
+    /// Sets (or replaces) the bound named `name` (s); a non-positive or non-finite value
+    /// removes it.
+    pub fn set(&mut self, name: &'static str, dt: f32) {
+        self.bounds.retain(|(n, _)| *n != name);
+        if dt.is_finite() && dt > 0.0 {
+            self.bounds.push((name, dt));
+        }
+    }
+
+    /// The smallest bound and its name, if any.
+    pub fn min(&self) -> Option<(&'static str, f32)> {
+        self.bounds
+            .iter()
+            .copied()
+            .fold(None, |best, b| match best {
+                Some((_, d)) if d <= b.1 => best,
+                _ => Some(b),
+            })
+    }
 }
 
 /// Per-stage wall time of the last substep and accumulated, plus counters (docs/design.md §7: one

@@ -90,6 +90,8 @@ pub enum SphStepSystems {
 pub enum StageSystems {
     /// `Timestep`: gravity ramp (core).
     GravityRamp,
+    /// `Timestep`: physics plugins set their Δt bounds in [`crate::StepLimits`].
+    StepLimits,
     /// `Timestep`: Δt choice (core).
     ChooseDt,
     /// `Timestep`: scripted bodies' velocities (core).
@@ -173,7 +175,13 @@ pub fn build_schedule(ambiguity: LogLevel) -> Schedule {
             .chain(),
     );
     s.configure_sets((
-        (St::GravityRamp, St::ChooseDt, St::ScriptedMotion, St::Emit)
+        (
+            St::GravityRamp,
+            St::StepLimits,
+            St::ChooseDt,
+            St::ScriptedMotion,
+            St::Emit,
+        )
             .chain()
             .in_set(Timestep),
         St::Gather.in_set(Gather),
@@ -216,7 +224,7 @@ pub fn build_schedule(ambiguity: LogLevel) -> Schedule {
 }
 
 /// Installs the resources, messages and `SphSchedule` with every built-in physics (core, fluid,
-/// porous) into a bare `World` (hosts without `bevy_app`), with ambiguity detection `Warn`
+/// porous, elastic) into a bare `World` (hosts without `bevy_app`), with ambiguity detection `Warn`
 /// for user systems added later. In a `bevy_app` host add [`crate::PorousSphPlugins`]
 /// instead. Messages are not cleared between frames in a bare `World`: read them with a
 /// `MessageCursor`, or call `Messages::update` yourself.
@@ -231,8 +239,10 @@ pub fn install_with(world: &mut World, ambiguity: LogLevel) {
     let mut schedule = schedules.remove(SphSchedule).expect("installed above");
     crate::plugin::add_fluid_systems(&mut schedule);
     crate::porous_stage::add_porous_systems(&mut schedule);
+    crate::elastic_stage::add_elastic_systems(&mut schedule);
     world.add_schedule(schedule);
     crate::porous_stage::init_porous_resources(world);
+    crate::elastic_stage::init_elastic_resources(world);
 }
 
 /// The core resources, messages, observers and the schedule with the core systems.
@@ -244,6 +254,7 @@ pub(crate) fn install_core(world: &mut World, ambiguity: LogLevel) {
     world.init_resource::<SphLedger>();
     world.init_resource::<ParticleIds>();
     world.init_resource::<SphFault>();
+    world.init_resource::<StepLimits>();
     world.init_resource::<crate::components::BodyCount>();
     crate::messages::init_messages(world);
     world.add_observer(crate::external_removal::book_external_removal);

@@ -4,6 +4,7 @@
 //! emission) and one for every body ([`BodyBuilder`]).
 
 use crate::components::*;
+use crate::elastic_stage::ElasticBody;
 use crate::porous_stage::PorousSettings;
 use crate::resources::SphConfig;
 use bevy_ecs::prelude::*;
@@ -98,7 +99,9 @@ pub struct BodyBuilder<'a> {
     mass: Option<f64>,
     dynamics: Option<Dynamics>,
     velocity: Vec3,
+    angular_velocity: Vec3,
     motion: Option<Motion>,
+    elastic: Option<ElasticBody>,
     material: u16,
     saturation: f64,
     fixed: bool,
@@ -116,7 +119,9 @@ impl<'a> BodyBuilder<'a> {
             mass: None,
             dynamics: None,
             velocity: Vec3::ZERO,
+            angular_velocity: Vec3::ZERO,
             motion: None,
+            elastic: None,
             material: 0,
             saturation: 0.0,
             fixed: false,
@@ -143,6 +148,20 @@ impl<'a> BodyBuilder<'a> {
     /// velocity makes the default dynamics kinematic.
     pub fn velocity(mut self, v: Vec3) -> Self {
         self.velocity = v;
+        self
+    }
+
+    /// Initial angular velocity ω (rad/s) about the centroid c of the points: particle k
+    /// starts with v + ω × (x_k − c).
+    pub fn angular_velocity(mut self, omega: Vec3) -> Self {
+        self.angular_velocity = omega;
+        self
+    }
+
+    /// An elastic body ([`ElasticBody`] on the body entity): its particles default to free
+    /// dynamics, and an elastic particle's default mass is the material's density × dx³.
+    pub fn elastic(mut self, body: ElasticBody) -> Self {
+        self.elastic = Some(body);
         self
     }
 
@@ -205,6 +224,11 @@ impl<'a> BodyBuilder<'a> {
                 )));
             }
         }
+        if let Some(eb) = &self.elastic {
+            eb.material
+                .validate()
+                .map_err(|e| out_of_range(format!("elastic material: {e}")))?;
+        }
         let config = world.resource::<SphConfig>().clone();
         let (h, v0) = (config.nominal_h(), config.nominal_volume());
         let rho_f = config.fluid.rest_density as f64;
@@ -221,25 +245,38 @@ impl<'a> BodyBuilder<'a> {
         } else {
             None
         };
-        let mass = self.mass.unwrap_or(match &material {
-            Some(m) => m.solid_density * v0,
-            None => config.nominal_fluid_mass(),
+        let mass = self.mass.unwrap_or(match (&material, &self.elastic) {
+            (Some(m), _) => m.solid_density * v0,
+            (None, Some(eb)) => eb.material.density * f64::from(config.spacing).powi(3),
+            (None, None) => config.nominal_fluid_mass(),
         });
-        let dynamics =
-            self.dynamics
-                .unwrap_or(if self.motion.is_some() || self.velocity != Vec3::ZERO {
-                    Dynamics::Kinematic
-                } else {
-                    Dynamics::Fixed
-                });
+        let moving = self.velocity != Vec3::ZERO || self.angular_velocity != Vec3::ZERO;
+        let dynamics = self.dynamics.unwrap_or(if self.motion.is_some() {
+            Dynamics::Kinematic
+        } else if self.elastic.is_some() {
+            Dynamics::Free
+        } else if moving {
+            Dynamics::Kinematic
+        } else {
+            Dynamics::Fixed
+        });
+        let centroid = if self.points.is_empty() {
+            Vec3::ZERO
+        } else {
+            self.points.iter().map(|p| Vec3::from(*p)).sum::<Vec3>() / self.points.len() as f32
+        };
         let body = world.spawn(Body::new(self.name.clone())).id();
         if let Some(m) = self.motion {
             world.entity_mut(body).insert(m);
         }
+        if let Some(eb) = self.elastic {
+            world.entity_mut(body).insert(eb);
+        }
         for (k, p) in self.points.iter().enumerate() {
+            let x = Vec3::from(*p);
             let mut e = world.spawn((
-                Position(Vec3::from(*p)),
-                Velocity(self.velocity),
+                Position(x),
+                Velocity(self.velocity + self.angular_velocity.cross(x - centroid)),
                 Mass(mass),
                 SmoothingLength(h),
                 dynamics,

@@ -43,6 +43,11 @@ pub const MAX_HOURGLASS: f64 = 100.0;
 /// margin for the stiffer modes of free surfaces and the hourglass term.
 pub const ELASTIC_CFL: f64 = 0.3;
 
+/// Factor of the Kelvin–Voigt diffusion bound Δt ≤ f h² / ν_v (dimensionless): the fluid's
+/// viscous factor ([`crate::integrate::TimestepParams::viscous_factor`] default 0.1), whose
+/// derivation (Gershgorin bound of the SPH Laplacian at h = 1.2 dx) carries over.
+pub const ELASTIC_VISCOUS_FACTOR: f64 = 0.1;
+
 /// Parameters of an elastic material. Defaults: [`ElasticMaterial::default`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ElasticMaterial {
@@ -155,10 +160,19 @@ impl ElasticMaterial {
         ((self.lame_lambda() + 2.0 * self.shear_modulus()) / self.density).sqrt()
     }
 
-    /// Elastic time-step bound Δt ≤ C h / c_p (s) with C = [`ELASTIC_CFL`] and smoothing
-    /// length `h` (m).
+    /// Elastic time-step bound (s) at smoothing length `h` (m): the wave bound
+    /// Δt ≤ C h / c_p with C = [`ELASTIC_CFL`] and, with Kelvin–Voigt damping, the explicit
+    /// diffusion bound Δt ≤ [`ELASTIC_VISCOUS_FACTOR`] h² / ν_v with ν_v = 2η/ρ, the
+    /// diffusivity of a longitudinal wave under σ_v = 2ηD (measured: a 6³ cube with η = 50 Pa·s
+    /// at dx = 0.01 m blew up at the wave bound alone, 3.1e-4 s, against 2.9e-4 s for 0.1 h²/ν_v).
     pub fn max_time_step(&self, h: f64) -> f64 {
-        ELASTIC_CFL * h / self.p_wave_speed()
+        let wave = ELASTIC_CFL * h / self.p_wave_speed();
+        if self.damping > 0.0 {
+            let nu_v = 2.0 * self.damping / self.density;
+            wave.min(ELASTIC_VISCOUS_FACTOR * h * h / nu_v)
+        } else {
+            wave
+        }
     }
 }
 

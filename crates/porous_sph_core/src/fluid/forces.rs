@@ -98,18 +98,15 @@ pub fn add_pair_accelerations(
             if phase[j].is_solid() {
                 let mb = rho0 * vol[j];
                 if with_pressure {
-                    a -= grad * (inv_kappa * mb * (pi_r + pres[j] * rho0_wall_inv2));
+                    a -= wall_pressure_term(grad, inv_kappa * mb, pi_r, pres[j] * rho0_wall_inv2);
                 }
                 let vib = vi - vel[j];
                 let vr = vib.dot(d);
                 if alpha_b > 0.0 && vr < 0.0 {
-                    let mu = hbar * vr / soft;
-                    let pi_ij = -alpha_b * c * mu / (0.5 * (rhoi + rho0));
-                    a -= grad * (mb * pi_ij);
+                    a -= wall_friction_term(grad, mb, alpha_b * c, hbar * vr / soft, rhoi, rho0);
                 }
                 if fp.no_slip && nu > 0.0 {
-                    let vg = vi - wall_vel[j];
-                    a += vg * (mb * nu * (1.0 / rhoi + 1.0 / rho0) * d.dot(grad) / soft);
+                    a += no_slip_term(vi - wall_vel[j], mb * nu, rhoi, rho0, d.dot(grad), soft);
                 }
             } else {
                 let mj = mass[j] as f32;
@@ -133,6 +130,104 @@ pub fn add_pair_accelerations(
             }
         }
         *acc += a;
+    });
+}
+
+/// Pressure term of a fluid particle against a wall or solid particle b ([AIS12] Eq. 10):
+/// ∇W_ib (m_b/κ)(p_i/ρ_i² + p_b/ρ0²), subtracted from a_i. One function for the fluid's pass
+/// and the solids' reaction, so that both evaluate the same rounding.
+#[inline(always)]
+fn wall_pressure_term(grad: Vec3A, mb_over_kappa: f32, pi_r: f32, pb_r: f32) -> Vec3A {
+    grad * (mb_over_kappa * (pi_r + pb_r))
+}
+
+/// Monaghan wall friction of an approaching fluid–solid pair, ∇W_ib m_b Π_ib with
+/// Π_ib = −α_b c μ_ib / ρ̄ ([AIS12] Eq. 13), subtracted from a_i.
+#[inline(always)]
+fn wall_friction_term(grad: Vec3A, mb: f32, alpha_c: f32, mu: f32, rhoi: f32, rho0: f32) -> Vec3A {
+    let pi_ij = -alpha_c * mu / (0.5 * (rhoi + rho0));
+    grad * (mb * pi_ij)
+}
+
+/// Morris no-slip term against a wall's ghost velocity ([AHA12] Eq. 23), added to a_i.
+#[inline(always)]
+fn no_slip_term(vg: Vec3A, mb_nu: f32, rhoi: f32, rho0: f32, x_grad: f32, soft: f32) -> Vec3A {
+    vg * (mb_nu * (1.0 / rhoi + 1.0 / rho0) * x_grad / soft)
+}
+
+/// Two-way coupling ([AIS12] §4, Eq. 11 and 14): every [`DynamicsKind::Free`] solid particle b
+/// gets the reaction of the fluid–wall forces the fluid particles feel from it,
+/// a_b += −(1/m_b) Σ_f m_f a_{f←b}, with the same terms (and the same rounding of each term)
+/// as [`add_pair_accelerations`] for the same [`PairTerms`]. Fluid plus free solids then
+/// exchange momentum with equal and opposite forces (their sum is zero to f32 round-off of
+/// the two summation orders). Fixed and kinematic solids are walls of infinite mass.
+pub fn add_solid_reactions(
+    p: &mut ParticleArrays,
+    nl: &NeighborList,
+    kernel: Kernel,
+    per: &Periodicity,
+    fp: &FluidParams,
+    terms: PairTerms,
+) {
+    let (pos, vel, h, phase, mass, rho, pres, vol, wall_vel, dynamics) = (
+        &p.pos,
+        &p.vel,
+        &p.h,
+        &p.phase,
+        &p.mass,
+        &p.density,
+        &p.pressure,
+        &p.volume,
+        &p.wall_vel,
+        &p.dynamics,
+    );
+    let rho0 = fp.rest_density;
+    let c = fp.sound_speed;
+    let inv_kappa = 1.0 / fp.lattice_factor;
+    let nu = fp.kinematic_viscosity / fp.lattice_factor;
+    let (alpha_b, nu) = if terms.non_pressure {
+        (fp.boundary_friction, nu)
+    } else {
+        (0.0, 0.0)
+    };
+    let rho0_wall_inv2 = 1.0 / (rho0 * rho0);
+    p.acc.par_iter_mut().enumerate().for_each(|(b, acc)| {
+        if !phase[b].is_solid() || dynamics[b] != DynamicsKind::Free || nl.len() <= b {
+            return;
+        }
+        let (xb, hb) = (pos[b], h[b]);
+        let mb = rho0 * vol[b];
+        let pb_r = pres[b] * rho0_wall_inv2;
+        let mut force = Vec3A::ZERO;
+        for &f in nl.of(b) {
+            let f = f as usize;
+            if phase[f].is_solid() {
+                continue;
+            }
+            // Exactly the fluid's view of the pair: d = x_f − x_b, ∇_f W_fb.
+            let d = per.delta(pos[f], xb);
+            let r2 = d.length_squared();
+            let r = r2.sqrt();
+            let hf = h[f];
+            let grad = kernel.grad_sym(d, r, hf, hb);
+            let hbar = 0.5 * (hf + hb);
+            let soft = r2 + R2_SOFTENING * hbar * hbar;
+            let (vf, rhof) = (vel[f], rho[f]);
+            let mut a = Vec3A::ZERO;
+            if terms.pressure {
+                let pf_r = pres[f] / (rhof * rhof);
+                a -= wall_pressure_term(grad, inv_kappa * mb, pf_r, pb_r);
+            }
+            let vr = (vf - vel[b]).dot(d);
+            if alpha_b > 0.0 && vr < 0.0 {
+                a -= wall_friction_term(grad, mb, alpha_b * c, hbar * vr / soft, rhof, rho0);
+            }
+            if fp.no_slip && nu > 0.0 {
+                a += no_slip_term(vf - wall_vel[b], mb * nu, rhof, rho0, d.dot(grad), soft);
+            }
+            force -= a * (mass[f] as f32);
+        }
+        *acc += force / (mass[b] as f32);
     });
 }
 

@@ -4,7 +4,7 @@ use crate::resources::{NeighborSearch, SphConfig, SphState, SphStats};
 use bevy_ecs::prelude::*;
 use porous_sph_core::kernel::SUPPORT_RATIO;
 use porous_sph_core::neighbors;
-use porous_sph_core::Phase;
+use porous_sph_core::{DynamicsKind, Phase};
 use std::time::Instant;
 
 /// Builds `SphState::neighbors` with the configured search (the k-d tree falls back to the
@@ -31,11 +31,15 @@ pub fn find_neighbors(
             neighbors::brute_force(&p.pos, &p.h, SUPPORT_RATIO, &config.periodic)
         }
         _ => {
-            // Walls far from every fluid and porous particle need no list of their own.
+            // Walls far from every fluid, porous and free particle need no list of their own
+            // (a free solid needs its list for contacts and the fluid's reaction).
             let needs: Vec<bool> = p
                 .phase
                 .iter()
-                .map(|ph| matches!(ph, Phase::Fluid | Phase::Porous))
+                .zip(&p.dynamics)
+                .map(|(ph, d)| {
+                    matches!(ph, Phase::Fluid | Phase::Porous) || *d == DynamicsKind::Free
+                })
                 .collect();
             // A wall's own list serves its volume ([AIS12], kept while the walls rest) and the
             // extrapolated wall pressure and ghost velocity ([AHA12]); the incompressible

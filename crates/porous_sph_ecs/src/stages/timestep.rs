@@ -1,7 +1,9 @@
 //! `Timestep`: choose Δt, move scripted bodies.
 
 use crate::components::{BodyParticles, Motion, Position, Velocity};
-use crate::resources::{SphConfig, SphError, SphFault, SphState, SphStats, DT_HISTORY_LEN};
+use crate::resources::{
+    SphConfig, SphError, SphFault, SphState, SphStats, StepLimits, DT_HISTORY_LEN,
+};
 use bevy_ecs::prelude::*;
 use porous_sph_core::integrate::choose_dt;
 use porous_sph_core::Phase;
@@ -15,11 +17,12 @@ pub fn ramp_gravity(state: Res<SphState>, mut config: ResMut<SphConfig>) {
     }
 }
 
-/// Chooses Δt (CFL on the smallest fluid h, force and viscous bounds, capped by `max_dt`) from
-/// the previous substep's state and shortens it to land on the driver's target time.
+/// Chooses Δt (CFL on the smallest fluid h, force and viscous bounds, capped by `max_dt`, and
+/// the plugins' [`StepLimits`]) from the previous substep's state and shortens it to land on the driver's target time.
 pub fn choose_timestep(
     mut state: ResMut<SphState>,
     config: Res<SphConfig>,
+    limits: Option<Res<StepLimits>>,
     mut stats: ResMut<SphStats>,
     mut fault: ResMut<SphFault>,
 ) {
@@ -29,7 +32,11 @@ pub fn choose_timestep(
         config.first_dt()
     } else {
         choose_dt(&state.particles, &config.fluid, tp).dt
-    } as f64;
+    };
+    if let Some((_, bound)) = limits.as_deref().and_then(StepLimits::min) {
+        dt = dt.min(bound);
+    }
+    let mut dt = dt as f64;
     if (dt as f32) < config.min_dt && fault.0.is_none() {
         fault.0 = Some(collapse_error(&state, &config, dt as f32));
         // Take the floor so that the stages after this one stay finite.

@@ -1,0 +1,372 @@
+//! Elastic solids in the pipeline ([`crate::ElasticPlugin`]): a body with an [`ElasticBody`]
+//! gets the corotated (or Neo-Hookean) SPH elastic forces of `porous_sph_core::elastic` over
+//! its rest neighbourhoods, contacts with other bodies and walls
+//! ([`porous_sph_core::contact`]), the reaction of the fluid's wall forces (two-way
+//! coupling, [`add_solid_reactions`]), and the elastic wave-speed bound on Δt.
+//!
+//! The rest state (neighbours, corrections, volumes) is built from the particles' positions
+//! at the body's first substep, so the spawn configuration is the stress-free one. It is kept
+//! in the body's [`ElasticRest`] component, with the particles listed by id; each substep
+//! maps ids to packed slots (only when the packed order was rebuilt).
+
+use crate::components::Body;
+use crate::resources::{SphConfig, SphError, SphFault, SphLedger, SphState, SphStats, StepLimits};
+use bevy_ecs::prelude::*;
+use glam::Vec3A;
+use porous_sph_core::contact::{add_contact_accelerations, ContactParams};
+use porous_sph_core::elastic::{
+    build_rest_state_with, elastic_forces, ElasticError, ElasticMaterial, ElasticScratch,
+    GradientCorrection, RestState, DEFAULT_MIN_REST_NEIGHBORS,
+};
+use porous_sph_core::fluid::forces::{add_solid_reactions, PairTerms};
+use porous_sph_core::DynamicsKind;
+use std::time::Instant;
+
+/// On a [`Body`] entity: its particles (elastic or porous) are an elastic solid of this
+/// material. Its particles should be [`crate::Dynamics::Free`] ([`crate::BodyBuilder::elastic`]
+/// does it); a fixed or kinematic elastic body feels its stresses but does not move by them.
+#[derive(Component, Debug, Clone, Copy, PartialEq)]
+#[require(ElasticRest)]
+pub struct ElasticBody {
+    /// Material parameters (validated by [`ElasticMaterial::validate`] at spawn).
+    pub material: ElasticMaterial,
+    /// Gradient reconstruction of the deformation gradient. Default: Bonet–Lok
+    /// ([`GradientCorrection::Linear`]). The quadratic fit bends thin bodies far better (T5
+    /// period +8.6 % against +24 % at 4 particles across) but is not stable at the elastic
+    /// bound C h / c_p, C = 0.3, in bodies with corners: a free 6³ cube's strain noise grew
+    /// from 1e-5 to 9e-3 in 1.5 s (tests/elastic_bodies.rs measured it; the linear one stays
+    /// at the 3e-5 of f32 rounding). Use it with a smaller `SphConfig::timestep.max_dt`.
+    pub correction: GradientCorrection,
+    /// Fewest rest neighbours a particle may have (default
+    /// [`DEFAULT_MIN_REST_NEIGHBORS`]).
+    pub min_rest_neighbors: usize,
+}
+
+impl ElasticBody {
+    /// A body of `material` with the default correction and neighbour minimum.
+    pub fn new(material: ElasticMaterial) -> Self {
+        Self {
+            material,
+            correction: GradientCorrection::Linear,
+            min_rest_neighbors: DEFAULT_MIN_REST_NEIGHBORS,
+        }
+    }
+}
+
+/// The rest state of an elastic body (required by [`ElasticBody`]; built at its first
+/// substep) and the buffers of its force pass.
+#[derive(Component, Debug, Clone, Default)]
+pub struct ElasticRest {
+    rest: Option<RestState>,
+    /// Particle ids in rest order.
+    ids: Vec<u64>,
+    /// Packed slot of each rest particle (valid for `slots_build`).
+    slots: Vec<u32>,
+    slots_build: u64,
+    pos: Vec<Vec3A>,
+    vel: Vec<Vec3A>,
+    forces: Vec<Vec3A>,
+    scratch: ElasticScratch,
+}
+
+impl ElasticRest {
+    /// The rest state, once built.
+    pub fn rest(&self) -> Option<&RestState> {
+        self.rest.as_ref()
+    }
+
+    /// Particle ids in rest order.
+    pub fn ids(&self) -> &[u64] {
+        &self.ids
+    }
+
+    /// Deformation gradients F of the last force pass, in rest order.
+    pub fn deformation(&self) -> &[glam::Mat3A] {
+        &self.scratch.deformation
+    }
+
+    /// Elastic forces (N) of the last pass, in rest order.
+    pub fn forces(&self) -> &[Vec3A] {
+        &self.forces
+    }
+}
+
+/// Contact settings of the scene (the contact distance is the particle spacing).
+#[derive(Resource, Debug, Clone, Copy, PartialEq)]
+pub struct ContactSettings {
+    /// Coulomb friction coefficient μ (dimensionless).
+    pub friction: f32,
+    /// Damping ratio ζ of the contact spring (dimensionless).
+    pub damping_ratio: f32,
+}
+
+impl Default for ContactSettings {
+    fn default() -> Self {
+        let p = ContactParams::for_spacing(1.0);
+        Self {
+            friction: p.friction,
+            damping_ratio: p.damping_ratio,
+        }
+    }
+}
+
+/// Run condition of the elastic systems: some body is elastic (a scene without one pays
+/// nothing for them).
+pub fn any_elastic_body(bodies: Query<(), With<ElasticBody>>) -> bool {
+    !bodies.is_empty()
+}
+
+/// `StageSystems::StepLimits`: the elastic wave-speed bound Δt ≤ C h / c_p of the stiffest
+/// body ([`ElasticMaterial::max_time_step`]).
+pub fn elastic_step_limit(
+    bodies: Query<&ElasticBody>,
+    config: Res<SphConfig>,
+    mut limits: ResMut<StepLimits>,
+) {
+    let h = f64::from(config.nominal_h());
+    let dt = bodies
+        .iter()
+        .map(|b| b.material.max_time_step(h))
+        .fold(f64::INFINITY, f64::min);
+    limits.set("elastic", dt as f32);
+}
+
+/// The slots of a body's particles, by id. `None` names a missing id.
+fn slots_of(state: &SphState, ids: &[u64], out: &mut Vec<u32>) -> Result<(), u64> {
+    out.clear();
+    for &id in ids {
+        match state.slot_by_id.get(id as usize) {
+            Some(&s) if s != u32::MAX && state.particles.id[s as usize] == id => out.push(s),
+            _ => return Err(id),
+        }
+    }
+    Ok(())
+}
+
+/// Builds the rest state of a body from its particles' current positions.
+fn build_rest(
+    body: &Body,
+    eb: &ElasticBody,
+    er: &mut ElasticRest,
+    state: &SphState,
+    config: &SphConfig,
+) -> Result<(), SphError> {
+    let p = &state.particles;
+    let mut slots: Vec<u32> = (0..p.len() as u32)
+        .filter(|&k| p.body[k as usize] == body.index())
+        .collect();
+    slots.sort_unstable_by_key(|&k| p.id[k as usize]);
+    let pos: Vec<Vec3A> = slots.iter().map(|&k| p.pos[k as usize]).collect();
+    let h: Vec<f32> = slots.iter().map(|&k| p.h[k as usize]).collect();
+    // Bodies are sampled on the scene's lattice: each particle stands for dx³.
+    let volume = vec![f64::from(config.spacing).powi(3); slots.len()];
+    let rest = build_rest_state_with(
+        &pos,
+        &volume,
+        &h,
+        config.kernel,
+        &config.periodic,
+        eb.min_rest_neighbors,
+        eb.correction,
+    )
+    .map_err(|e| SphError::InvalidParticle {
+        particle: slots.first().map_or(u64::MAX, |&k| p.id[k as usize]),
+        stage: "ElasticRest",
+        reason: format!("elastic body `{}`: {e}", body.name),
+    })?;
+    er.ids = slots.iter().map(|&k| p.id[k as usize]).collect();
+    er.slots = slots;
+    er.slots_build = state.list_builds;
+    er.rest = Some(rest);
+    Ok(())
+}
+
+/// `ForceSystems::NonPressure`: the elastic forces of every elastic body added to `acc`
+/// (a = f/m with the particle's mass), the rest state built at a body's first substep.
+pub fn elastic_body_forces(
+    mut bodies: Query<(&Body, &ElasticBody, &mut ElasticRest)>,
+    config: Res<SphConfig>,
+    mut state: ResMut<SphState>,
+    mut stats: ResMut<SphStats>,
+    mut fault: ResMut<SphFault>,
+) {
+    let t0 = Instant::now();
+    for (body, eb, mut er) in &mut bodies {
+        let er = &mut *er;
+        if er.rest.is_none() {
+            if let Err(e) = build_rest(body, eb, er, &state, &config) {
+                fault.0.get_or_insert(e);
+                continue;
+            }
+        } else if er.slots_build != state.list_builds || er.slots.len() != er.ids.len() {
+            let mut slots = std::mem::take(&mut er.slots);
+            if let Err(id) = slots_of(&state, &er.ids, &mut slots) {
+                fault.0.get_or_insert(SphError::InvalidParticle {
+                    particle: id,
+                    stage: "ElasticForces",
+                    reason: format!(
+                        "elastic body `{}` lost this particle (elastic bodies cannot lose \
+                         particles: their rest state is fixed)",
+                        body.name
+                    ),
+                });
+                er.slots = slots;
+                continue;
+            }
+            er.slots = slots;
+            er.slots_build = state.list_builds;
+        }
+        let rest = er.rest.as_ref().expect("built above");
+        let p = &state.particles;
+        er.pos.clear();
+        er.pos.extend(er.slots.iter().map(|&k| p.pos[k as usize]));
+        er.vel.clear();
+        er.vel.extend(er.slots.iter().map(|&k| p.vel[k as usize]));
+        er.forces.resize(er.slots.len(), Vec3A::ZERO);
+        if let Err(e) = elastic_forces(
+            rest,
+            &eb.material,
+            &er.pos,
+            &er.vel,
+            &mut er.scratch,
+            &mut er.forces,
+        ) {
+            let particle = match &e {
+                ElasticError::Inverted { particle, .. } | ElasticError::NonFinite { particle } => {
+                    er.ids[*particle]
+                }
+                ElasticError::LengthMismatch { .. } => u64::MAX,
+            };
+            fault.0.get_or_insert(SphError::InvalidParticle {
+                particle,
+                stage: "ElasticForces",
+                reason: format!("elastic body `{}`: {e}", body.name),
+            });
+            continue;
+        }
+        let p = &mut state.particles;
+        for (r, &k) in er.slots.iter().enumerate() {
+            let k = k as usize;
+            p.acc[k] += er.forces[r] / p.mass[k] as f32;
+        }
+    }
+    stats.last.forces += t0.elapsed();
+}
+
+/// `ForceSystems::NonPressure`, after the elastic forces: contacts of free elastic particles
+/// with the solid particles of other bodies and walls; the impulse given to fixed and
+/// kinematic bodies is booked in [`SphLedger`].
+pub fn body_contacts(
+    bodies: Query<(&ElasticBody, &ElasticRest)>,
+    config: Res<SphConfig>,
+    settings: Res<ContactSettings>,
+    mut state: ResMut<SphState>,
+    mut stats: ResMut<SphStats>,
+    mut ledger: ResMut<SphLedger>,
+) {
+    let t0 = Instant::now();
+    let s = &mut *state;
+    let n = s.particles.len();
+    let mut modulus = vec![0.0f32; n];
+    let mut any = false;
+    for (eb, er) in &bodies {
+        if er.slots.len() != er.ids.len() || er.slots_build != s.list_builds {
+            continue;
+        }
+        for &k in &er.slots {
+            if s.particles.dynamics[k as usize] == DynamicsKind::Free {
+                modulus[k as usize] = eb.material.youngs_modulus as f32;
+                any = true;
+            }
+        }
+    }
+    if !any {
+        return;
+    }
+    let params = ContactParams {
+        distance: config.spacing,
+        friction: settings.friction,
+        damping_ratio: settings.damping_ratio,
+    };
+    let report = add_contact_accelerations(
+        &mut s.particles,
+        &s.neighbors,
+        &config.periodic,
+        &modulus,
+        &params,
+        s.dt,
+    );
+    for (body, imp) in report.impulses {
+        let slot = if body == porous_sph_core::state::NO_BODY {
+            &mut ledger.contact_impulse_walls
+        } else {
+            let b = body as usize;
+            if ledger.contact_impulse_by_body.len() <= b {
+                ledger.contact_impulse_by_body.resize(b + 1, [0.0; 3]);
+            }
+            &mut ledger.contact_impulse_by_body[b]
+        };
+        (0..3).for_each(|k| slot[k] += imp[k]);
+    }
+    stats.last.forces += t0.elapsed();
+}
+
+/// `ForceSystems::Pressure`, after the fluid's pressure: the reaction of the fluid's wall
+/// forces on every free solid particle ([`add_solid_reactions`]). With the weakly
+/// compressible solver both the pressure and the viscous terms; with the incompressible solve
+/// the viscous terms only (its pair-wise ghost pressures have no reaction yet: a free body in
+/// an incompressible liquid feels no buoyancy).
+pub fn fluid_reactions(
+    config: Res<SphConfig>,
+    mut state: ResMut<SphState>,
+    mut stats: ResMut<SphStats>,
+) {
+    let t0 = Instant::now();
+    let s = &mut *state;
+    let p = &s.particles;
+    let free_solid =
+        (0..p.len()).any(|i| p.phase[i].is_solid() && p.dynamics[i] == DynamicsKind::Free);
+    if !free_solid {
+        return;
+    }
+    let mut fp = config.fluid;
+    fp.lattice_factor = config
+        .kernel
+        .laplacian_lattice_factor(config.nominal_h(), config.spacing);
+    let terms = PairTerms {
+        pressure: fp.pressure_solver.is_wcsph(),
+        non_pressure: true,
+    };
+    add_solid_reactions(
+        &mut s.particles,
+        &s.neighbors,
+        config.kernel,
+        &config.periodic,
+        &fp,
+        terms,
+    );
+    stats.last.forces += t0.elapsed();
+}
+
+/// The elastic plugin's resources and systems, each in its set.
+pub(crate) fn add_elastic_systems(s: &mut Schedule) {
+    use crate::schedule::{ForceSystems, StageSystems};
+    use crate::stages::forces::{fluid_non_pressure_forces, fluid_pressure_forces};
+    s.add_systems((
+        elastic_step_limit.in_set(StageSystems::StepLimits),
+        (elastic_body_forces, body_contacts)
+            .chain()
+            .after(fluid_non_pressure_forces)
+            .in_set(ForceSystems::NonPressure)
+            .run_if(any_elastic_body),
+        fluid_reactions
+            .after(fluid_pressure_forces)
+            .in_set(ForceSystems::Pressure)
+            .run_if(any_elastic_body),
+    ));
+}
+
+/// Resources of the elastic plugin.
+pub(crate) fn init_elastic_resources(world: &mut World) {
+    world.init_resource::<ContactSettings>();
+}

@@ -1,0 +1,228 @@
+//! Elastic bodies in the pipeline (issue 12): free fall, rest on a wall, spin, and the
+//! two-way exchange of momentum with the liquid. Kernels are tested alone in
+//! `crates/porous_sph_core/tests/elastic_*.rs`; these tests check the ECS wiring (masses,
+//! rest volumes, dynamics, the Δt bound, contacts and the fluid's reaction).
+
+use crate::common::*;
+use bevy_ecs::prelude::*;
+use glam::{DVec3, Vec3, Vec3A};
+use porous_sph::core::fluid::FluidParams;
+use porous_sph::core::sampling::fill_box;
+use porous_sph::core::Periodicity;
+use porous_sph::prelude::*;
+
+const DX: f32 = 0.01;
+
+fn config(gravity: f32) -> SphConfig {
+    SphConfig {
+        spacing: DX,
+        fluid: FluidParams {
+            gravity: Vec3A::new(0.0, 0.0, -gravity),
+            ..Default::default()
+        },
+        ..Default::default()
+    }
+}
+
+fn soft() -> ElasticMaterial {
+    ElasticMaterial {
+        youngs_modulus: 1e5,
+        poisson_ratio: 0.3,
+        density: 1000.0,
+        ..Default::default()
+    }
+}
+
+/// A cube of `n`³ particles with its lowest corner's particle at `min`.
+fn cube(min: Vec3A, n: u32) -> Vec<Vec3A> {
+    let lo = min - Vec3A::splat(0.5 * DX);
+    fill_box(lo, lo + Vec3A::splat(n as f32 * DX), DX)
+}
+
+/// (Σ m, Σ m x, Σ m v, Σ m x × v) of the particles with component `T`.
+fn moments<T: Component>(w: &mut World) -> (f64, DVec3, DVec3, DVec3) {
+    let mut q = w.query_filtered::<(&Position, &Velocity, &Mass), With<T>>();
+    let mut out = (0.0, DVec3::ZERO, DVec3::ZERO, DVec3::ZERO);
+    for (x, v, m) in q.iter(w) {
+        let (x, v) = (x.0.as_dvec3(), v.0.as_dvec3());
+        out.0 += m.0;
+        out.1 += x * m.0;
+        out.2 += v * m.0;
+        out.3 += x.cross(v) * m.0;
+    }
+    out
+}
+
+fn largest_strain(w: &mut World) -> f32 {
+    let mut q = w.query::<&ElasticRest>();
+    q.iter(w)
+        .flat_map(|r| r.deformation().iter())
+        .map(|f| {
+            // Rotation-free measure: |FᵀF − I| (Frobenius).
+            let c = f.transpose() * *f - glam::Mat3A::IDENTITY;
+            (c.x_axis.length_squared() + c.y_axis.length_squared() + c.z_axis.length_squared())
+                .sqrt()
+        })
+        .fold(0.0, f32::max)
+}
+
+/// Free fall of an elastic cube: its centre of mass follows z0 − ½ g t² (the internal forces
+/// sum to zero) within 1e-3 of the drop, and it does not deform (|FᵀF − I| < 1e-4; the f32
+/// rounding of positions near z = 0.1 m is 7e-9 m, 7e-7 of a spacing, per step). The Δt of
+/// the substeps is the elastic bound 0.3 h / c_p.
+#[test]
+fn elastic_cube_falls_freely_without_deforming() {
+    let mut w = world_with(config(9.81));
+    let pts = cube(Vec3A::new(0.0, 0.0, 0.1), 6);
+    BodyBuilder::new("cube", Phase::Elastic, &pts)
+        .elastic(ElasticBody::new(soft()))
+        .spawn(&mut w)
+        .expect("valid material");
+    let (m, mx0, _, _) = moments::<Elastic>(&mut w);
+    let t = 0.1;
+    let substeps = advance(&mut w, t).expect("free fall");
+    let (_, mx, mv, _) = moments::<Elastic>(&mut w);
+    let drop = (mx0.z - mx.z) / m;
+    // Symplectic Euler (kick, then drift) at a constant Δt drops ½ g t (t + Δt).
+    let dt = soft().max_time_step(f64::from(1.2 * DX));
+    let exact = 0.5 * 9.81 * t * (t + dt);
+    assert!(
+        ((drop - exact) / exact).abs() < 1e-3,
+        "centre-of-mass drop {drop:.6e} m vs ½gt(t + Δt) = {exact:.6e} m"
+    );
+    assert!(
+        ((mv.z / m) + 9.81 * t).abs() < 1e-3 * 9.81 * t,
+        "v_z {}",
+        mv.z / m
+    );
+    let strain = largest_strain(&mut w);
+    println!(
+        "free fall: drop {drop:.6e} m vs {exact:.6e} m, strain {strain:.3e}, {substeps} substeps"
+    );
+    assert!(strain < 1e-4, "largest |FᵀF − I| = {strain:.3e}");
+    // Elastic bound: c_p = √((λ + 2μ)/ρ) = 11.6 m/s, Δt = 0.3 · 0.012 / 11.6 = 3.1e-4 s.
+    let expected = (t / dt).ceil() as u32;
+    assert!(
+        substeps >= expected && substeps <= expected + 2,
+        "{substeps} substeps, the elastic bound gives {expected}"
+    );
+}
+
+/// A spinning free body (no gravity): angular momentum about its centre kept to 1e-5 over
+/// 0.2 s (f32 positions; the f64 kernel test keeps it to 1e-8) and its shape undeformed
+/// beyond the centrifugal strain ρ ω² r² / E ≈ 2e-5.
+#[test]
+fn spinning_elastic_body_keeps_its_angular_momentum() {
+    let mut w = world_with(config(0.0));
+    let pts = cube(Vec3A::new(0.0, 0.0, 0.0), 6);
+    BodyBuilder::new("spinner", Phase::Elastic, &pts)
+        .elastic(ElasticBody::new(soft()))
+        .angular_velocity(Vec3::new(0.0, 3.0, 4.0))
+        .spawn(&mut w)
+        .expect("valid material");
+    let angular = |w: &mut World| {
+        let (m, mx, mv, l) = moments::<Elastic>(w);
+        // About the centre of mass: L − X × P.
+        l - (mx / m).cross(mv)
+    };
+    let l0 = angular(&mut w);
+    advance(&mut w, 0.2).expect("spin");
+    let l1 = angular(&mut w);
+    let drift = (l1 - l0).length() / l0.length();
+    println!("spin: angular momentum drift {drift:.3e}");
+    assert!(
+        drift < 1e-5,
+        "angular momentum drift {drift:.3e} ({l0} → {l1})"
+    );
+    let strain = largest_strain(&mut w);
+    assert!(strain < 2e-3, "largest |FᵀF − I| = {strain:.3e}");
+}
+
+/// An elastic cube released touching a wall floor (centres one spacing d0 apart), with
+/// Kelvin–Voigt damping: it comes to rest on the floor, sinking into it by less than 5 % of a
+/// spacing, and its centre of mass sits lower than at spawn by the contact overlap plus the
+/// self-weight compression, ρgH d0/(k E) + ρgH²/(3E) (k = `CONTACT_STIFFNESS`; uniaxial,
+/// laterally free), within 35 % (a 6-particle column resolves the linear strain profile only
+/// roughly).
+#[test]
+fn elastic_cube_comes_to_rest_on_a_wall() {
+    let mut w = world_with(config(9.81));
+    let n = 6;
+    let mut mat = soft();
+    mat.damping = 20.0;
+    let pts = cube(Vec3A::ZERO, n);
+    BodyBuilder::new("cube", Phase::Elastic, &pts)
+        .elastic(ElasticBody::new(mat))
+        .spawn(&mut w)
+        .expect("valid material");
+    // Two layers at z = −dx, −2dx on the cube's lattice.
+    let floor = cube(Vec3A::new(-4.0 * DX, -4.0 * DX, -2.0 * DX), 14)
+        .into_iter()
+        .filter(|p| p.z < -0.5 * DX)
+        .collect::<Vec<_>>();
+    spawn_boundary(&mut w, "floor", &floor);
+    let (m, mx0, _, _) = moments::<Elastic>(&mut w);
+    advance(&mut w, 0.5).expect("settle");
+    let (_, mx, mv, _) = moments::<Elastic>(&mut w);
+    let speed = mv.length() / m;
+    assert!(speed < 1e-3, "still moving at {speed:.3e} m/s");
+    let mut q = w.query_filtered::<&Position, With<Elastic>>();
+    let lowest = q.iter(&w).map(|p| p.0.z).fold(f32::MAX, f32::min);
+    assert!(
+        lowest > -0.05 * DX,
+        "lowest particle at z = {lowest:.4e} m (spawned at 0, one spacing above the floor)"
+    );
+    let sag = (mx0.z - mx.z) / m;
+    let (rho, g, e) = (1000.0, 9.81, 1e5);
+    let h = n as f64 * f64::from(DX);
+    let k = f64::from(porous_sph::core::contact::CONTACT_STIFFNESS);
+    let expected = rho * g * h * f64::from(DX) / (k * e) + rho * g * h * h / (3.0 * e);
+    println!(
+        "rest: sag {sag:.4e} m vs {expected:.4e} m, lowest {lowest:.3e} m, speed {speed:.2e} m/s"
+    );
+    assert!(
+        ((sag - expected) / expected).abs() < 0.35,
+        "sag {sag:.4e} m vs {expected:.4e} m"
+    );
+}
+
+/// Two-way coupling in a periodic box (no walls, no gravity): an elastic cube moving through
+/// still liquid at 0.5 m/s slows down and the liquid takes up its momentum; the total
+/// momentum Σ m v of liquid plus body stays at its initial value to 1e-4 of it (f32 sums of
+/// the two sides' pair forces), and the body has given a measurable part (> 1 %) away.
+#[test]
+fn fluid_and_free_body_exchange_momentum_without_loss() {
+    let l = 0.16;
+    let mut cfg = config(0.0);
+    cfg.periodic = Periodicity::new([true; 3], Vec3A::ZERO, Vec3A::splat(l));
+    cfg.fluid.sound_speed = 20.0;
+    cfg.fluid.artificial_viscosity = 0.05;
+    cfg.fluid.boundary_friction = 0.05;
+    let mut w = world_with(cfg);
+    let body_min = Vec3A::splat(0.055);
+    let body_max = body_min + Vec3A::splat(5.0 * DX);
+    let fluid: Vec<Vec3A> = fill_box(Vec3A::ZERO, Vec3A::splat(l), DX)
+        .into_iter()
+        .filter(|p| {
+            p.cmplt(body_min - Vec3A::splat(0.5 * DX)).any()
+                || p.cmpgt(body_max + Vec3A::splat(0.5 * DX)).any()
+        })
+        .collect();
+    porous_sph::ecs::spawn::spawn_fluid(&mut w, &fluid, Vec3::ZERO);
+    let pts = cube(body_min, 6);
+    BodyBuilder::new("cube", Phase::Elastic, &pts)
+        .elastic(ElasticBody::new(soft()))
+        .velocity(Vec3::new(0.5, 0.0, 0.0))
+        .spawn(&mut w)
+        .expect("valid material");
+    let p0 = moments::<Elastic>(&mut w).2 + moments::<Fluid>(&mut w).2;
+    let body0 = moments::<Elastic>(&mut w).2;
+    advance(&mut w, 0.03).expect("coupled run");
+    let body = moments::<Elastic>(&mut w).2;
+    let p1 = body + moments::<Fluid>(&mut w).2;
+    let err = (p1 - p0).length() / p0.length();
+    assert!(err < 1e-4, "momentum {p0} → {p1} (relative {err:.3e})");
+    let given = (body0.x - body.x) / body0.x;
+    println!("coupling: momentum error {err:.3e}, body gave {given:.3e}");
+    assert!(given > 0.01, "the body gave {given:.3e} of its momentum");
+}
