@@ -226,3 +226,70 @@ fn fluid_and_free_body_exchange_momentum_without_loss() {
     println!("coupling: momentum error {err:.3e}, body gave {given:.3e}");
     assert!(given > 0.01, "the body gave {given:.3e} of its momentum");
 }
+
+/// Floating (issue 12, coarse CI rung): a stiff elastic block of density 500 kg/m³ in a
+/// water layer (periodic in x and y, weakly compressible liquid) comes to rest with its
+/// immersed fraction ρ_b/ρ_w = 0.5 within 10 % at dx = 1 cm (6 layers high; the acceptance's
+/// 5 % is for the finer rungs). The immersed depth is the still surface's height far from
+/// the block (mean top of the liquid plus dx/2) minus the block's bottom face (its lowest
+/// particles minus dx/2). Its buoyancy is the reaction of the liquid's wall pressure
+/// (two-way coupling): without it the block sinks to the floor.
+#[test]
+fn light_elastic_block_floats_half_immersed() {
+    let (l, depth, dx) = (0.12f32, 0.08f32, DX);
+    let mut cfg = config(9.81);
+    cfg.periodic = Periodicity::new([true, true, false], Vec3A::ZERO, Vec3A::new(l, l, 1.0));
+    cfg.fluid.sound_speed = 20.0;
+    cfg.fluid.artificial_viscosity = 0.1;
+    cfg.fluid.boundary_friction = 0.1;
+    let mut w = world_with(cfg);
+    let n_b = 6u32;
+    let hb = n_b as f32 * dx;
+    // Block spawned with its bottom at the still surface: it sinks in and settles.
+    let lo = Vec3A::new(
+        0.5 * l - 0.5 * hb + 0.5 * dx,
+        0.5 * l - 0.5 * hb + 0.5 * dx,
+        depth + 0.5 * dx,
+    );
+    let block = cube(lo, n_b);
+    let fluid = fill_box(Vec3A::ZERO, Vec3A::new(l, l, depth), dx);
+    porous_sph::ecs::spawn::spawn_fluid(&mut w, &fluid, Vec3::ZERO);
+    let floor = fill_box(Vec3A::new(0.0, 0.0, -3.0 * dx), Vec3A::new(l, l, 0.0), dx);
+    spawn_boundary(&mut w, "floor", &floor);
+    let mut mat = soft();
+    mat.density = 500.0;
+    mat.damping = 20.0;
+    BodyBuilder::new("block", Phase::Elastic, &block)
+        .elastic(ElasticBody::new(mat))
+        .spawn(&mut w)
+        .expect("valid material");
+    advance(&mut w, 1.0).expect("floating");
+    let (m, _, mv, _) = moments::<Elastic>(&mut w);
+    let mut q = w.query_filtered::<&Position, With<Elastic>>();
+    let bottom = q.iter(&w).map(|p| p.0.z).fold(f32::MAX, f32::min) - 0.5 * dx;
+    let centre = q.iter(&w).map(|p| Vec3A::from(p.0)).sum::<Vec3A>() / block.len() as f32;
+    // Surface far from the block: the highest liquid particle of each far column, averaged.
+    let mut q = w.query_filtered::<&Position, With<Fluid>>();
+    let far: Vec<f32> = q
+        .iter(&w)
+        .filter(|p| {
+            let dxy = Vec3A::from(p.0) - centre;
+            dxy.x.abs().min(l - dxy.x.abs()) > 0.5 * hb + 2.0 * dx
+                || dxy.y.abs().min(l - dxy.y.abs()) > 0.5 * hb + 2.0 * dx
+        })
+        .map(|p| p.0.z)
+        .collect();
+    let top = far.iter().copied().fold(f32::MIN, f32::max);
+    let skin: Vec<f32> = far.into_iter().filter(|z| *z > top - 0.5 * dx).collect();
+    let surface = skin.iter().sum::<f32>() / skin.len() as f32 + 0.5 * dx;
+    let fraction = (surface - bottom) / hb;
+    println!(
+        "floating: immersed fraction {fraction:.4} (surface {surface:.4} m, bottom {bottom:.4} m), \
+         block speed {:.2e} m/s",
+        mv.length() / m
+    );
+    assert!(
+        (fraction - 0.5).abs() < 0.05,
+        "immersed fraction {fraction:.4} vs ρ_b/ρ_w = 0.5"
+    );
+}

@@ -79,7 +79,9 @@ fn t6_scene_reaches_the_capillary_equilibrium_profile() {
         .iter()
         .find(|b| b.name == "column")
         .expect("column");
-    let Material::Porous(mat) = &scene.materials[&column.material];
+    let Material::Porous(mat) = &scene.materials[&column.material] else {
+        panic!("a porous material")
+    };
     let (rho, kc, alpha) = (
         scene.fluid.density,
         mat.capillary_pressure,
@@ -275,7 +277,9 @@ fn darcy_scene_flux(name: &str) -> (f64, f64) {
 /// q = (K_eff/μ) ρ g (1 + h_p/L) (m/s).
 fn darcy_expected_flux(scene: &porous_sph::io::scene::Scene) -> f64 {
     let column = &scene.bodies[0];
-    let Material::Porous(mat) = &scene.materials[&column.material];
+    let Material::Porous(mat) = &scene.materials[&column.material] else {
+        panic!("a porous material")
+    };
     let Shape::Box { min, max } = &column.shape else {
         panic!("the column is a box")
     };
@@ -372,7 +376,9 @@ fn sponge_drain_scene_reaches_the_capillary_equilibrium_above_its_face() {
     let (scene, _, mut w) = load_validation("sponge_drain_equilibrium");
     let (m0, base) = frame_metrics(&mut w, 0, 0.0, None);
     let sponge = &scene.bodies[0];
-    let Material::Porous(mat) = &scene.materials[&sponge.material];
+    let Material::Porous(mat) = &scene.materials[&sponge.material] else {
+        panic!("a porous material")
+    };
     let Shape::Box { min, .. } = &sponge.shape else {
         panic!("the sponge is a box")
     };

@@ -119,6 +119,8 @@ impl SurfaceOutput {
                 .with_context(|| format!("embedding the surface of body {:?}", body.name))?;
             let darkening = match scene.materials.get(&body.material) {
                 Some(Material::Porous(m)) => m.darkening as f32,
+                // Impermeable: never wet (δ = 1 leaves the dry colour at any S).
+                Some(Material::Elastic(_)) => 1.0,
                 None => DEFAULT_DARKENING,
             };
             bodies.push(BodySurface {

@@ -296,17 +296,14 @@ pub fn body_contacts(
         &params,
         s.dt,
     );
+    let ledger = &mut *ledger;
     for (body, imp) in report.impulses {
-        let slot = if body == porous_sph_core::state::NO_BODY {
-            &mut ledger.contact_impulse_walls
-        } else {
-            let b = body as usize;
-            if ledger.contact_impulse_by_body.len() <= b {
-                ledger.contact_impulse_by_body.resize(b + 1, [0.0; 3]);
-            }
-            &mut ledger.contact_impulse_by_body[b]
-        };
-        (0..3).for_each(|k| slot[k] += imp[k]);
+        crate::resources::book_impulse(
+            &mut ledger.contact_impulse_by_body,
+            &mut ledger.contact_impulse_walls,
+            body,
+            imp,
+        );
     }
     stats.last.forces += t0.elapsed();
 }
@@ -329,10 +326,7 @@ pub fn fluid_reactions(
     if !free_solid {
         return;
     }
-    let mut fp = config.fluid;
-    fp.lattice_factor = config
-        .kernel
-        .laplacian_lattice_factor(config.nominal_h(), config.spacing);
+    let fp = crate::stages::forces::fluid_params(&config);
     let terms = PairTerms {
         pressure: fp.pressure_solver.is_wcsph(),
         non_pressure: true,

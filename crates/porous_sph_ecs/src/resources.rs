@@ -312,6 +312,26 @@ pub struct SphLedger {
     pub contact_impulse_walls: [f64; 3],
 }
 
+/// Adds an impulse (kg·m/s) to body `body`'s entry of `by_body` (grown as needed), or to
+/// `walls` for [`porous_sph_core::state::NO_BODY`].
+pub(crate) fn book_impulse(
+    by_body: &mut Vec<[f64; 3]>,
+    walls: &mut [f64; 3],
+    body: u32,
+    imp: [f64; 3],
+) {
+    let slot = if body == porous_sph_core::state::NO_BODY {
+        walls
+    } else {
+        let b = body as usize;
+        if by_body.len() <= b {
+            by_body.resize(b + 1, [0.0; 3]);
+        }
+        &mut by_body[b]
+    };
+    (0..3).for_each(|k| slot[k] += imp[k]);
+}
+
 /// Upper bounds on Δt (s) that physics plugins register beside the fluid's
 /// ([`porous_sph_core::integrate::choose_dt`]); `ChooseDt` takes the smallest. A plugin sets
 /// its bound in [`crate::StageSystems::StepLimits`] (for example the elastic wave-speed bound

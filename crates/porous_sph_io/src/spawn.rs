@@ -4,12 +4,14 @@
 use crate::scene::{self, BoundaryShape, Material, Region, Scene, SceneError, Shape};
 use bevy_ecs::prelude::*;
 use glam::{Vec3, Vec3A};
+use porous_sph_core::elastic::{ElasticMaterial, ElasticModel, GradientCorrection};
 use porous_sph_core::fluid::{Eos, FluidParams, IncompressibleSettings, PressureSolver, Shifting};
 use porous_sph_core::integrate::TimestepParams;
 use porous_sph_core::porous::{DiffusionModel, Permeability, PorousMaterial};
 use porous_sph_core::sampling::{self, TriMesh};
 use porous_sph_core::{Kernel, KernelKind, Periodicity, Phase};
 use porous_sph_ecs::components::{Emitter, Motion, Sink};
+use porous_sph_ecs::elastic_stage::ElasticBody;
 use porous_sph_ecs::porous_stage::PorousSettings;
 use porous_sph_ecs::resources::{NeighborSearch, SphConfig};
 use porous_sph_ecs::spawn::{spawn_fluid, BodyBuilder};
@@ -130,6 +132,50 @@ pub struct PorousBody {
     pub motion: Option<Motion>,
     /// Initial velocity (m/s).
     pub velocity: Vec3,
+    /// Initial angular velocity about the centroid (rad/s; elastic bodies).
+    pub angular_velocity: Vec3,
+    /// Elastic parameters (the skeleton deforms), or `None` for a rigid skeleton.
+    pub elastic: Option<ElasticMaterial>,
+    /// Deformation-gradient reconstruction of an elastic skeleton.
+    pub correction: GradientCorrection,
+}
+
+/// An impermeable elastic body of a scene.
+#[derive(Debug, Clone)]
+pub struct ElasticBodyBuild {
+    /// Body name.
+    pub name: String,
+    /// Particle positions.
+    pub points: Vec<Vec3A>,
+    /// Material.
+    pub material: ElasticMaterial,
+    /// Deformation-gradient reconstruction.
+    pub correction: GradientCorrection,
+    /// Initial velocity (m/s).
+    pub velocity: Vec3,
+    /// Initial angular velocity about the centroid (rad/s).
+    pub angular_velocity: Vec3,
+}
+
+/// The numeric elastic material of a scene's elastic parameters, with the density `density`
+/// (kg/m³) where the parameters do not give one (porous skeletons: `solid_density`).
+pub fn core_elastic(e: &scene::Elasticity, density: f64) -> (ElasticMaterial, GradientCorrection) {
+    let material = ElasticMaterial {
+        youngs_modulus: e.youngs_modulus,
+        poisson_ratio: e.poisson_ratio,
+        density: e.density.unwrap_or(density),
+        damping: e.damping,
+        model: match e.model {
+            scene::ElasticLaw::Corotated => ElasticModel::Corotated,
+            scene::ElasticLaw::NeoHookean => ElasticModel::NeoHookean,
+        },
+        hourglass: e.hourglass,
+    };
+    let correction = match e.correction {
+        scene::Correction::Linear => GradientCorrection::Linear,
+        scene::Correction::Quadratic => GradientCorrection::Quadratic,
+    };
+    (material, correction)
 }
 
 /// Everything a scene becomes, before it is spawned.
@@ -143,6 +189,8 @@ pub struct SceneBuild {
     pub boundaries: Vec<(String, Vec<Vec3A>, Option<Motion>)>,
     /// Porous bodies.
     pub porous: Vec<PorousBody>,
+    /// Impermeable elastic bodies.
+    pub elastic: Vec<ElasticBodyBuild>,
     /// Porous materials in index order, with their names.
     pub porous_materials: Vec<(String, scene::PorousMaterial)>,
     /// Emitters.
@@ -171,6 +219,7 @@ fn remove_fluid_in_solids(
     fluid: &mut [(Vec<Vec3A>, Vec3)],
     boundaries: &[(String, Vec<Vec3A>, Option<Motion>)],
     porous: &[PorousBody],
+    elastic: &[ElasticBodyBuild],
     dx: f32,
 ) -> Vec<u64> {
     use std::collections::HashMap;
@@ -179,7 +228,8 @@ fn remove_fluid_in_solids(
     let solids = boundaries
         .iter()
         .flat_map(|b| b.1.iter())
-        .chain(porous.iter().flat_map(|b| b.points.iter()));
+        .chain(porous.iter().flat_map(|b| b.points.iter()))
+        .chain(elastic.iter().flat_map(|b| b.points.iter()));
     for &p in solids {
         grid.entry(cell(p)).or_default().push(p);
     }
@@ -946,22 +996,39 @@ pub fn build_scene(scene: &Scene, dir: &Path) -> Result<SceneBuild, SpawnError> 
     let porous_materials: Vec<(String, scene::PorousMaterial)> = scene
         .materials
         .iter()
-        .map(|(name, m)| match m {
-            Material::Porous(p) => (name.clone(), p.clone()),
+        .filter_map(|(name, m)| match m {
+            Material::Porous(p) => Some((name.clone(), p.clone())),
+            Material::Elastic(_) => None,
         })
         .collect();
     let mut porous = Vec::new();
+    let mut elastic = Vec::new();
     for (k, b) in scene.bodies.iter().enumerate() {
-        let material = porous_materials
-            .iter()
-            .position(|(n, _)| *n == b.material)
-            .unwrap_or(0);
-        let mat = &porous_materials[material].1;
         let points = sample(&b.shape, format!("bodies[{k}].shape"))?;
         if points.is_empty() {
             let path = format!("bodies[{k}].shape");
             return Err(empty(format!("body `{}`", b.name), path));
         }
+        if let Some(Material::Elastic(e)) = scene.materials.get(&b.material) {
+            for p in &points {
+                z_lo = z_lo.min(height(p));
+            }
+            let (material, correction) = core_elastic(e, ElasticMaterial::default().density);
+            elastic.push(ElasticBodyBuild {
+                name: b.name.clone(),
+                points,
+                material,
+                correction,
+                velocity: Vec3::from(v3(b.velocity)),
+                angular_velocity: Vec3::from(v3(b.angular_velocity)),
+            });
+            continue;
+        }
+        let material = porous_materials
+            .iter()
+            .position(|(n, _)| *n == b.material)
+            .unwrap_or(0);
+        let mat = &porous_materials[material].1;
         // Liquid can leave a porous body anywhere (seepage, dripping): it may fall from the
         // body's top.
         let before = z_hi;
@@ -994,9 +1061,20 @@ pub fn build_scene(scene: &Scene, dir: &Path) -> Result<SceneBuild, SpawnError> 
             water_level: b.water_level,
             motion: b.motion.as_ref().map(motion),
             velocity: Vec3::from(v3(b.velocity)),
+            angular_velocity: Vec3::from(v3(b.angular_velocity)),
+            elastic: mat
+                .elastic
+                .as_ref()
+                .map(|e| core_elastic(e, mat.solid_density).0),
+            correction: mat
+                .elastic
+                .as_ref()
+                .map_or(GradientCorrection::Linear, |e| {
+                    core_elastic(e, mat.solid_density).1
+                }),
         });
     }
-    let removed_fluid = remove_fluid_in_solids(&mut fluid, &boundaries, &porous, dx);
+    let removed_fluid = remove_fluid_in_solids(&mut fluid, &boundaries, &porous, &elastic, dx);
     for (k, (pts, _)) in fluid.iter().enumerate() {
         if pts.is_empty() {
             let message = format!(
@@ -1140,6 +1218,7 @@ pub fn build_scene(scene: &Scene, dir: &Path) -> Result<SceneBuild, SpawnError> 
         fluid,
         boundaries,
         porous,
+        elastic,
         porous_materials,
         emitters,
         sinks: scene
@@ -1166,12 +1245,14 @@ pub struct Counts {
     pub boundary: u64,
     /// Porous particles.
     pub porous: u64,
+    /// Elastic (impermeable) particles.
+    pub elastic: u64,
 }
 
 impl Counts {
     /// Total.
     pub fn total(&self) -> u64 {
-        self.fluid + self.boundary + self.porous
+        self.fluid + self.boundary + self.porous + self.elastic
     }
 }
 
@@ -1182,6 +1263,7 @@ impl SceneBuild {
             fluid: self.fluid.iter().map(|f| f.0.len() as u64).sum(),
             boundary: self.boundaries.iter().map(|b| b.1.len() as u64).sum(),
             porous: self.porous.iter().map(|b| b.points.len() as u64).sum(),
+            elastic: self.elastic.iter().map(|b| b.points.len() as u64).sum(),
         }
     }
 
@@ -1210,6 +1292,9 @@ impl SceneBuild {
         }
         for (k, b) in self.porous.iter().enumerate() {
             costs.push(cost(format!("bodies[{k}]"), b.points.len() as f64));
+        }
+        for b in &self.elastic {
+            costs.push(cost(format!("body `{}`", b.name), b.points.len() as f64));
         }
         for (k, b) in self.boundaries.iter().enumerate() {
             costs.push(cost(format!("boundaries[{k}]"), b.1.len() as f64));
@@ -1257,6 +1342,8 @@ impl SceneBuild {
                 scene::ShrinkPolicy::KeepNominalH => None,
                 scene::ShrinkPolicy::ClampH { min_ratio } => Some(min_ratio as f32),
             };
+            // An elastic skeleton moves: porosity and volumes every substep (Eq 5).
+            pf.deformable = self.porous.iter().any(|b| b.elastic.is_some());
         }
         for (pts, v) in &self.fluid {
             spawn_fluid(world, pts, *v);
@@ -1281,9 +1368,24 @@ impl SceneBuild {
             if let Some(m) = &b.motion {
                 builder = builder.motion(m.clone());
             }
+            if let Some(e) = b.elastic {
+                let mut eb = ElasticBody::new(e);
+                eb.correction = b.correction;
+                builder = builder.elastic(eb).angular_velocity(b.angular_velocity);
+            }
             builder
                 .spawn(world)
                 .expect("the scene's materials are registered above and validated");
+        }
+        for b in &self.elastic {
+            let mut eb = ElasticBody::new(b.material);
+            eb.correction = b.correction;
+            BodyBuilder::new(b.name.clone(), Phase::Elastic, &b.points)
+                .elastic(eb)
+                .velocity(b.velocity)
+                .angular_velocity(b.angular_velocity)
+                .spawn(world)
+                .expect("the scene's elastic materials are validated");
         }
         for e in &self.emitters {
             world.spawn(e.clone());

@@ -53,7 +53,7 @@ const CASES: &[Case] = &[
         13,
         "bodies[0].colour",
         "unknown field `colour` in `Body`; expected one of `name`, `shape`, `material`, \
-         `saturation`, `velocity`, `motion`, `permeability_regions`, `fixed_saturation`",
+         `saturation`, `velocity`, `angular_velocity`, `motion`, `permeability_regions`, `fixed_saturation`",
     ),
     case(
         "wrong_type.ron",
@@ -96,6 +96,20 @@ const CASES: &[Case] = &[
         23,
         "materials[\"foam\"].porosity",
         "porosity must be in (0, 1) exclusive, got 1.2",
+    ),
+    case(
+        "poisson_ratio_half.ron",
+        10,
+        28,
+        "materials[\"rubber\"].poisson_ratio",
+        "poisson_ratio must be in (-1, 0.5) exclusive, got 0.5",
+    ),
+    case(
+        "youngs_modulus_zero.ron",
+        11,
+        39,
+        "materials[\"foam\"].elastic.youngs_modulus",
+        "youngs_modulus must be in (0, 1e13] Pa, got 0",
     ),
     case(
         "porosity_zero.ron",

@@ -26,7 +26,9 @@ pub fn incompressible(config: Res<SphConfig>) -> bool {
     !config.fluid.pressure_solver.is_wcsph()
 }
 
-fn fluid_params(config: &SphConfig) -> FluidParams {
+/// The fluid parameters of the force passes: `SphConfig::fluid` with the Laplacian's lattice
+/// factor at the nominal h.
+pub(crate) fn fluid_params(config: &SphConfig) -> FluidParams {
     let mut fp = config.fluid;
     fp.lattice_factor = config
         .kernel

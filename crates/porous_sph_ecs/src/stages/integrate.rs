@@ -5,7 +5,6 @@ use crate::resources::{SphConfig, SphFault, SphLedger, SphState, SphStats};
 use bevy_ecs::prelude::*;
 use porous_sph_core::integrate::symplectic_euler;
 use porous_sph_core::kernel::SUPPORT_RATIO;
-use porous_sph_core::state::NO_BODY;
 use porous_sph_core::wall_guard::{guard_fluid, WALL_GUARD_LEVEL};
 use std::time::Instant;
 
@@ -64,17 +63,14 @@ pub fn guard_walls(
     stats.guard_hits += report.hits;
     stats.guard_pushed_out += report.pushed_out;
     stats.guard_clamped += report.clamped;
+    let ledger = &mut *ledger;
     for (body, imp) in report.impulses {
-        let slot = if body == NO_BODY {
-            &mut ledger.guard_impulse_walls
-        } else {
-            let b = body as usize;
-            if ledger.guard_impulse_by_body.len() <= b {
-                ledger.guard_impulse_by_body.resize(b + 1, [0.0; 3]);
-            }
-            &mut ledger.guard_impulse_by_body[b]
-        };
-        (0..3).for_each(|k| slot[k] += imp[k]);
+        crate::resources::book_impulse(
+            &mut ledger.guard_impulse_by_body,
+            &mut ledger.guard_impulse_walls,
+            body,
+            imp,
+        );
     }
     stats.last.integrate += t0.elapsed();
 }

@@ -123,7 +123,7 @@
 //!
 //! let scene = parse_scene(source, Path::new("sponge_pour.ron"))?;
 //! assert_eq!(scene.bodies[0].name, "sponge");
-//! let Material::Porous(foam) = &scene.materials["foam"];
+//! let Material::Porous(foam) = &scene.materials["foam"] else { unreachable!() };
 //! assert_eq!(foam.permeability, Permeability::Isotropic(1e-9));
 //! assert_eq!(foam.pore_gamma, 7.0); // a default
 //! assert_eq!(scene.emitters[0].stop, Some(1.0));
@@ -181,11 +181,11 @@ mod schema;
 mod validate;
 
 pub use schema::{
-    Body, Boundary, BoundaryShape, Camera, ColorBy, DiffusionModel, Domain, Emitter, Eos,
-    ExportFormat, FluidBlock, FluidMaterial, KernelChoice, Material, MeshFormat, Motion,
-    NeighborSearch, Output, ParticleFilter, ParticleShifting, Permeability, PermeabilityRegion,
-    PorousMaterial, PressureSolver, Region, Scene, Section, Shape, ShrinkPolicy, Sink, Solver,
-    DEFAULT_BODY_COLOR, SCENE_VERSION,
+    Body, Boundary, BoundaryShape, Camera, ColorBy, Correction, DiffusionModel, Domain, ElasticLaw,
+    Elasticity, Emitter, Eos, ExportFormat, FluidBlock, FluidMaterial, KernelChoice, Material,
+    MeshFormat, Motion, NeighborSearch, Output, ParticleFilter, ParticleShifting, Permeability,
+    PermeabilityRegion, PorousMaterial, PressureSolver, Region, Scene, Section, Shape,
+    ShrinkPolicy, Sink, Solver, DEFAULT_BODY_COLOR, SCENE_VERSION,
 };
 
 use locate::{Pos, SourceIndex};

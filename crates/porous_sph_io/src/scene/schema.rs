@@ -321,13 +321,73 @@ impl Default for FluidMaterial {
     }
 }
 
-/// A named material that bodies refer to. Only porous materials exist in schema v1.
+/// A named material that bodies refer to.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub enum Material {
-    /// A rigid porous skeleton that absorbs and releases liquid (\[LAD08\]).
+    /// A porous skeleton that absorbs and releases liquid (\[LAD08\]), rigid unless it has
+    /// `elastic` parameters.
     /// Written `Porous(porosity: 0.7, permeability: Isotropic(1e-9))`.
     Porous(PorousMaterial),
+    /// An impermeable SPH elastic solid (free dynamics, contacts, two-way coupled with the
+    /// liquid). Written `Elastic(youngs_modulus: 1e5, poisson_ratio: 0.3, density: 500)`.
+    Elastic(Elasticity),
+}
+
+/// Elastic parameters of a material (corotated SPH elasticity, docs/design.md §2.3).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Elasticity {
+    /// Young's modulus E in Pa. Required; in (0, 1e13] Pa.
+    pub youngs_modulus: f64,
+    /// Poisson's ratio ν (dimensionless). Default 0.3; in (−1, 0.5) exclusive.
+    #[serde(default = "default_poisson_ratio")]
+    pub poisson_ratio: f64,
+    /// Density of the solid in kg/m³. Default 1000; in [1, 1e5] kg/m³. Not allowed in a
+    /// porous material, whose dry density is its `solid_density`.
+    #[serde(default)]
+    pub density: Option<f64>,
+    /// Kelvin–Voigt viscosity η on the strain rate, in Pa·s. Default 0; finite and ≥ 0.
+    #[serde(default)]
+    pub damping: f64,
+    /// Constitutive law. Default `Corotated`.
+    #[serde(default)]
+    pub model: ElasticLaw,
+    /// Hourglass-control coefficient (Ganzenmüller 2015, dimensionless). Default 0.05; in
+    /// [0, 100].
+    #[serde(default = "default_hourglass")]
+    pub hourglass: f64,
+    /// Reconstruction of the deformation gradient. Default `Linear` (Bonet–Lok).
+    #[serde(default)]
+    pub correction: Correction,
+}
+
+fn default_poisson_ratio() -> f64 {
+    porous_sph_core::elastic::material::DEFAULT_POISSON_RATIO
+}
+fn default_hourglass() -> f64 {
+    porous_sph_core::elastic::material::DEFAULT_HOURGLASS
+}
+
+/// Constitutive law of an elastic material.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub enum ElasticLaw {
+    /// Corotated linear elasticity (small strains at any rotation).
+    #[default]
+    Corotated,
+    /// Compressible Neo-Hookean (large compression; a particle with det F ≤ 0 stops the run).
+    NeoHookean,
+}
+
+/// Deformation-gradient reconstruction.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub enum Correction {
+    /// Bonet–Lok kernel-gradient correction (exact for linear fields).
+    #[default]
+    Linear,
+    /// Quadratic moving-least-squares fit (exact for bending; needs a smaller Δt in bodies
+    /// with corners).
+    Quadratic,
 }
 
 /// Parameters of a porous material (\[LAD08\] §3 and §6; symbols as in `docs/design.md` §3).
@@ -367,6 +427,10 @@ pub struct PorousMaterial {
     /// Rest density of the dry skeleton ρ^s_0, in kg/m³. Default 100 kg/m³; in (0, 1e5] kg/m³.
     #[serde(default = "default_solid_density")]
     pub solid_density: f64,
+    /// Elastic parameters: the body deforms (free dynamics) and its porosity follows
+    /// (Eq 5, recomputed every substep). Default `None`: a rigid skeleton.
+    #[serde(default)]
+    pub elastic: Option<Elasticity>,
 }
 
 fn default_capillary_pressure() -> f64 {
@@ -512,9 +576,14 @@ pub struct Body {
     /// Initial saturation S (dimensionless). Default 0; in [0, 1].
     #[serde(default)]
     pub saturation: f64,
-    /// Initial velocity in m/s. Default (0, 0, 0); finite.
+    /// Initial velocity in m/s. Default (0, 0, 0); finite. A rigid (non-elastic) body with a
+    /// velocity moves with it (kinematic); an elastic body starts with it.
     #[serde(default)]
     pub velocity: [f64; 3],
+    /// Initial angular velocity about the body's centroid, in rad/s. Default (0, 0, 0);
+    /// finite; elastic bodies only.
+    #[serde(default)]
+    pub angular_velocity: [f64; 3],
     /// Scripted kinematic motion. Default `None`: the body stays where it is.
     #[serde(default)]
     pub motion: Option<Motion>,

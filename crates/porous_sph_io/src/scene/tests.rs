@@ -148,7 +148,9 @@ fn full_scene_round_trips_through_ron() {
         scene.bodies[0].permeability_regions[1].name.as_deref(),
         Some("core")
     );
-    let Material::Porous(tilted) = &scene.materials["tilted"];
+    let Material::Porous(tilted) = &scene.materials["tilted"] else {
+        panic!("a porous material")
+    };
     let k = tilted.permeability.along([0.6, 0.8, 0.0]);
     assert!((k - 2e-9).abs() < 1e-22, "{k}");
 }
@@ -197,7 +199,9 @@ fn material_body_and_boundary_defaults() {
         solver: (eos: Tait(), shrink: ClampH()),
     )"#;
     let scene = parse(src).unwrap_or_else(|e| panic!("{e}"));
-    let Material::Porous(m) = &scene.materials["foam"];
+    let Material::Porous(m) = &scene.materials["foam"] else {
+        panic!("a porous material")
+    };
     assert_eq!(
         (
             m.capillary_pressure,

@@ -9,8 +9,8 @@ use std::collections::HashMap;
 
 use super::locate::{field, index, key, last_field};
 use super::schema::{
-    Body, Boundary, BoundaryShape, Domain, Emitter, Eos, FluidBlock, FluidMaterial, Material,
-    Motion, Output, ParticleShifting, Permeability, PermeabilityRegion, PorousMaterial,
+    Body, Boundary, BoundaryShape, Domain, Elasticity, Emitter, Eos, FluidBlock, FluidMaterial,
+    Material, Motion, Output, ParticleShifting, Permeability, PermeabilityRegion, PorousMaterial,
     PressureSolver, Region, Scene, Shape, ShrinkPolicy, Sink, Solver, SCENE_VERSION,
 };
 
@@ -105,7 +105,18 @@ pub(crate) fn validate(scene: &Scene) -> Check {
             Material::Porous(porous) => {
                 porous_material(&path, porous)?;
                 representable(&field(&path, "permeability"), &porous.permeability, scene)?;
+                if let Some(e) = &porous.elastic {
+                    let e_path = field(&path, "elastic");
+                    if e.density.is_some() {
+                        return fail(
+                            field(&e_path, "density"),
+                            "a porous material's dry density is its `solid_density`; remove                              `density` from `elastic`",
+                        );
+                    }
+                    elasticity(&e_path, e)?;
+                }
             }
+            Material::Elastic(e) => elasticity(&path, e)?,
         }
     }
     for (i, block) in scene.fluid_blocks.iter().enumerate() {
@@ -417,6 +428,49 @@ fn porous_material(path: &str, m: &PorousMaterial) -> Check {
     Ok(())
 }
 
+/// Elastic parameters, in the ranges of `porous_sph_core::elastic::ElasticMaterial`.
+fn elasticity(path: &str, e: &Elasticity) -> Check {
+    use porous_sph_core::elastic::material::{DENSITY_RANGE, MAX_HOURGLASS, MAX_YOUNGS_MODULUS};
+    range(
+        &field(path, "youngs_modulus"),
+        e.youngs_modulus,
+        Excl(0.0),
+        Incl(MAX_YOUNGS_MODULUS),
+        "Pa",
+    )?;
+    range(
+        &field(path, "poisson_ratio"),
+        e.poisson_ratio,
+        Excl(-1.0),
+        Excl(0.5),
+        "",
+    )?;
+    if let Some(rho) = e.density {
+        range(
+            &field(path, "density"),
+            rho,
+            Incl(DENSITY_RANGE.0),
+            Incl(DENSITY_RANGE.1),
+            "kg/m³",
+        )?;
+    }
+    range(
+        &field(path, "damping"),
+        e.damping,
+        Incl(0.0),
+        Unbounded,
+        "Pa·s",
+    )?;
+    range(
+        &field(path, "hourglass"),
+        e.hourglass,
+        Incl(0.0),
+        Incl(MAX_HOURGLASS),
+        "",
+    )?;
+    Ok(())
+}
+
 fn permeability(path: &str, p: &Permeability) -> Check {
     match p {
         Permeability::Isotropic(k) => {
@@ -571,6 +625,24 @@ fn body(path: &str, b: &Body, scene: &Scene) -> Check {
         "",
     )?;
     speed(&field(path, "velocity"), &b.velocity)?;
+    finite3(&field(path, "angular_velocity"), &b.angular_velocity)?;
+    let elastic = match scene.materials.get(&b.material) {
+        Some(Material::Elastic(_)) => true,
+        Some(Material::Porous(p)) => p.elastic.is_some(),
+        None => false,
+    };
+    if b.angular_velocity != [0.0; 3] && !elastic {
+        return fail(
+            field(path, "angular_velocity"),
+            "only elastic bodies are free to spin; give a rigid body a `motion: Rotate(..)`",
+        );
+    }
+    if elastic && b.motion.is_some() {
+        return fail(
+            field(path, "motion"),
+            "an elastic body moves by its forces; script a rigid body (a plate, a gripper) to              push it instead",
+        );
+    }
     if let Some(m) = &b.motion {
         motion(&field(path, "motion"), m)?;
     }
