@@ -45,7 +45,7 @@ impl Kernel {
     }
 
     /// W(r, h) in 1/m³.
-    #[inline]
+    #[inline(always)]
     pub fn w(&self, r: f32, h: f32) -> f32 {
         let q = r / h;
         let h3 = h * h * h;
@@ -75,7 +75,7 @@ impl Kernel {
     }
 
     /// dW/dr (r, h) in 1/m⁴ (non-positive).
-    #[inline]
+    #[inline(always)]
     pub fn dw_dr(&self, r: f32, h: f32) -> f32 {
         let q = r / h;
         let h4 = h * h * h * h;
@@ -104,7 +104,7 @@ impl Kernel {
     }
 
     /// ∇_i W(x_i − x_j, h) for `xij = x_i − x_j` at distance `r = |xij|` (1/m⁴).
-    #[inline]
+    #[inline(always)]
     pub fn grad(&self, xij: Vec3A, r: f32, h: f32) -> Vec3A {
         if r <= f32::EPSILON * h {
             return Vec3A::ZERO;
@@ -152,7 +152,7 @@ impl Kernel {
     }
 
     /// Symmetric W_ij = ½(W(r,h_i) + W(r,h_j)).
-    #[inline]
+    #[inline(always)]
     pub fn w_sym(&self, r: f32, hi: f32, hj: f32) -> f32 {
         if hi == hj {
             self.w(r, hi)
@@ -162,7 +162,7 @@ impl Kernel {
     }
 
     /// Symmetric dW_ij/dr = ½(W'(r,h_i) + W'(r,h_j)).
-    #[inline]
+    #[inline(always)]
     pub fn dw_dr_sym(&self, r: f32, hi: f32, hj: f32) -> f32 {
         if hi == hj {
             self.dw_dr(r, hi)
@@ -172,7 +172,7 @@ impl Kernel {
     }
 
     /// Symmetric gradient ∇_i W_ij for `xij = x_i − x_j`; antisymmetric under i ↔ j.
-    #[inline]
+    #[inline(always)]
     pub fn grad_sym(&self, xij: Vec3A, r: f32, hi: f32, hj: f32) -> Vec3A {
         if r <= f32::EPSILON * hi.min(hj) {
             return Vec3A::ZERO;
