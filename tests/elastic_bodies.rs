@@ -236,8 +236,26 @@ fn fluid_and_free_body_exchange_momentum_without_loss() {
 /// (two-way coupling): without it the block sinks to the floor.
 #[test]
 fn light_elastic_block_floats_half_immersed() {
+    floats_half_immersed(None);
+}
+
+/// [`light_elastic_block_floats_half_immersed`] in an incompressible liquid: the buoyancy is
+/// the reaction of the solve's ghost wall pressures. Open: after 1 s the block still bobs
+/// (5e-2 m/s) at an immersed fraction of 0.39 (measured); it floats, but the run is not
+/// settled, so it is not a CI check yet.
+#[test]
+#[ignore = "not settled after 1 s (immersed fraction 0.39, 5e-2 m/s); run by name"]
+fn light_elastic_block_floats_half_immersed_in_incompressible_liquid() {
+    floats_half_immersed(Some(Default::default()));
+}
+
+fn floats_half_immersed(incompressible: Option<porous_sph::core::fluid::IncompressibleSettings>) {
     let (l, depth, dx) = (0.12f32, 0.08f32, DX);
     let mut cfg = config(9.81);
+    if let Some(settings) = incompressible {
+        cfg.fluid.pressure_solver =
+            porous_sph::core::fluid::PressureSolver::Incompressible(settings);
+    }
     cfg.periodic = Periodicity::new([true, true, false], Vec3A::ZERO, Vec3A::new(l, l, 1.0));
     cfg.fluid.sound_speed = 20.0;
     cfg.fluid.artificial_viscosity = 0.1;
@@ -284,12 +302,74 @@ fn light_elastic_block_floats_half_immersed() {
     let surface = skin.iter().sum::<f32>() / skin.len() as f32 + 0.5 * dx;
     let fraction = (surface - bottom) / hb;
     println!(
-        "floating: immersed fraction {fraction:.4} (surface {surface:.4} m, bottom {bottom:.4} m), \
+        "floating ({}): immersed fraction {fraction:.4} (surface {surface:.4} m, bottom {bottom:.4} m), \
          block speed {:.2e} m/s",
+        if incompressible.is_some() { "incompressible" } else { "WCSPH" },
         mv.length() / m
     );
     assert!(
         (fraction - 0.5).abs() < 0.05,
         "immersed fraction {fraction:.4} vs ρ_b/ρ_w = 0.5"
     );
+}
+
+/// [LAD08] Eq. 12 in the pipeline: a saturated porous elastic cube (fixed saturation S = 1,
+/// no gravity, the paper's diffusion model, so its pore pressure is k_p S) swells freely by
+/// ΔV/V = 3(1 − 2ν) η k_p / E: the interior's mean J − 1 within 5 % of it, for η = 1 and
+/// η = 0.5 (the Biot coefficient scales it).
+#[test]
+fn saturated_porous_elastic_cube_swells_by_the_effective_stress() {
+    for eta in [1.0, 0.5] {
+        let mut w = world_with(config(0.0));
+        let porous = PorousMaterial {
+            pore_pressure_stiffness: 100.0,
+            effective_stress_factor: eta,
+            solid_density: 500.0,
+            ..Default::default()
+        };
+        {
+            let mut ps = w.resource_mut::<PorousSettings>();
+            ps.materials.push(porous);
+            ps.model = porous_sph::core::porous::DiffusionModel::Paper;
+            ps.deformable = true;
+        }
+        let n = 8;
+        let pts = cube(Vec3A::ZERO, n);
+        let mat = ElasticMaterial {
+            youngs_modulus: 1e5,
+            poisson_ratio: 0.3,
+            density: 500.0,
+            damping: 20.0,
+            ..Default::default()
+        };
+        BodyBuilder::new("sponge", Phase::Porous, &pts)
+            .material(0)
+            .saturation(1.0)
+            .fixed_saturation(None)
+            .elastic(ElasticBody::new(mat))
+            .spawn(&mut w)
+            .expect("registered material");
+        advance(&mut w, 0.3).expect("swelling");
+        let mut q = w.query::<&ElasticRest>();
+        let rest = q.single(&w).expect("one elastic body");
+        let interior: Vec<f64> = rest
+            .deformation()
+            .iter()
+            .zip(&pts)
+            .filter(|(_, p)| {
+                let c = **p / DX;
+                [c.x, c.y, c.z]
+                    .iter()
+                    .all(|&k| k > 1.5 && k < n as f32 - 2.5)
+            })
+            .map(|(f, _)| f64::from(f.determinant()) - 1.0)
+            .collect();
+        let got = interior.iter().sum::<f64>() / interior.len() as f64;
+        let expected = 3.0 * (1.0 - 2.0 * 0.3) * eta * 100.0 / 1e5;
+        println!("swelling η = {eta}: ΔV/V {got:.5e} vs {expected:.5e}");
+        assert!(
+            ((got - expected) / expected).abs() < 0.05,
+            "η = {eta}: ΔV/V {got:.4e} vs {expected:.4e}"
+        );
+    }
 }

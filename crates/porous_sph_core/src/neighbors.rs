@@ -160,11 +160,17 @@ impl CellGrid {
                     cell[a] = len / k as f32;
                     dims[a] = k;
                 } else {
-                    dims[a] = (((hi[a] - lo[a]) / cell_len).floor() as i64 + 1).max(1);
+                    dims[a] = (((hi[a] - lo[a]) / cell_len).floor() as i64)
+                        .saturating_add(1)
+                        .max(1);
                 }
             }
-            let total = dims[0] * dims[1] * dims[2];
-            if total <= MAX_CELLS_PER_PARTICLE * (n as i64) + 1024 {
+            // Checked: a particle flung far away (an exploding body before its stage stops
+            // the run) must make the cells coarser, not overflow the count.
+            let total = dims[0]
+                .checked_mul(dims[1])
+                .and_then(|d| d.checked_mul(dims[2]));
+            if total.is_some_and(|t| t <= MAX_CELLS_PER_PARTICLE * (n as i64) + 1024) {
                 break;
             }
             cell_len *= 2.0;

@@ -10,6 +10,7 @@
 //! maps ids to packed slots (only when the packed order was rebuilt).
 
 use crate::components::Body;
+use crate::porous_stage::{PorousFlow, PorousSettings};
 use crate::resources::{SphConfig, SphError, SphFault, SphLedger, SphState, SphStats, StepLimits};
 use bevy_ecs::prelude::*;
 use glam::Vec3A;
@@ -19,7 +20,9 @@ use porous_sph_core::elastic::{
     GradientCorrection, RestState, DEFAULT_MIN_REST_NEIGHBORS,
 };
 use porous_sph_core::fluid::forces::{add_solid_reactions, PairTerms};
-use porous_sph_core::DynamicsKind;
+use porous_sph_core::porous::constitutive::effective_stress_pressure;
+use porous_sph_core::porous::DiffusionModel;
+use porous_sph_core::{DynamicsKind, Phase};
 use std::time::Instant;
 
 /// On a [`Body`] entity: its particles (elastic or porous) are an elastic solid of this
@@ -40,6 +43,27 @@ pub struct ElasticBody {
     /// Fewest rest neighbours a particle may have (default
     /// [`DEFAULT_MIN_REST_NEIGHBORS`]).
     pub min_rest_neighbors: usize,
+    /// Extra P-wave modulus (Pa) of a porous skeleton from its pore pressure's response to
+    /// compression: η γ k_p, the slope of η P^p (Eq 6, P^p = k_p S((ρ^s/ρ^s_0)^γ − 1)) with
+    /// volumetric strain at S = 1 under the Darcy model ([`crate::BodyBuilder::elastic`]
+    /// sets it for porous bodies). It stiffens the body and enters the Δt bound. Default 0.
+    pub pore_modulus: f64,
+}
+
+impl ElasticBody {
+    /// The Δt bound (s) at smoothing length `h` (m): [`ElasticMaterial::max_time_step`] with
+    /// the P-wave speed √((λ + 2μ + pore modulus)/ρ).
+    pub fn max_time_step(&self, h: f64) -> f64 {
+        let m = &self.material;
+        let dt = m.max_time_step(h);
+        if self.pore_modulus > 0.0 {
+            let c = ((m.lame_lambda() + 2.0 * m.shear_modulus() + self.pore_modulus) / m.density)
+                .sqrt();
+            dt.min(porous_sph_core::elastic::ELASTIC_CFL * h / c)
+        } else {
+            dt
+        }
+    }
 }
 
 impl ElasticBody {
@@ -49,6 +73,7 @@ impl ElasticBody {
             material,
             correction: GradientCorrection::Linear,
             min_rest_neighbors: DEFAULT_MIN_REST_NEIGHBORS,
+            pore_modulus: 0.0,
         }
     }
 }
@@ -126,9 +151,26 @@ pub fn elastic_step_limit(
     let h = f64::from(config.nominal_h());
     let dt = bodies
         .iter()
-        .map(|b| b.material.max_time_step(h))
+        .map(|b| b.max_time_step(h))
         .fold(f64::INFINITY, f64::min);
     limits.set("elastic", dt as f32);
+}
+
+/// Largest stretch (largest singular value of F, dimensionless) an elastic particle may reach
+/// before its body is declared exploding: a 20-fold stretch is no elastic solid any more
+/// (corotated elasticity is meant for small strains; Neo-Hookean for compression).
+pub const EXPLODED_STRETCH: f32 = 20.0;
+
+/// The first particle (rest order) whose F stretches beyond [`EXPLODED_STRETCH`], with its
+/// stretch (the Frobenius norm / √3 bounds the largest singular value from below and by
+/// √3 times it from above; it is cheap and enough to tell an explosion).
+fn exploded(deformation: &[glam::Mat3A]) -> Option<(usize, f32)> {
+    deformation.iter().enumerate().find_map(|(r, f)| {
+        let norm =
+            (f.x_axis.length_squared() + f.y_axis.length_squared() + f.z_axis.length_squared())
+                .sqrt();
+        (norm > EXPLODED_STRETCH * 3f32.sqrt() || !norm.is_finite()).then_some((r, norm))
+    })
 }
 
 /// The slots of a body's particles, by id. `None` names a missing id.
@@ -181,15 +223,70 @@ fn build_rest(
     Ok(())
 }
 
+/// The pore term η P of [LAD08] Eq. 12 of each rest particle of a porous skeleton (Pa): the
+/// Biot coefficient η (`PorousMaterial::effective_stress_factor`) times the pore pressure
+/// P^p of Eq 6 in the Darcy model, or k_p S in the paper's model
+/// ([`effective_stress_pressure`]). Empty when no particle of the body is porous.
+///
+/// Not the overfill part K_w (S − 1)⁺ of the Darcy model's P^w: saturated pore water is
+/// nearly incompressible (K_w ≫ E), and fed explicitly into the stress it made a soaked
+/// sponge explode within 0.1 s (T8 on an elastic sponge, measured); it needs the implicit
+/// pore-water solve of a deforming body (the consolidation case, not built yet).
+fn pore_terms(
+    pores: Option<(&PorousFlow, &PorousSettings)>,
+    slots: &[u32],
+    p: &porous_sph_core::state::ParticleArrays,
+    out: &mut Vec<f32>,
+) {
+    out.clear();
+    let Some((flow, settings)) = pores else {
+        return;
+    };
+    let zone_of = |k: u32| {
+        flow.zone_of_slot
+            .get(k as usize)
+            .copied()
+            .filter(|&z| z != u32::MAX && p.phase[k as usize] == Phase::Porous)
+    };
+    if !slots.iter().any(|&k| zone_of(k).is_some()) {
+        return;
+    }
+    let st = &flow.state;
+    out.extend(slots.iter().map(|&k| {
+        let Some(z) = zone_of(k) else {
+            return 0.0;
+        };
+        let z = z as usize;
+        let Some(m) = st
+            .material
+            .get(z)
+            .and_then(|&m| settings.materials.get(m as usize))
+        else {
+            return 0.0;
+        };
+        let eta = m.effective_stress_factor;
+        let term = match settings.model {
+            DiffusionModel::Darcy => eta * st.pore_pressure[z],
+            DiffusionModel::Paper => {
+                effective_stress_pressure(eta, m.pore_pressure_stiffness, st.saturation[z])
+            }
+        };
+        term as f32
+    }));
+}
+
 /// `ForceSystems::NonPressure`: the elastic forces of every elastic body added to `acc`
 /// (a = f/m with the particle's mass), the rest state built at a body's first substep.
 pub fn elastic_body_forces(
     mut bodies: Query<(&Body, &ElasticBody, &mut ElasticRest)>,
     config: Res<SphConfig>,
+    porous: Option<Res<PorousFlow>>,
+    porous_settings: Option<Res<PorousSettings>>,
     mut state: ResMut<SphState>,
     mut stats: ResMut<SphStats>,
     mut fault: ResMut<SphFault>,
 ) {
+    let pores = porous.as_deref().zip(porous_settings.as_deref());
     let t0 = Instant::now();
     for (body, eb, mut er) in &mut bodies {
         let er = &mut *er;
@@ -223,6 +320,7 @@ pub fn elastic_body_forces(
         er.vel.clear();
         er.vel.extend(er.slots.iter().map(|&k| p.vel[k as usize]));
         er.forces.resize(er.slots.len(), Vec3A::ZERO);
+        pore_terms(pores, &er.slots, p, &mut er.scratch.pore_term);
         if let Err(e) = elastic_forces(
             rest,
             &eb.material,
@@ -244,10 +342,36 @@ pub fn elastic_body_forces(
             });
             continue;
         }
+        if let Some((r, stretch)) = exploded(er.scratch.deformation.as_slice()) {
+            fault.0.get_or_insert(SphError::InvalidParticle {
+                particle: er.ids[r],
+                stage: "ElasticForces",
+                reason: format!(
+                    "elastic body `{}` is exploding: this particle's deformation gradient stretches by {stretch:.3e} (more than {EXPLODED_STRETCH}); the time step or the loads are too large for the material",
+                    body.name
+                ),
+            });
+            continue;
+        }
+        // Inertia: the dry mass plus, for a porous skeleton, the liquid it holds ([LAD08]
+        // Eq. 11: the wet body is heavier and slower to accelerate).
+        let absorbed = |k: u32| {
+            pores
+                .and_then(|(flow, _)| {
+                    let z = *flow.zone_of_slot.get(k as usize)?;
+                    flow.state.absorbed_mass.get(z as usize).copied()
+                })
+                .filter(|_| state.particles.phase[k as usize] == Phase::Porous)
+                .unwrap_or(0.0)
+        };
+        let inertia: Vec<f64> = er
+            .slots
+            .iter()
+            .map(|&k| state.particles.mass[k as usize] + absorbed(k))
+            .collect();
         let p = &mut state.particles;
         for (r, &k) in er.slots.iter().enumerate() {
-            let k = k as usize;
-            p.acc[k] += er.forces[r] / p.mass[k] as f32;
+            p.acc[k as usize] += er.forces[r] / inertia[r] as f32;
         }
     }
     stats.last.forces += t0.elapsed();
@@ -311,8 +435,8 @@ pub fn body_contacts(
 /// `ForceSystems::Pressure`, after the fluid's pressure: the reaction of the fluid's wall
 /// forces on every free solid particle ([`add_solid_reactions`]). With the weakly
 /// compressible solver both the pressure and the viscous terms; with the incompressible solve
-/// the viscous terms only (its pair-wise ghost pressures have no reaction yet: a free body in
-/// an incompressible liquid feels no buoyancy).
+/// the viscous terms (its pressure's reaction is added by the solve itself, which knows the
+/// pair-wise ghost pressures).
 pub fn fluid_reactions(
     config: Res<SphConfig>,
     mut state: ResMut<SphState>,

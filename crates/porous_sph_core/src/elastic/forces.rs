@@ -99,8 +99,14 @@ impl std::error::Error for ElasticError {}
 pub struct ElasticScratch {
     /// Deformation gradient F_i (dimensionless).
     pub deformation: Vec<Mat3A>,
-    /// First Piola stress P_i (Pa), elastic plus viscous.
+    /// First Piola stress P_i (Pa), elastic plus viscous (minus the pore term when given).
     pub stress: Vec<Mat3A>,
+    /// Pore term η_i p_i (Pa) of [LAD08] Eq. 12 per particle: the Biot coefficient times the
+    /// pore pressure (P^w in the Darcy model, k_p S in the paper's). Empty: none. Read by
+    /// [`compute_stresses`]: the total stress is σ = σ' − η p I, i.e. P = P'(F) − η p cof F
+    /// (cof F = J F⁻ᵀ, the Piola transform of the isotropic pore stress), so a uniform pore
+    /// pressure swells a free body by ΔV/V = 3(1 − 2ν) η p / E (small strain).
+    pub pore_term: Vec<f32>,
 }
 
 fn check_len(what: &'static str, expected: usize, got: usize) -> Result<(), ElasticError> {
@@ -165,8 +171,12 @@ pub fn compute_stresses(
     let n = rest.len();
     check_len("positions", n, pos.len())?;
     check_len("velocities", n, vel.len())?;
+    if !scratch.pore_term.is_empty() {
+        check_len("pore terms", n, scratch.pore_term.len())?;
+    }
     scratch.deformation.resize(n, Mat3A::IDENTITY);
     scratch.stress.resize(n, Mat3A::ZERO);
+    let pore = std::mem::take(&mut scratch.pore_term);
     let lame = Lame {
         mu: mat.shear_modulus(),
         lambda: mat.lame_lambda(),
@@ -193,6 +203,14 @@ pub fn compute_stresses(
             let fd64 = fd.map(|m| glam::Mat3::from(m).as_dmat3());
             match particle_stress(mat, lame, f64m, fd64, i) {
                 Ok(p) => {
+                    let p = match pore.get(i) {
+                        Some(&eta_p) if eta_p != 0.0 => {
+                            // cof F = J F⁻ᵀ (Eq 12's −η p I in the reference configuration).
+                            let cof = f64m.inverse().transpose() * f64m.determinant();
+                            p - cof * f64::from(eta_p)
+                        }
+                        _ => p,
+                    };
                     *b_out = Mat3A::from(p.as_mat3());
                     None
                 }
@@ -203,6 +221,7 @@ pub fn compute_stresses(
             }
         })
         .min_by_key(ElasticError::particle);
+    scratch.pore_term = pore;
     match err {
         Some(e) => Err(e),
         None => Ok(()),

@@ -58,6 +58,7 @@ use crate::kernel::Kernel;
 use crate::krylov;
 use crate::neighbors::NeighborList;
 use crate::periodic::Periodicity;
+use crate::phase::DynamicsKind;
 use crate::reduce;
 use crate::state::ParticleArrays;
 use glam::Vec3A;
@@ -510,10 +511,20 @@ pub fn solve_pressure(
         );
     }
     let ap = grad.accelerations(&x);
+    let free_solids =
+        (0..p.len()).any(|i| p.phase[i].is_solid() && p.dynamics[i] == DynamicsKind::Free);
+    let reactions = if free_solids {
+        grad.solid_reactions(&x, p)
+    } else {
+        Vec::new()
+    };
     for (k, &i) in rows.iter().enumerate() {
         let i = i as usize;
         p.pressure[i] = x[k] as f32;
         p.acc[i] += ap[k];
+    }
+    for (b, f) in reactions {
+        p.acc[b] += f / p.mass[b] as f32;
     }
     stats
 }
@@ -700,6 +711,35 @@ impl PressureGradient<'_> {
                 acc * self.inv_kappa
             })
             .collect()
+    }
+
+    /// Two-way coupling ([AIS12] Eq. 11): the force (N) on every free solid particle, the
+    /// reaction −m_k a^p_{k←b} of each fluid row's pressure acceleration from it (the same
+    /// terms as [`Self::accelerations`]), summed per solid in row order.
+    fn solid_reactions(&self, x: &[f64], p: &ParticleArrays) -> Vec<(usize, Vec3A)> {
+        let sys = self.sys;
+        let mut force = vec![Vec3A::ZERO; p.len()];
+        let mut touched = Vec::new();
+        for (k, (&xk, &row)) in x.iter().zip(&sys.rows).enumerate() {
+            let b_end = sys.offsets[k + 1] as usize;
+            let mk = p.mass[row as usize] as f32;
+            let pk_r = xk as f32 * self.inv_rho2[k];
+            for s in b_end - sys.solid_len[k] as usize..b_end {
+                let b = sys.j[s] as usize;
+                if p.dynamics[b] != DynamicsKind::Free {
+                    continue;
+                }
+                let pb_r = (xk as f32 + self.wall_offset[s]).max(0.0) * self.inv_rho0_2;
+                let a = Vec3A::from_array(sys.grad[s]) * (sys.weight[s] * (pk_r + pb_r));
+                if force[b] == Vec3A::ZERO {
+                    touched.push(b);
+                }
+                // The fluid gets −a/κ; the solid the opposite force.
+                force[b] += a * (self.inv_kappa * mk);
+            }
+        }
+        touched.sort_unstable();
+        touched.into_iter().map(|b| (b, force[b])).collect()
     }
 
     /// Σ_j w_j (a_k − a_j)·∇W_kj + Σ_b w_b a_k·∇W_kb for the accelerations `ap`: the density

@@ -640,7 +640,7 @@ fn body(path: &str, b: &Body, scene: &Scene) -> Check {
     if elastic && b.motion.is_some() {
         return fail(
             field(path, "motion"),
-            "an elastic body moves by its forces; script a rigid body (a plate, a gripper) to              push it instead",
+            "an elastic body moves by its forces; script a rigid body (a plate, a gripper) to push it instead",
         );
     }
     if let Some(m) = &b.motion {
