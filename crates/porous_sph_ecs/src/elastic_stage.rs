@@ -20,7 +20,7 @@ use porous_sph_core::elastic::{
     GradientCorrection, RestState, DEFAULT_MIN_REST_NEIGHBORS,
 };
 use porous_sph_core::fluid::forces::{add_solid_reactions, PairTerms};
-use porous_sph_core::porous::constitutive::effective_stress_pressure;
+use porous_sph_core::porous::constitutive::{effective_stress_pressure, pore_pressure};
 use porous_sph_core::porous::DiffusionModel;
 use porous_sph_core::{DynamicsKind, Phase};
 use std::time::Instant;
@@ -223,9 +223,13 @@ fn build_rest(
     Ok(())
 }
 
+/// Smallest det F used in the pore pressure (dimensionless): an 80 % volume loss already gives
+/// (1/J)^γ = 8e4 at γ = 7; beyond, the body is failing anyway (the explosion guard stops it).
+const MIN_PORE_J: f64 = 0.2;
+
 /// The pore term η P of [LAD08] Eq. 12 of each rest particle of a porous skeleton (Pa): the
 /// Biot coefficient η (`PorousMaterial::effective_stress_factor`) times the pore pressure
-/// P^p of Eq 6 in the Darcy model, or k_p S in the paper's model
+/// P^p of Eq 6 (with ρ^s/ρ^s_0 = 1/J) in the Darcy model, or k_p S in the paper's model
 /// ([`effective_stress_pressure`]). Empty when no particle of the body is porous.
 ///
 /// Not the overfill part K_w (S − 1)⁺ of the Darcy model's P^w: saturated pore water is
@@ -236,6 +240,7 @@ fn pore_terms(
     pores: Option<(&PorousFlow, &PorousSettings)>,
     slots: &[u32],
     p: &porous_sph_core::state::ParticleArrays,
+    deformation: &[glam::Mat3A],
     out: &mut Vec<f32>,
 ) {
     out.clear();
@@ -252,7 +257,7 @@ fn pore_terms(
         return;
     }
     let st = &flow.state;
-    out.extend(slots.iter().map(|&k| {
+    out.extend(slots.iter().enumerate().map(|(r, &k)| {
         let Some(z) = zone_of(k) else {
             return 0.0;
         };
@@ -266,7 +271,22 @@ fn pore_terms(
         };
         let eta = m.effective_stress_factor;
         let term = match settings.model {
-            DiffusionModel::Darcy => eta * st.pore_pressure[z],
+            // Eq 6 with Eq 5's mass balance ρ^s/ρ^s_0 = 1/J of the skeleton's own deformation
+            // (the previous pass's F): a function of F, like the elastic stress, rather than of
+            // the SPH-summed ρ^s, whose noise and lag fed energy into a squeezed sponge.
+            DiffusionModel::Darcy => {
+                let j = deformation
+                    .get(r)
+                    .map_or(1.0, |f| f64::from(f.determinant()))
+                    .max(MIN_PORE_J);
+                eta * pore_pressure(
+                    m.pore_pressure_stiffness,
+                    m.pore_pressure_exponent,
+                    st.saturation[z],
+                    1.0 / j,
+                    1.0,
+                )
+            }
             DiffusionModel::Paper => {
                 effective_stress_pressure(eta, m.pore_pressure_stiffness, st.saturation[z])
             }
@@ -320,7 +340,9 @@ pub fn elastic_body_forces(
         er.vel.clear();
         er.vel.extend(er.slots.iter().map(|&k| p.vel[k as usize]));
         er.forces.resize(er.slots.len(), Vec3A::ZERO);
-        pore_terms(pores, &er.slots, p, &mut er.scratch.pore_term);
+        let mut terms = std::mem::take(&mut er.scratch.pore_term);
+        pore_terms(pores, &er.slots, p, &er.scratch.deformation, &mut terms);
+        er.scratch.pore_term = terms;
         if let Err(e) = elastic_forces(
             rest,
             &eb.material,
