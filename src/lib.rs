@@ -81,10 +81,11 @@ pub mod prelude {
         advance, fluid_bundle, install, spawn_boundary, spawn_fluid, step, AbsorbedMass, Body,
         BodyBuilder, BodyError, BodyParticles, Boundary, ContactSettings, Dynamics, Elastic,
         ElasticBody, ElasticPlugin, ElasticRest, Fluid, FluidPlugin, ForceSystems, Mass, Motion,
-        Particle, ParticleAbsorbed, ParticleEmitted, ParticleOf, Porous, PorousFlow, PorousPlugin,
-        PorousSettings, PorousSphPlugins, Position, Saturation, SmoothingLength, SphConfig,
-        SphCorePlugin, SphError, SphFault, SphFaulted, SphLedger, SphRequests, SphSchedule,
-        SphState, SphStats, SphStepSystems, SphSystems, StageSystems, Velocity,
+        Particle, ParticleAbsorbed, ParticleEmitted, ParticleOf, PoreWater, Porous, PorousFlow,
+        PorousPlugin, PorousSettings, PorousSphPlugins, Position, Saturation, SmoothingLength,
+        SphConfig, SphCorePlugin, SphError, SphFault, SphFaulted, SphLedger, SphRequests,
+        SphSchedule, SphState, SphStats, SphStepSystems, SphSystems, StageSystems, SurfaceLoad,
+        Velocity,
     };
 }
 

@@ -2,6 +2,7 @@
 //! docs/validation.md at their CI-scale rungs. One binary, modules inside.
 
 mod common;
+mod consolidation;
 mod determinism;
 mod elastic_bodies;
 mod fluid_cases;

@@ -88,10 +88,18 @@ pub struct ElasticRest {
     /// Packed slot of each rest particle (valid for `slots_build`).
     slots: Vec<u32>,
     slots_build: u64,
-    pos: Vec<Vec3A>,
+    pub(crate) pos: Vec<Vec3A>,
     vel: Vec<Vec3A>,
     forces: Vec<Vec3A>,
-    scratch: ElasticScratch,
+    pub(crate) scratch: ElasticScratch,
+    /// Pore-water pressure P^w (Pa) of each rest particle from the last pore-water solve
+    /// (0 where not coupled), carried to the next substep.
+    pub(crate) pore_water: Vec<f64>,
+    /// Bulk volume V (m³) of each rest particle, advanced every substep by the pair-conservative
+    /// SPH volume rate of the pore-water solve (its pore space is V − V0 (1 − φ0)).
+    pub(crate) volume: Vec<f64>,
+    /// λ of the volume rate (`consolidation::volume_rate_normalisation`).
+    pub(crate) volume_normalisation: f64,
 }
 
 impl ElasticRest {
@@ -113,6 +121,51 @@ impl ElasticRest {
     /// Elastic forces (N) of the last pass, in rest order.
     pub fn forces(&self) -> &[Vec3A] {
         &self.forces
+    }
+
+    /// Pore-water pressure P^w (Pa) of each particle, in rest order, from the implicit
+    /// pore-water solve of the last substep (0 where the particle is not saturated, or the
+    /// body is not porous); empty before the first solve.
+    pub fn pore_water(&self) -> &[f64] {
+        &self.pore_water
+    }
+
+    /// Bulk volume V (m³) of each particle (rest order) of a porous skeleton: the rest volume
+    /// advanced by the SPH continuity equation every substep; its pore space is
+    /// V − V0 (1 − φ0) (incompressible grains).
+    pub fn volumes(&self) -> &[f64] {
+        &self.volume
+    }
+
+    /// Packed slots of the particles (rest order), valid after this substep's refresh.
+    pub(crate) fn slots(&self) -> &[u32] {
+        &self.slots
+    }
+
+    /// Maps the rest particles' ids to this substep's packed slots when the packed order was
+    /// rebuilt since the last mapping.
+    pub(crate) fn refresh_slots(&mut self, body: &Body, state: &SphState) -> Result<(), SphError> {
+        if self.slots_build == state.list_builds && self.slots.len() == self.ids.len() {
+            return Ok(());
+        }
+        let mut slots = std::mem::take(&mut self.slots);
+        let res = slots_of(state, &self.ids, &mut slots);
+        self.slots = slots;
+        match res {
+            Ok(()) => {
+                self.slots_build = state.list_builds;
+                Ok(())
+            }
+            Err(id) => Err(SphError::InvalidParticle {
+                particle: id,
+                stage: "ElasticForces",
+                reason: format!(
+                    "elastic body `{}` lost this particle (elastic bodies cannot lose \
+                     particles: their rest state is fixed)",
+                    body.name
+                ),
+            }),
+        }
     }
 }
 
@@ -219,6 +272,10 @@ fn build_rest(
     er.ids = slots.iter().map(|&k| p.id[k as usize]).collect();
     er.slots = slots;
     er.slots_build = state.list_builds;
+    er.volume = rest.volume.clone();
+    er.volume_normalisation =
+        porous_sph_core::porous::consolidation::volume_rate_normalisation(&rest);
+    er.pore_water = vec![0.0; rest.len()];
     er.rest = Some(rest);
     Ok(())
 }
@@ -262,6 +319,10 @@ fn pore_terms(
             return 0.0;
         };
         let z = z as usize;
+        if st.coupled.get(z).copied().unwrap_or(false) {
+            // Its pore water is solved implicitly with the body (crate::pore_water_stage).
+            return 0.0;
+        }
         let Some(m) = st
             .material
             .get(z)
@@ -315,23 +376,9 @@ pub fn elastic_body_forces(
                 fault.0.get_or_insert(e);
                 continue;
             }
-        } else if er.slots_build != state.list_builds || er.slots.len() != er.ids.len() {
-            let mut slots = std::mem::take(&mut er.slots);
-            if let Err(id) = slots_of(&state, &er.ids, &mut slots) {
-                fault.0.get_or_insert(SphError::InvalidParticle {
-                    particle: id,
-                    stage: "ElasticForces",
-                    reason: format!(
-                        "elastic body `{}` lost this particle (elastic bodies cannot lose \
-                         particles: their rest state is fixed)",
-                        body.name
-                    ),
-                });
-                er.slots = slots;
-                continue;
-            }
-            er.slots = slots;
-            er.slots_build = state.list_builds;
+        } else if let Err(e) = er.refresh_slots(body, &state) {
+            fault.0.get_or_insert(e);
+            continue;
         }
         let rest = er.rest.as_ref().expect("built above");
         let p = &state.particles;
@@ -494,7 +541,11 @@ pub(crate) fn add_elastic_systems(s: &mut Schedule) {
     use crate::stages::forces::{fluid_non_pressure_forces, fluid_pressure_forces};
     s.add_systems((
         elastic_step_limit.in_set(StageSystems::StepLimits),
-        (elastic_body_forces, body_contacts)
+        (
+            elastic_body_forces,
+            body_contacts,
+            crate::pore_water_stage::apply_surface_loads,
+        )
             .chain()
             .after(fluid_non_pressure_forces)
             .in_set(ForceSystems::NonPressure)
@@ -503,10 +554,17 @@ pub(crate) fn add_elastic_systems(s: &mut Schedule) {
             .after(fluid_pressure_forces)
             .in_set(ForceSystems::Pressure)
             .run_if(any_elastic_body),
+        crate::pore_water_stage::skeleton_pore_space
+            .in_set(StageSystems::SkeletonPores)
+            .run_if(any_elastic_body),
+        crate::pore_water_stage::pore_water_solve
+            .in_set(ForceSystems::PoreWater)
+            .run_if(any_elastic_body),
     ));
 }
 
 /// Resources of the elastic plugin.
 pub(crate) fn init_elastic_resources(world: &mut World) {
     world.init_resource::<ContactSettings>();
+    world.init_resource::<crate::pore_water_stage::PoreWater>();
 }

@@ -11,6 +11,7 @@ pub mod elastic_stage;
 pub mod external_removal;
 pub mod messages;
 pub mod plugin;
+pub mod pore_water_stage;
 pub mod porous_stage;
 pub mod resources;
 pub mod schedule;
@@ -21,6 +22,7 @@ pub use components::*;
 pub use elastic_stage::{ContactSettings, ElasticBody, ElasticRest};
 pub use messages::{ParticleAbsorbed, ParticleEmitted, SphFaulted};
 pub use plugin::{ElasticPlugin, FluidPlugin, PorousPlugin, PorousSphPlugins, SphCorePlugin};
+pub use pore_water_stage::{PoreWater, SurfaceLoad};
 pub use porous_stage::{PorousFlow, PorousSettings};
 pub use resources::*;
 pub use schedule::{

@@ -155,7 +155,7 @@ impl Default for PorousFlow {
     }
 }
 
-fn context<'a>(
+pub(crate) fn context<'a>(
     zone: &'a Zone,
     config: &'a SphConfig,
     materials: &'a [PorousMaterial],

@@ -108,6 +108,9 @@ pub enum StageSystems {
     FluidDensity,
     /// `Density`: porous density, porosity, saturation, pressures (porous).
     PorousDensity,
+    /// `Density`: the pore space of elastic skeletons from their J, and which of their
+    /// particles are saturated and solved with the body (elastic).
+    SkeletonPores,
     /// `Pressure`: equation of state and wall pressure (fluid).
     FluidPressure,
     /// `PorousFlow`: mass exchange (porous).
@@ -141,6 +144,9 @@ pub enum ForceSystems {
     User,
     /// The pressure force, from the equation of state or the incompressible solve.
     Pressure,
+    /// The pore-water pressure of saturated deforming skeletons, solved implicitly from all
+    /// the forces before it (elastic).
+    PoreWater,
 }
 
 /// Builds the substep schedule with its chained sets and the core systems (time step,
@@ -188,7 +194,7 @@ pub fn build_schedule(ambiguity: LogLevel) -> Schedule {
         (St::NeighborList, St::PorousZones)
             .chain()
             .in_set(Neighbors),
-        (St::FluidDensity, St::PorousDensity)
+        (St::FluidDensity, St::PorousDensity, St::SkeletonPores)
             .chain()
             .in_set(Density),
         St::FluidPressure.in_set(Pressure),
@@ -198,6 +204,7 @@ pub fn build_schedule(ambiguity: LogLevel) -> Schedule {
             ForceSystems::NonPressure,
             ForceSystems::User,
             ForceSystems::Pressure,
+            ForceSystems::PoreWater,
         )
             .chain()
             .in_set(Forces),

@@ -107,6 +107,8 @@ pub struct BodyBuilder<'a> {
     fixed: bool,
     water_level: Option<f64>,
     permeability: Option<&'a [[[f64; 3]; 3]]>,
+    fixed_where: Option<&'a [bool]>,
+    clamped: Option<&'a [bool]>,
 }
 
 impl<'a> BodyBuilder<'a> {
@@ -127,6 +129,8 @@ impl<'a> BodyBuilder<'a> {
             fixed: false,
             water_level: None,
             permeability: None,
+            fixed_where: None,
+            clamped: None,
         }
     }
 
@@ -190,6 +194,20 @@ impl<'a> BodyBuilder<'a> {
         self
     }
 
+    /// Fixed saturation for the particles marked `true` (one flag per point): a drained face
+    /// at P^w = 0 or a source within an otherwise free porous body.
+    pub fn fixed_saturation_where(mut self, fixed: &'a [bool]) -> Self {
+        self.fixed_where = Some(fixed);
+        self
+    }
+
+    /// The particles marked `true` (one flag per point) do not move (`Dynamics::Fixed`): a
+    /// clamped edge or a rigid base of an elastic body.
+    pub fn clamped(mut self, clamped: &'a [bool]) -> Self {
+        self.clamped = Some(clamped);
+        self
+    }
+
     /// Per-particle permeability tensors (m², one per point), overriding the material's.
     pub fn permeability(mut self, tensors: &'a [[[f64; 3]; 3]]) -> Self {
         self.permeability = Some(tensors);
@@ -222,6 +240,20 @@ impl<'a> BodyBuilder<'a> {
                     k.len(),
                     self.points.len()
                 )));
+            }
+        }
+        for (what, mask) in [
+            ("fixed-saturation flags", self.fixed_where),
+            ("clamp flags", self.clamped),
+        ] {
+            if let Some(m) = mask {
+                if m.len() != self.points.len() {
+                    return Err(out_of_range(format!(
+                        "{} {what} for {} particles",
+                        m.len(),
+                        self.points.len()
+                    )));
+                }
             }
         }
         if let Some(eb) = &self.elastic {
@@ -285,7 +317,11 @@ impl<'a> BodyBuilder<'a> {
                 Velocity(self.velocity + self.angular_velocity.cross(x - centroid)),
                 Mass(mass),
                 SmoothingLength(h),
-                dynamics,
+                if self.clamped.is_some_and(|c| c[k]) {
+                    Dynamics::Fixed
+                } else {
+                    dynamics
+                },
                 ParticleOf(body),
             ));
             match self.phase {
@@ -303,7 +339,7 @@ impl<'a> BodyBuilder<'a> {
                     e.insert((
                         Porous {
                             material: self.material,
-                            fixed: self.fixed,
+                            fixed: self.fixed || self.fixed_where.is_some_and(|f| f[k]),
                             water_level: self.water_level,
                             permeability: self
                                 .permeability

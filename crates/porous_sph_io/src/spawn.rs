@@ -138,6 +138,12 @@ pub struct PorousBody {
     pub elastic: Option<ElasticMaterial>,
     /// Deformation-gradient reconstruction of an elastic skeleton.
     pub correction: GradientCorrection,
+    /// Per-particle fixed saturation (`fixed_saturation_region`); empty: none.
+    pub fixed_where: Vec<bool>,
+    /// Per-particle clamp (`clamped_region`); empty: none.
+    pub clamped: Vec<bool>,
+    /// Surface load: box corners (m), traction (Pa), ramp time (s).
+    pub load: Option<(Vec3A, Vec3A, Vec3A, f32)>,
 }
 
 /// An impermeable elastic body of a scene.
@@ -155,6 +161,25 @@ pub struct ElasticBodyBuild {
     pub velocity: Vec3,
     /// Initial angular velocity about the centroid (rad/s).
     pub angular_velocity: Vec3,
+    /// Per-particle clamp (`clamped_region`); empty: none.
+    pub clamped: Vec<bool>,
+    /// Surface load: box corners (m), traction (Pa), ramp time (s).
+    pub load: Option<(Vec3A, Vec3A, Vec3A, f32)>,
+}
+
+/// The load of a scene body as box corners, traction and ramp time (validated: a box).
+fn load_of(b: &scene::Body) -> Option<(Vec3A, Vec3A, Vec3A, f32)> {
+    b.load.as_ref().and_then(|l| match l.region {
+        Region::Box { min, max } => Some((v3(min), v3(max), v3(l.traction), l.ramp_time as f32)),
+        _ => None,
+    })
+}
+
+/// The flags of `points` inside `region` (empty without a region).
+fn flags(region: Option<&Region>, points: &[Vec3A]) -> Vec<bool> {
+    region
+        .map(|r| points.iter().map(|p| in_region(r, *p)).collect())
+        .unwrap_or_default()
 }
 
 /// The numeric elastic material of a scene's elastic parameters, with the density `density`
@@ -1016,6 +1041,8 @@ pub fn build_scene(scene: &Scene, dir: &Path) -> Result<SceneBuild, SpawnError> 
             let (material, correction) = core_elastic(e, ElasticMaterial::default().density);
             elastic.push(ElasticBodyBuild {
                 name: b.name.clone(),
+                clamped: flags(b.clamped_region.as_ref(), &points),
+                load: load_of(b),
                 points,
                 material,
                 correction,
@@ -1054,6 +1081,8 @@ pub fn build_scene(scene: &Scene, dir: &Path) -> Result<SceneBuild, SpawnError> 
         porous.push(PorousBody {
             name: b.name.clone(),
             material: material as u16,
+            fixed_where: flags(b.fixed_saturation_region.as_ref(), &points),
+            clamped: flags(b.clamped_region.as_ref(), &points),
             points,
             permeability,
             saturation: b.saturation,
@@ -1062,6 +1091,7 @@ pub fn build_scene(scene: &Scene, dir: &Path) -> Result<SceneBuild, SpawnError> 
             motion: b.motion.as_ref().map(motion),
             velocity: Vec3::from(v3(b.velocity)),
             angular_velocity: Vec3::from(v3(b.angular_velocity)),
+            load: load_of(b),
             elastic: mat
                 .elastic
                 .as_ref()
@@ -1373,19 +1403,39 @@ impl SceneBuild {
                 eb.correction = b.correction;
                 builder = builder.elastic(eb).angular_velocity(b.angular_velocity);
             }
-            builder
+            if !b.fixed_where.is_empty() {
+                builder = builder.fixed_saturation_where(&b.fixed_where);
+            }
+            if !b.clamped.is_empty() {
+                builder = builder.clamped(&b.clamped);
+            }
+            let body = builder
                 .spawn(world)
                 .expect("the scene's materials are registered above and validated");
+            if let Some((min, max, traction, ramp)) = b.load {
+                world
+                    .entity_mut(body)
+                    .insert(porous_sph_ecs::SurfaceLoad::new(min, max, traction, ramp));
+            }
         }
         for b in &self.elastic {
             let mut eb = ElasticBody::new(b.material);
             eb.correction = b.correction;
-            BodyBuilder::new(b.name.clone(), Phase::Elastic, &b.points)
+            let mut builder = BodyBuilder::new(b.name.clone(), Phase::Elastic, &b.points)
                 .elastic(eb)
                 .velocity(b.velocity)
-                .angular_velocity(b.angular_velocity)
+                .angular_velocity(b.angular_velocity);
+            if !b.clamped.is_empty() {
+                builder = builder.clamped(&b.clamped);
+            }
+            let body = builder
                 .spawn(world)
                 .expect("the scene's elastic materials are validated");
+            if let Some((min, max, traction, ramp)) = b.load {
+                world
+                    .entity_mut(body)
+                    .insert(porous_sph_ecs::SurfaceLoad::new(min, max, traction, ramp));
+            }
         }
         for e in &self.emitters {
             world.spawn(e.clone());

@@ -323,7 +323,9 @@ impl TransmissibilityCache {
     /// Records T_ij of every interacting pair of porous particles of `ctx` (`ids`: the stable
     /// id of every context particle).
     fn rebuild(&mut self, ctx: &PorousContext, st: &PorousState, ids: &[u64]) {
-        let porous = porous_nodes(ctx);
+        let porous: Vec<u32> = (0..ctx.len() as u32)
+            .filter(|&i| ctx.is_porous(i as usize))
+            .collect();
         let nl = ctx.neighbors;
         let rows: Vec<(Vec<u64>, Vec<f64>, Vec<u32>)> = porous
             .par_chunks(ROW_CHUNK)
@@ -944,10 +946,17 @@ fn apply_mass(st: &mut PorousState, nodes: &[u32], dm: &[f64]) {
 }
 
 /// Porous particles of the context, ascending.
-fn porous_nodes(ctx: &PorousContext) -> Vec<u32> {
+fn porous_nodes(ctx: &PorousContext, st: &PorousState) -> Vec<u32> {
     (0..ctx.len() as u32)
-        .filter(|&i| ctx.is_porous(i as usize))
+        .filter(|&i| solved_here(ctx, st, i as usize))
         .collect()
+}
+
+/// A porous particle this solve handles: not one whose pore water is solved with its
+/// skeleton's mechanics ([`super::consolidation`]).
+#[inline]
+fn solved_here(ctx: &PorousContext, st: &PorousState, i: usize) -> bool {
+    ctx.is_porous(i) && !st.coupled.get(i).copied().unwrap_or(false)
 }
 
 /// One backward-Euler step of porous–porous Darcy exchange over `dt` (s) (multi-rate: the
@@ -969,7 +978,7 @@ fn exchange_all(
     settings: &ImplicitSettings,
     cache: Option<(&[u64], &mut TransmissibilityCache)>,
 ) -> ImplicitStats {
-    let nodes = porous_nodes(ctx);
+    let nodes = porous_nodes(ctx, st);
     update_pressures_at(ctx, st, &nodes);
     let pairs = pairs_of(ctx, st, nodes, cache);
     let (stats, dm) = solve(ctx, st, &pairs, dt, settings);
@@ -1039,11 +1048,11 @@ fn exchange_wet(
 ) -> (ImplicitStats, WetRegion) {
     let n = ctx.len();
     let nl = ctx.neighbors;
-    let porous = (0..n).filter(|&i| ctx.is_porous(i)).count();
+    let porous = (0..n).filter(|&i| solved_here(ctx, st, i)).count();
     // Ring index of every porous particle: 0 = wet seed, k = k-th ring, MAX = outside.
     let mut ring = vec![usize::MAX; n];
     let mut frontier: Vec<usize> = (0..n)
-        .filter(|&i| ctx.is_porous(i) && (st.fixed[i] || st.saturation[i] >= DRY_SATURATION))
+        .filter(|&i| solved_here(ctx, st, i) && (st.fixed[i] || st.saturation[i] >= DRY_SATURATION))
         .collect();
     for &i in &frontier {
         ring[i] = 0;
@@ -1053,7 +1062,7 @@ fn exchange_wet(
         for &i in &frontier {
             for &j in nl.of(i) {
                 let j = j as usize;
-                if ctx.is_porous(j) && ring[j] == usize::MAX {
+                if solved_here(ctx, st, j) && ring[j] == usize::MAX {
                     ring[j] = k;
                     next.push(j);
                 }
@@ -1229,7 +1238,7 @@ mod tests {
             }
         }
         let (ctx, st) = sc.split();
-        update_pressures_at(&ctx, st, &porous_nodes(&ctx));
+        update_pressures_at(&ctx, st, &porous_nodes(&ctx, st));
         sc
     }
 

@@ -108,6 +108,7 @@
 //! 3. `Topology`: despawn and spawn the requests.
 
 pub mod anisotropy;
+pub mod consolidation;
 pub mod constitutive;
 #[expect(
     clippy::needless_range_loop,

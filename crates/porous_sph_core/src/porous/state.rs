@@ -119,6 +119,10 @@ pub struct PorousState {
     /// since it was gathered; negative: taken). Zero for free particles. Per-body boundary
     /// inflow (a reservoir's supply, a sink's outflow) is the sum of this over the body.
     pub fixed_given: Vec<f64>,
+    /// Saturated particles of deforming skeletons whose pore water is solved with their
+    /// body's mechanics ([`super::consolidation`]), set every substep: the porous–porous
+    /// solve leaves them (and their pairs) out.
+    pub coupled: Vec<bool>,
     // ---- derived each substep ----
     /// Solid density ρ^s_i = Σ_{j ∈ body(i)} m_j W_ij (kg/m³), input of Eq 5.
     pub solid_density: Vec<f64>,
@@ -163,6 +167,7 @@ impl PorousState {
             fixed_pressure: vec![0.0; n],
             seep_pending: vec![0.0; n],
             fixed_given: vec![0.0; n],
+            coupled: vec![false; n],
             solid_density: vec![0.0; n],
             porosity: vec![0.0; n],
             volume: vec![0.0; n],
@@ -195,6 +200,7 @@ impl PorousState {
             fixed_pressure: pick(&self.fixed_pressure, idx),
             seep_pending: pick(&self.seep_pending, idx),
             fixed_given: pick(&self.fixed_given, idx),
+            coupled: pick(&self.coupled, idx),
             solid_density: pick(&self.solid_density, idx),
             porosity: pick(&self.porosity, idx),
             volume: pick(&self.volume, idx),

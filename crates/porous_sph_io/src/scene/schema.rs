@@ -601,6 +601,36 @@ pub struct Body {
     /// `fixed_saturation: true` and saturation 1; finite.
     #[serde(default)]
     pub water_level: Option<f64>,
+    /// Particles of a porous body inside this region keep their saturation (a drained face at
+    /// P^w = 0, or a source), the rest of the body is free. Default `None`; porous bodies
+    /// only, not with `fixed_saturation: true`.
+    #[serde(default)]
+    pub fixed_saturation_region: Option<Region>,
+    /// Particles of an elastic body inside this region do not move (a clamped edge, a rigid
+    /// base). Default `None`; elastic bodies only.
+    #[serde(default)]
+    pub clamped_region: Option<Region>,
+    /// A surface load on an elastic body. Default `None`.
+    #[serde(default)]
+    pub load: Option<SurfaceLoad>,
+}
+
+/// A traction on the particles of an elastic body inside a box (each carries dx² of the
+/// loaded face, which is right when the box holds one lattice layer of a flat face), ramped
+/// linearly from zero.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SurfaceLoad {
+    /// The loaded particles: a `Box(min: .., max: ..)` around one layer of the face.
+    /// Required; a box.
+    pub region: Region,
+    /// Traction in Pa (force per area of face), e.g. (0, 0, -1000) for a pressure of 1 kPa
+    /// on a top face. Required; finite, each component at most 1e9 Pa.
+    pub traction: [f64; 3],
+    /// Time over which the load rises linearly from 0 to its full value, in s. Default 0
+    /// (applied at once); finite and ≥ 0.
+    #[serde(default)]
+    pub ramp_time: f64,
 }
 
 /// A part of a body with its own permeability.

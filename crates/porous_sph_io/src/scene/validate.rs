@@ -660,6 +660,62 @@ fn body(path: &str, b: &Body, scene: &Scene) -> Check {
             );
         }
     }
+    let porous = matches!(scene.materials.get(&b.material), Some(Material::Porous(_)));
+    if let Some(r) = &b.fixed_saturation_region {
+        let rp = field(path, "fixed_saturation_region");
+        region(&rp, r)?;
+        if !porous {
+            return fail(rp, "only a porous body holds liquid to keep fixed");
+        }
+        if b.fixed_saturation {
+            return fail(
+                rp,
+                "`fixed_saturation: true` already fixes the whole body; give one or the other",
+            );
+        }
+    }
+    if let Some(r) = &b.clamped_region {
+        let rp = field(path, "clamped_region");
+        region(&rp, r)?;
+        if !elastic {
+            return fail(
+                rp,
+                "only an elastic body has particles to clamp; a rigid body stays put already",
+            );
+        }
+    }
+    if let Some(load) = &b.load {
+        let lp = field(path, "load");
+        if !elastic {
+            return fail(lp, "a load deforms an elastic body; this body is rigid");
+        }
+        let rp = field(&lp, "region");
+        region(&rp, &load.region)?;
+        if !matches!(load.region, Region::Box { .. }) {
+            return fail(
+                rp,
+                "a load's region is a `Box(min: .., max: ..)` around the face",
+            );
+        }
+        let tp = field(&lp, "traction");
+        finite3(&tp, &load.traction)?;
+        for (axis, &t) in ["x", "y", "z"].iter().zip(&load.traction) {
+            range(
+                &format!("{tp}.{axis}"),
+                t,
+                Incl(-MAX_TRACTION),
+                Incl(MAX_TRACTION),
+                "Pa",
+            )?;
+        }
+        range(
+            &field(&lp, "ramp_time"),
+            load.ramp_time,
+            Incl(0.0),
+            Unbounded,
+            "s",
+        )?;
+    }
     let regions_path = field(path, "permeability_regions");
     let mut seen = HashMap::new();
     for (i, r) in b.permeability_regions.iter().enumerate() {
@@ -671,6 +727,9 @@ fn body(path: &str, b: &Body, scene: &Scene) -> Check {
     }
     Ok(())
 }
+
+/// Largest traction component a surface load may have (Pa): a GPa presses any sponge flat.
+const MAX_TRACTION: f64 = 1e9;
 
 /// Largest error of the anisotropic pair law's lattice moment accepted, relative to the
 /// tensor's smallest principal value (dimensionless): beyond it the flux along that axis

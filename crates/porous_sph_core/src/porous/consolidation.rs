@@ -1,0 +1,577 @@
+//! Pore water of deforming saturated skeletons (Biot consolidation), solved implicitly every
+//! substep together with the skeleton's response to it.
+//!
+//! Saturated pore water is nearly incompressible (K_w = 2.2e9 Pa against a sponge's E of
+//! 1e4–1e6 Pa). Fed into the elastic stress explicitly, its undrained P-wave would need
+//! Δt ≈ 6e-7 s; so the pore-water pressure p of every saturated particle of an elastic
+//! skeleton (a *coupled* particle) is the multiplier of its pore-volume balance, found by one
+//! linear solve per substep after all other forces are known (a pressure projection, as in
+//! incompressible SPH, with the skeleton's inertia and the Darcy flow both relieving it).
+//!
+//! # The equations
+//! Grains are incompressible, so a skeleton particle's pore volume changes by exactly its
+//! bulk volume change: V_p = V − V0 (1 − φ0), φ = 1 − (1 − φ0) V0/V (the consistent form of
+//! \[LAD08\] Eq 5; Eq 5 read with V = V0 J would give V_p = φ0 V0 J² and expel 2 φ0 = 1.4
+//! times the volume lost at φ0 = 0.7). The bulk volume V of each particle follows the SPH
+//! continuity equation in pair-antisymmetric form
+//!
+//! dV_k/dt = Σ_j b_kj · (v_j − v_k),  b_kj = V0_k V0_j w_kj (x_j − x_k)/λ,
+//!
+//! w_kj = −W′(r_kj)/r_kj over the body's rest neighbours, λ = ⅓ Σ_j V0_j r_j² w_j of a bulk
+//! particle at rest (so dV/dt = V0 ∇·v exactly for a linear field in the bulk of the lattice).
+//! Pairs give and take the same volume, so a region's volume changes by what crosses its
+//! boundary: the load a drained face takes from the pore water is the water pressure times the
+//! face's area. (The Bonet–Lok-corrected J of the elastic force is not conservative at a free
+//! surface: moving a lattice column's top layer by δ changed Σ V0 J by 1.48 A δ, measured; with
+//! it the base pore pressure of T11 came out 13 % low.)
+//!
+//! The pore pressure acts on the skeleton as Eq 12's −η p I; as the adjoint of the volume rate
+//! (the derivative of −Σ_k η p_k V_k) it is the symmetric SPH pressure force
+//! f_a = −Σ_j (η p_a + η p_j) b_aj, which conserves linear and angular momentum. With
+//! symplectic Euler, v' = v* + Δt f(p)/m (v* = v + Δt a*, a* every other force) and
+//! ΔV_u = Δt Σ_a ∂V_u/∂x_a · v'_a.
+//!
+//! Water mass of a coupled particle u: m' = m − Δt Σ_j T_uj (Ψ_u − Ψ_j) (the two-point Darcy
+//! fluxes of [`super::state::transmissibility`] over the current neighbourhood, k_r = 1,
+//! Ψ = p − P^c + gravity potential, P^c = 0 at S = 1), and its state law
+//! m' = ρ_f V_p' (1 + p'/K_w), linearised:
+//!
+//! ρ_f ΔV_u(p) + ρ_f V_p,u p_u/K_w + Δt Σ_j T_uj (Ψ_u(p) − Ψ_j) = m_u − ρ_f V_p,u.
+//!
+//! The right-hand side is the actual water mass minus the pore volume's worth: a previous
+//! step's residual is made good instead of accumulating. (V is integrated in f64 from the
+//! velocities, so the S − 1 = p/K_w ≈ 5e-7 of a kPa is resolved; a J from f32 positions has
+//! a rounding noise near 1e-6, 2 kPa of pressure at K_w = 2.2e9 Pa.)
+//!
+//! With ΔV = Δt B v* + Δt² B M⁻¹ Bᵀ η p this is linear in p, and symmetric positive
+//! definite when η is uniform within each body: ρ_f Δt² η B M⁻¹ Bᵀ (the skeleton's inertia, a
+//! wide-stencil Laplacian), the storage ρ_f V_p/K_w and the Darcy Laplacian Δt T.
+//! Neighbours that are not coupled (unsaturated or fixed-saturation porous particles) enter
+//! with their potential Ψ_j held (a Dirichlet value): a drained face is a fixed-saturation
+//! layer at P^w = 0. Solved by Jacobi-preconditioned CG; p < 0 (the skeleton pulling on its
+//! water) is not held: such particles are released to p = 0 and the system is solved again
+//! (an active set), so an expanding body desaturates and sucks water in by its capillary
+//! pressure through the ordinary porous solve instead. After the solve every skeleton
+//! particle's V advances by Δt B v' ([`PoreWaterStep::volume_change`]).
+//!
+//! Liquid is conserved to round-off: every pair flux is given to one particle and taken from
+//! the other (a fixed particle's share is booked as boundary inflow).
+
+use super::state::{transmissibility, PorousContext, PorousState};
+use crate::elastic::RestState;
+use crate::krylov;
+use glam::{DVec3, Vec3A};
+use rayon::prelude::*;
+
+/// Smallest saturation at which a skeleton particle's pore water is solved with its body's
+/// mechanics (dimensionless). Below it the particle holds air, and its pore pressure is the
+/// unsaturated law's (capillary suction) of the ordinary porous solve.
+pub const COUPLED_SATURATION: f64 = 1.0 - 1e-4;
+
+/// Solver settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PoreWaterSettings {
+    /// Tolerance on each row's volume balance, as a saturation error (dimensionless): the
+    /// solve stops when every |residual| ≤ tolerance · ρ_f V_p. What is left is not lost:
+    /// the next step's balance starts from the actual water mass and pore volume.
+    pub tolerance: f64,
+    /// Most CG iterations per solve.
+    pub max_iterations: usize,
+    /// Most active-set passes (releasing particles whose pressure came out negative).
+    pub max_passes: usize,
+}
+
+impl Default for PoreWaterSettings {
+    fn default() -> Self {
+        Self {
+            tolerance: 1e-7,
+            max_iterations: 2000,
+            max_passes: 4,
+        }
+    }
+}
+
+/// One elastic skeleton as the pore-water solve sees it; every array is in the body's rest
+/// order.
+#[derive(Debug, Clone, Copy)]
+pub struct Skeleton<'a> {
+    /// Rest neighbourhoods and coefficients.
+    pub rest: &'a RestState,
+    /// Positions at the substep (m).
+    pub pos: &'a [Vec3A],
+    /// λ of [`volume_rate_normalisation`].
+    pub normalisation: f64,
+    /// 1/(dry + absorbed mass) (1/kg) of free particles, 0 for fixed and kinematic ones.
+    pub inv_inertia: &'a [f64],
+    /// Predicted velocity v + Δt a* (m/s) from every force but the pore water's.
+    pub predicted_velocity: &'a [Vec3A],
+    /// Porous-context index of each particle (`u32::MAX`: not in the context).
+    pub context_index: &'a [u32],
+    /// Biot coefficient η of the body (dimensionless).
+    pub biot: f64,
+}
+
+/// What one solve did.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct PoreWaterStep {
+    /// Pore-water pressure P^w (Pa) of each context particle: the solution for coupled ones,
+    /// 0 for the others.
+    pub pressure: Vec<f64>,
+    /// Acceleration (m/s²) the pore water gives each skeleton particle, per skeleton in rest
+    /// order.
+    pub acceleration: Vec<Vec<Vec3A>>,
+    /// Bulk volume change ΔV = Δt Σ_a ∂V_r/∂x_a · v'_a (m³) of every skeleton particle over
+    /// the step, with the velocities after the pore water's force; per skeleton in rest
+    /// order.
+    pub volume_change: Vec<Vec<f64>>,
+    /// Unknowns of the last pass.
+    pub unknowns: usize,
+    /// CG iterations over all passes.
+    pub iterations: usize,
+    /// Final max |residual|/(ρ_f V_p) (saturation units).
+    pub residual: f64,
+    /// Coupled particles released to p = 0 (negative pressure).
+    pub released: usize,
+    /// Net liquid given by fixed particles (kg; negative: taken, e.g. through a drained face).
+    pub boundary_inflow: f64,
+}
+
+fn dv(v: Vec3A) -> DVec3 {
+    DVec3::new(v.x as f64, v.y as f64, v.z as f64)
+}
+
+/// λ = ⅓ Σ_j V0_j r_j² w_j (m²·m³/m³… dimensionless times volume: m³·1/m³ = 1) of the best
+/// filled particle of `rest` at rest: the normalisation of the volume rate.
+pub fn volume_rate_normalisation(rest: &RestState) -> f64 {
+    (0..rest.len())
+        .map(|i| {
+            rest.range(i)
+                .map(|k| {
+                    let j = rest.neighbors[k] as usize;
+                    let r = rest.rest_offset[k].length();
+                    let dw = rest.kernel.dw_dr_sym(r, rest.h[i], rest.h[j]) as f64;
+                    -rest.volume[j] * f64::from(r) * dw
+                })
+                .sum::<f64>()
+                / 3.0
+        })
+        .fold(0.0, f64::max)
+}
+
+/// Rows per parallel task of the operator passes (each row holds ~60 pairs).
+const ROWS_PER_TASK: usize = 64;
+
+/// Per-skeleton operator data: ∂V_r/∂x of every rest pair at the current positions.
+struct Body<'a> {
+    sk: Skeleton<'a>,
+    /// ∂V_r/∂x_j = b_rj per rest pair (r, j) (m²).
+    pair: Vec<DVec3>,
+    /// ∂V_r/∂x_r = −Σ_j b_rj per rest particle (m²).
+    own: Vec<DVec3>,
+    /// Index of the reverse pair (j, r) of every pair (r, j) (`u32::MAX`: none).
+    reverse: Vec<u32>,
+    /// Unknown index per rest particle (`u32::MAX`: not coupled in this pass).
+    unknown: Vec<u32>,
+}
+
+impl<'a> Body<'a> {
+    fn new(sk: Skeleton<'a>) -> Self {
+        let rest = sk.rest;
+        let per = &rest.periodic;
+        let n = rest.len();
+        let lambda = sk.normalisation;
+        let mut pair = Vec::with_capacity(rest.neighbors.len());
+        let mut own = Vec::with_capacity(n);
+        for r in 0..n {
+            let mut sum = DVec3::ZERO;
+            for k in rest.range(r) {
+                let j = rest.neighbors[k] as usize;
+                let d = per.delta(sk.pos[j], sk.pos[r]);
+                let len = d.length();
+                let b = if len > 0.0 {
+                    let dw = rest.kernel.dw_dr_sym(len, rest.h[r], rest.h[j]) as f64;
+                    dv(d) * (-dw / f64::from(len) * rest.volume[r] * rest.volume[j] / lambda)
+                } else {
+                    DVec3::ZERO
+                };
+                sum += b;
+                pair.push(b);
+            }
+            own.push(-sum);
+        }
+        let reverse = (0..n)
+            .flat_map(|r| {
+                rest.range(r).map(move |k| {
+                    let j = rest.neighbors[k] as usize;
+                    let row = rest.range(j);
+                    let start = row.start;
+                    rest.neighbors[row]
+                        .binary_search(&(r as u32))
+                        .map_or(u32::MAX, |q| (start + q) as u32)
+                })
+            })
+            .collect();
+        Self {
+            sk,
+            pair,
+            own,
+            reverse,
+            unknown: vec![u32::MAX; n],
+        }
+    }
+
+    /// g_a = Σ_k η p_k ∂V_k/∂x_a (N) for the pressures `p` of the unknowns (scattered from
+    /// every coupled row).
+    fn force(&self, p: &[f64], e: &mut Vec<f64>, out: &mut Vec<DVec3>) {
+        let rest = self.sk.rest;
+        let eta = self.sk.biot;
+        e.clear();
+        e.extend(self.unknown.iter().map(|&u| {
+            if u == u32::MAX {
+                0.0
+            } else {
+                eta * p[u as usize]
+            }
+        }));
+        let e = &*e;
+        out.clear();
+        out.resize(rest.len(), DVec3::ZERO);
+        out.par_iter_mut()
+            .with_min_len(ROWS_PER_TASK)
+            .enumerate()
+            .for_each(|(a, g)| {
+                let mut acc = self.own[a] * e[a];
+                for k in rest.range(a) {
+                    let j = rest.neighbors[k] as usize;
+                    let q = self.reverse[k];
+                    if e[j] != 0.0 && q != u32::MAX {
+                        acc += self.pair[q as usize] * e[j];
+                    }
+                }
+                *g = acc;
+            });
+    }
+
+    /// (B w)_r = Σ_a ∂V_r/∂x_a · w_a of rest particle r for a velocity-like field w.
+    fn volume_rate(&self, w: &[DVec3], r: usize) -> f64 {
+        let rest = self.sk.rest;
+        let mut s = self.own[r].dot(w[r]);
+        for k in rest.range(r) {
+            s += self.pair[k].dot(w[rest.neighbors[k] as usize]);
+        }
+        s
+    }
+
+    /// Σ_a |∂V_r/∂x_a|²/m_a: the skeleton's inertia diagonal of rest particle r.
+    fn inertia_diagonal(&self, r: usize) -> f64 {
+        let rest = self.sk.rest;
+        let inv = self.sk.inv_inertia;
+        let mut s = self.own[r].length_squared() * inv[r];
+        for k in rest.range(r) {
+            s += self.pair[k].length_squared() * inv[rest.neighbors[k] as usize];
+        }
+        s
+    }
+}
+
+/// One coupled particle's place.
+#[derive(Clone, Copy)]
+struct Unknown {
+    /// Context index.
+    ctx: usize,
+    /// Skeleton and rest index.
+    body: usize,
+    rest: usize,
+}
+
+/// Solves the pore-water pressure of the coupled particles (`coupled`, context order: each
+/// must be a particle of exactly one of `skeletons`) over `dt` (s), starting from their
+/// previous pressures `previous` (Pa, context order). Updates the absorbed mass of the coupled
+/// particles and of their non-coupled porous neighbours (and `fixed_given` of fixed ones) by
+/// the Darcy fluxes at the solution, and returns the pressures and the skeletons'
+/// accelerations. `st` must hold this substep's geometry (volume, porosity, second moments)
+/// and potentials of the non-coupled particles.
+pub fn solve_pore_water(
+    ctx: &PorousContext,
+    st: &mut PorousState,
+    coupled: &[bool],
+    previous: &[f64],
+    skeletons: &[Skeleton],
+    dt: f64,
+    settings: &PoreWaterSettings,
+) -> PoreWaterStep {
+    let n = ctx.len();
+    let rho = ctx.fluid_density;
+    let mut bodies: Vec<Body> = skeletons.iter().map(|sk| Body::new(*sk)).collect();
+    // Rest place of each context particle.
+    let mut place = vec![(u32::MAX, u32::MAX); n];
+    for (b, sk) in skeletons.iter().enumerate() {
+        for (r, &c) in sk.context_index.iter().enumerate() {
+            if c != u32::MAX {
+                place[c as usize] = (b as u32, r as u32);
+            }
+        }
+    }
+    let mut active: Vec<bool> = (0..n)
+        .map(|i| coupled[i] && place[i].0 != u32::MAX && !st.fixed[i])
+        .collect();
+    // Coupled particles released to p = 0 by the active set.
+    let mut released = vec![false; n];
+    let mut out = PoreWaterStep {
+        pressure: vec![0.0; n],
+        acceleration: skeletons
+            .iter()
+            .map(|sk| vec![Vec3A::ZERO; sk.rest.len()])
+            .collect(),
+        ..Default::default()
+    };
+    // Pair transmissibilities of every coupled particle with its porous neighbours.
+    let nl = ctx.neighbors;
+    let st_ro = &*st;
+    let active_ro = &active;
+    let pairs: Vec<Vec<(usize, f64)>> = (0..n)
+        .into_par_iter()
+        .map(|i| {
+            let st = st_ro;
+            let active = active_ro;
+            if !active[i] {
+                return Vec::new();
+            }
+            nl.of(i)
+                .iter()
+                .map(|&j| j as usize)
+                .filter(|&j| ctx.is_porous(j))
+                .filter_map(|j| {
+                    let (mi, mj) = (
+                        &ctx.materials[st.material[i] as usize],
+                        &ctx.materials[st.material[j] as usize],
+                    );
+                    let t = transmissibility(
+                        ctx,
+                        i,
+                        j,
+                        &st.permeability[i],
+                        &st.permeability[j],
+                        mi.liquid_viscosity,
+                        mj.liquid_viscosity,
+                        st.volume[i],
+                        st.volume[j],
+                        &st.second_moment[i],
+                        &st.second_moment[j],
+                    );
+                    (t != 0.0).then_some((j, t))
+                })
+                .collect()
+        })
+        .collect();
+    let mut p_unk: Vec<f64> = Vec::new();
+    let mut unknowns: Vec<Unknown> = Vec::new();
+    let mut unk_of_ctx = vec![u32::MAX; n];
+    let mut force = Vec::new();
+    let mut w: Vec<Vec<DVec3>> = vec![Vec::new(); bodies.len()];
+    for _pass in 0..settings.max_passes.max(1) {
+        unknowns.clear();
+        unk_of_ctx.fill(u32::MAX);
+        for body in &mut bodies {
+            body.unknown.fill(u32::MAX);
+        }
+        for i in (0..n).filter(|&i| active[i]) {
+            let (b, r) = (place[i].0 as usize, place[i].1 as usize);
+            unk_of_ctx[i] = unknowns.len() as u32;
+            bodies[b].unknown[r] = unknowns.len() as u32;
+            unknowns.push(Unknown {
+                ctx: i,
+                body: b,
+                rest: r,
+            });
+        }
+        let m = unknowns.len();
+        out.unknowns = m;
+        if m == 0 {
+            break;
+        }
+        // Row data: storage ρ_f V_p/K_w, Darcy diagonal, right-hand side.
+        let storage: Vec<f64> = unknowns
+            .iter()
+            .map(|u| {
+                let k_w = ctx.materials[st.material[u.ctx] as usize].pore_water_modulus;
+                rho * st.pore_volume(u.ctx) / k_w
+            })
+            .collect();
+        // Predicted volume rates B v* per body.
+        for (b, body) in bodies.iter().enumerate() {
+            w[b].clear();
+            w[b].extend(body.sk.predicted_velocity.iter().map(|&v| dv(v)));
+        }
+        let mut rhs = vec![0.0; m];
+        let mut diag = vec![0.0; m];
+        for (k, u) in unknowns.iter().enumerate() {
+            let body = &bodies[u.body];
+            // m' = ρ_f V_p' (1 + p'/K_w) from the actual state: an earlier step's residual (or
+            // linearisation error) is made good here rather than carried on.
+            let mut b = st.absorbed_mass[u.ctx]
+                - rho * st.pore_volume(u.ctx)
+                - rho * dt * body.volume_rate(&w[u.body], u.rest);
+            let mut d = storage[k] + rho * dt * dt * body.sk.biot * body.inertia_diagonal(u.rest);
+            let gu = ctx.gravity_potential(u.ctx);
+            for &(j, t) in &pairs[u.ctx] {
+                d += dt * t;
+                if active[j] || released[j] {
+                    // Coupled (p in the unknowns) or released (p = 0).
+                    b -= dt * t * (gu - ctx.gravity_potential(j));
+                } else {
+                    b -= dt * t * (gu - st.potential[j]);
+                }
+            }
+            rhs[k] = b;
+            diag[k] = d;
+        }
+        let inv_diag: Vec<f64> = diag
+            .iter()
+            .map(|&d| if d > 0.0 { 1.0 / d } else { 0.0 })
+            .collect();
+        p_unk.clear();
+        p_unk.extend(unknowns.iter().map(|u| previous[u.ctx].max(0.0)));
+        let (mut g, mut e) = (Vec::new(), Vec::new());
+        let mut acc: Vec<Vec<DVec3>> = vec![Vec::new(); bodies.len()];
+        let mut matvec = |x: &[f64], y: &mut Vec<f64>| {
+            y.clear();
+            y.resize(m, 0.0);
+            for (body, a) in bodies.iter().zip(acc.iter_mut()) {
+                body.force(x, &mut e, &mut g);
+                let inv = body.sk.inv_inertia;
+                a.clear();
+                a.extend(g.iter().zip(inv).map(|(&f, &im)| f * im));
+            }
+            let (acc, unknowns, pairs, unk_of_ctx) = (&acc, &unknowns, &pairs, &unk_of_ctx);
+            y.par_iter_mut()
+                .with_min_len(ROWS_PER_TASK)
+                .enumerate()
+                .for_each(|(k, out)| {
+                    let u = &unknowns[k];
+                    let body = &bodies[u.body];
+                    let mut s =
+                        storage[k] * x[k] + rho * dt * dt * body.volume_rate(&acc[u.body], u.rest);
+                    for &(j, t) in &pairs[u.ctx] {
+                        let uj = unk_of_ctx[j];
+                        s += dt * t * (x[k] - if uj == u32::MAX { 0.0 } else { x[uj as usize] });
+                    }
+                    *out = s;
+                });
+        };
+        let limit: Vec<f64> = unknowns
+            .iter()
+            .map(|u| settings.tolerance * rho * st.pore_volume(u.ctx))
+            .collect();
+        let converged = |r: &[f64]| r.iter().zip(&limit).all(|(&r, &l)| r.abs() <= l);
+        out.iterations += krylov::pcg(
+            &mut matvec,
+            &inv_diag,
+            &rhs,
+            &mut p_unk,
+            settings.max_iterations,
+            converged,
+        );
+        // Residual of the result.
+        let mut y = Vec::new();
+        matvec(&p_unk, &mut y);
+        out.residual = (0..m)
+            .map(|k| ((rhs[k] - y[k]) / (rho * st.pore_volume(unknowns[k].ctx))).abs())
+            .fold(0.0, f64::max);
+        let negative: Vec<usize> = (0..m)
+            .filter(|&k| p_unk[k] < 0.0)
+            .map(|k| unknowns[k].ctx)
+            .collect();
+        if negative.is_empty() {
+            break;
+        }
+        out.released += negative.len();
+        for i in negative {
+            active[i] = false;
+            released[i] = true;
+        }
+    }
+    let m = unknowns.len();
+    let pressure_of = |i: usize| {
+        let u = unk_of_ctx[i];
+        if u == u32::MAX {
+            0.0
+        } else {
+            p_unk[u as usize].max(0.0)
+        }
+    };
+    for u in &unknowns {
+        out.pressure[u.ctx] = pressure_of(u.ctx);
+    }
+    // Accelerations of the skeletons, and their volume change with the final velocities.
+    let clamped: Vec<f64> = (0..m).map(|k| p_unk[k].max(0.0)).collect();
+    for (b, body) in bodies.iter().enumerate() {
+        let inv = body.sk.inv_inertia;
+        let mut vel: Vec<DVec3> = body.sk.predicted_velocity.iter().map(|&v| dv(v)).collect();
+        if m > 0 {
+            body.force(&clamped, &mut Vec::new(), &mut force);
+            for (a, (f, &im)) in force.iter().zip(inv).enumerate() {
+                let acc = *f * im;
+                out.acceleration[b][a] = Vec3A::new(acc.x as f32, acc.y as f32, acc.z as f32);
+                vel[a] += acc * dt;
+            }
+        }
+        out.volume_change.push(
+            (0..body.sk.rest.len())
+                .map(|r| dt * body.volume_rate(&vel, r))
+                .collect(),
+        );
+    }
+    // Mass: the Darcy fluxes at the solution (released particles have p = 0).
+    let potential = |i: usize| {
+        if unk_of_ctx[i] != u32::MAX {
+            pressure_of(i) + ctx.gravity_potential(i)
+        } else if released[i] {
+            ctx.gravity_potential(i)
+        } else {
+            st.potential[i]
+        }
+    };
+    // Flux from i to j of every pair (each coupled pair once, from its lower index).
+    let mut flows: Vec<(usize, usize, f64)> = Vec::new();
+    for u in &unknowns {
+        let i = u.ctx;
+        let psi_i = potential(i);
+        for &(j, t) in &pairs[i] {
+            if unk_of_ctx[j] != u32::MAX && j < i {
+                continue;
+            }
+            flows.push((i, j, dt * t * (psi_i - potential(j))));
+        }
+    }
+    // A non-coupled donor never gives more than it holds: its outflows scale by
+    // min(1, m_j / Σ outflow_j) (pair-wise, so mass stays conserved).
+    let mut outflow = vec![0.0; n];
+    for &(_, j, f) in &flows {
+        if f < 0.0 && unk_of_ctx[j] == u32::MAX && !st.fixed[j] {
+            outflow[j] -= f;
+        }
+    }
+    let mut dm = vec![0.0; n];
+    for &(i, j, f) in &flows {
+        let f = if f < 0.0 && outflow[j] > st.absorbed_mass[j] && !st.fixed[j] {
+            f * (st.absorbed_mass[j].max(0.0) / outflow[j])
+        } else {
+            f
+        };
+        dm[i] -= f;
+        dm[j] += f;
+    }
+    for (i, &d) in dm.iter().enumerate() {
+        if d == 0.0 {
+            continue;
+        }
+        if st.fixed[i] {
+            st.fixed_given[i] -= d;
+            out.boundary_inflow -= d;
+        } else {
+            st.absorbed_mass[i] += d;
+        }
+    }
+    out
+}
