@@ -82,6 +82,14 @@ fn consolidate(layers: u32, across: u32, times: &[f64]) -> (Vec<Sample>, f64) {
         Vec3A::new(width, width, 1.0),
     );
     let mut w = world_with(cfg);
+    let floor = fill_box(
+        Vec3A::new(0.0, 0.0, -3.0 * dx),
+        Vec3A::new(width, width, 0.0),
+        dx,
+    );
+    BodyBuilder::new("base", Phase::Boundary, &floor)
+        .spawn(&mut w)
+        .expect("a wall");
     {
         let mut ps = w.resource_mut::<PorousSettings>();
         ps.materials.push(PorousMaterial {
@@ -146,6 +154,12 @@ fn measure(w: &mut World, dx: f32, times: &[f64]) -> (Vec<Sample>, f64) {
             z0.insert(p.id(), x.0.z);
         }
     }
+    // Held liquid: absorbed plus what waits at a seepage face (none here: the base is a wall).
+    let liquid = |w: &mut World| {
+        let mut q = w.query::<(&AbsorbedMass, &Porous)>();
+        q.iter(w).map(|(m, c)| m.0 + c.seep_pending).sum::<f64>()
+    };
+    let liquid0 = liquid(w);
     let bottom = 0.5 * dx;
     let layer_mean = |w: &mut World, z: f32| {
         let mut q = w.query::<(&Particle, &Position)>();
@@ -212,6 +226,27 @@ fn measure(w: &mut World, dx: f32, times: &[f64]) -> (Vec<Sample>, f64) {
         "T11 dx {dx} m: last solve {} unknowns, {} CG iterations, residual {:.2e} (saturation)",
         pw.last_unknowns, pw.last_iterations, pw.last_residual
     );
+    // Liquid: what the body holds changes by what the drained face took (booked as negative
+    // inflow), to round-off; and with incompressible grains the water expelled is the
+    // column's volume loss, ρ_f A × compression (the area is the periodic cross-section).
+    let held = liquid(w) - liquid0;
+    let booked = w.resource::<SphLedger>().inflow_mass;
+    let cfg = w.resource::<SphConfig>().clone();
+    let area = f64::from(cfg.periodic.length.x * cfg.periodic.length.y);
+    let expelled = -booked / (f64::from(cfg.fluid.rest_density) * area * compression);
+    println!(
+        "T11 liquid: held {held:.6e} kg, booked {booked:.6e} kg (balance {:.2e} of the liquid), \
+         expelled / (ρ A compression) = {expelled:.4}",
+        (held - booked).abs() / liquid0
+    );
+    assert!(
+        (held - booked).abs() < 1e-9 * liquid0,
+        "liquid balance: held {held:.6e} vs booked {booked:.6e}"
+    );
+    assert!(
+        (expelled - 1.0).abs() < 0.02,
+        "expelled water {expelled:.4} of the column's volume loss"
+    );
     (out, compression / final_compression)
 }
 
@@ -219,7 +254,9 @@ fn measure(w: &mut World, dx: f32, times: &[f64]) -> (Vec<Sample>, f64) {
 const TIMES: [f64; 4] = [0.1, 0.2, 0.5, 1.0];
 
 /// T11 at the CI rung, the shipped scene `t11_terzaghi.ron` (20 layers, dx = 5 mm): U within
-/// 0.03 and the base pore pressure within 0.05 q of Terzaghi's series at T_v = 0.1, 0.2, 0.5, 1.
+/// 0.03 and the base pore pressure within 0.05 q of Terzaghi's series at T_v = 0.1, 0.2, 0.5, 1;
+/// the liquid the body holds changes by what the drained face took, to 1e-9 of it; the water
+/// expelled is the column's volume loss ρ_f A Δh within 2 % (incompressible grains).
 #[test]
 fn terzaghi_consolidation_follows_the_analytic_series() {
     let (scene, _, mut w) = load_validation("t11_terzaghi");
