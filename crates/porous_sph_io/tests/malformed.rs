@@ -98,6 +98,20 @@ const CASES: &[Case] = &[
         "porosity must be in (0, 1) exclusive, got 1.2",
     ),
     case(
+        "load_on_rigid_body.ron",
+        15,
+        19,
+        "bodies[0].load",
+        "a load deforms an elastic body; this body is rigid",
+    ),
+    case(
+        "load_traction_huge.ron",
+        15,
+        80,
+        "bodies[0].load.traction.z",
+        "z must be in [-1e9, 1e9] Pa, got -1e12",
+    ),
+    case(
         "poisson_ratio_half.ron",
         10,
         28,
