@@ -9,4 +9,5 @@ mod fluid_cases;
 mod porous_cases;
 mod porous_columns;
 mod schedule;
+mod squeeze;
 mod walls;

@@ -20,6 +20,7 @@ use glam::Vec3A;
 use porous_sph_core::porous::consolidation::{
     solve_pore_water, PoreWaterSettings, Skeleton, COUPLED_SATURATION,
 };
+use porous_sph_core::porous::emission::{lattice_weights_by_h, seepage_face, EmissionSettings};
 use porous_sph_core::porous::state::update_pressures_at;
 use porous_sph_core::porous::DiffusionModel;
 use porous_sph_core::{DynamicsKind, Phase};
@@ -324,6 +325,16 @@ pub fn pore_water_solve(
     }
     let ctx = crate::porous_stage::context(&pf.zone, &config, &ps.materials);
     let coupled = pf.state.coupled.clone();
+    // Faces open to air of the coupled particles (seepage, solved with them).
+    let emission = EmissionSettings::new(config.spacing, config.nominal_fluid_mass());
+    let lattice = lattice_weights_by_h(&ctx, config.spacing);
+    let faces: Vec<_> = (0..n)
+        .map(|z| {
+            coupled[z]
+                .then(|| seepage_face(&ctx, &pf.state, z, &emission, &lattice))
+                .flatten()
+        })
+        .collect();
     let step = {
         let skeletons: Vec<Skeleton> = items
             .iter()
@@ -342,6 +353,7 @@ pub fn pore_water_solve(
             &mut pf.state,
             &coupled,
             &previous,
+            &faces,
             &skeletons,
             dt,
             &pw.settings,

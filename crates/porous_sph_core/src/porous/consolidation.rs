@@ -54,9 +54,15 @@
 //! pressure through the ordinary porous solve instead. After the solve every skeleton
 //! particle's V advances by Δt B v' ([`PoreWaterStep::volume_change`]).
 //!
+//! A coupled particle at a face open to air ([`SeepageFace`], the same face and
+//! transmissibility as the explicit seepage of [`super::emission`]) drains into it implicitly:
+//! Δt T_face (Ψ_u − Ψ_air) joins its row while Ψ_u > Ψ_air at the previous pressure, and what
+//! leaves waits in `seep_pending` for the emission to spawn it as droplets.
+//!
 //! Liquid is conserved to round-off: every pair flux is given to one particle and taken from
 //! the other (a fixed particle's share is booked as boundary inflow).
 
+use super::emission::SeepageFace;
 use super::state::{transmissibility, PorousContext, PorousState};
 use crate::elastic::RestState;
 use crate::krylov;
@@ -134,6 +140,9 @@ pub struct PoreWaterStep {
     pub released: usize,
     /// Net liquid given by fixed particles (kg; negative: taken, e.g. through a drained face).
     pub boundary_inflow: f64,
+    /// Liquid that seeped into air through the coupled particles' open faces (kg), moved to
+    /// their `seep_pending`.
+    pub seepage: f64,
 }
 
 fn dv(v: Vec3A) -> DVec3 {
@@ -291,11 +300,16 @@ struct Unknown {
 /// the Darcy fluxes at the solution, and returns the pressures and the skeletons'
 /// accelerations. `st` must hold this substep's geometry (volume, porosity, second moments)
 /// and potentials of the non-coupled particles.
+#[expect(
+    clippy::too_many_arguments,
+    reason = "the solve's inputs, each a different array"
+)]
 pub fn solve_pore_water(
     ctx: &PorousContext,
     st: &mut PorousState,
     coupled: &[bool],
     previous: &[f64],
+    faces: &[Option<SeepageFace>],
     skeletons: &[Skeleton],
     dt: f64,
     settings: &PoreWaterSettings,
@@ -364,6 +378,14 @@ pub fn solve_pore_water(
                 .collect()
         })
         .collect();
+    // Seepage faces open to air (k_r = 1): outflow only, decided on the previous pressure.
+    let face: Vec<Option<(f64, f64)>> = (0..n)
+        .map(|i| {
+            let f = faces.get(i).copied().flatten()?;
+            let open = previous[i].max(0.0) + ctx.gravity_potential(i) > f.potential;
+            (active[i] && open).then_some((f.transmissibility, f.potential))
+        })
+        .collect();
     let mut p_unk: Vec<f64> = Vec::new();
     let mut unknowns: Vec<Unknown> = Vec::new();
     let mut unk_of_ctx = vec![u32::MAX; n];
@@ -414,6 +436,10 @@ pub fn solve_pore_water(
                 - rho * dt * body.volume_rate(&w[u.body], u.rest);
             let mut d = storage[k] + rho * dt * dt * body.sk.biot * body.inertia_diagonal(u.rest);
             let gu = ctx.gravity_potential(u.ctx);
+            if let Some((t, psi_air)) = face[u.ctx] {
+                d += dt * t;
+                b -= dt * t * (gu - psi_air);
+            }
             for &(j, t) in &pairs[u.ctx] {
                 d += dt * t;
                 if active[j] || released[j] {
@@ -452,6 +478,9 @@ pub fn solve_pore_water(
                     let body = &bodies[u.body];
                     let mut s =
                         storage[k] * x[k] + rho * dt * dt * body.volume_rate(&acc[u.body], u.rest);
+                    if let Some((t, _)) = face[u.ctx] {
+                        s += dt * t * x[k];
+                    }
                     for &(j, t) in &pairs[u.ctx] {
                         let uj = unk_of_ctx[j];
                         s += dt * t * (x[k] - if uj == u32::MAX { 0.0 } else { x[uj as usize] });
@@ -561,6 +590,15 @@ pub fn solve_pore_water(
         };
         dm[i] -= f;
         dm[j] += f;
+    }
+    // Seepage into air: debited into `seep_pending` (spawned as droplets by the emission).
+    for u in &unknowns {
+        if let Some((t, psi_air)) = face[u.ctx] {
+            let out_flow = (dt * t * (potential(u.ctx) - psi_air)).max(0.0);
+            dm[u.ctx] -= out_flow;
+            st.seep_pending[u.ctx] += out_flow;
+            out.seepage += out_flow;
+        }
     }
     for (i, &d) in dm.iter().enumerate() {
         if d == 0.0 {

@@ -169,6 +169,111 @@ pub fn surface_normal(ctx: &PorousContext, st: &PorousState, i: usize) -> (Vec3A
     }
 }
 
+/// A seepage face of a porous particle: where liquid leaves it into air.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SeepageFace {
+    /// Outward unit normal.
+    pub normal: Vec3A,
+    /// Transmissibility to the face (kg/(s·Pa)), without k_r: the pair formula of
+    /// [`super::state::transmissibility`] with the particle's K on both sides (2K_n, free air
+    /// has no flow resistance) over the distance to the face.
+    pub transmissibility: f64,
+    /// The air's potential at the face, Ψ_air = −ρ_f g·x_face (P^w = P^c = 0) (Pa).
+    pub potential: f64,
+}
+
+/// (h, full-lattice weight, bulk moment) of each distinct porous smoothing length of `ctx`.
+pub fn lattice_weights_by_h(ctx: &PorousContext, dx: f32) -> Vec<(f32, f64, f64)> {
+    let mut lattice: Vec<(f32, f64, f64)> = Vec::new();
+    for i in 0..ctx.len() {
+        if ctx.is_porous(i) && !lattice.iter().any(|l| l.0 == ctx.h[i]) {
+            let (w, m) = full_lattice_weights(ctx.kernel, ctx.h[i], dx);
+            lattice.push((ctx.h[i], w, m));
+        }
+    }
+    lattice
+}
+
+/// The seepage face of porous particle `i`, or `None` when it is not at a face open to air
+/// (its neighbour sum misses less than [`MISSING_WEIGHT_FRACTION`] of the full lattice's
+/// weight; porous particles of any body, solids and fluid particles count as present).
+/// `lattice` is [`lattice_weights_by_h`].
+pub fn seepage_face(
+    ctx: &PorousContext,
+    st: &PorousState,
+    i: usize,
+    settings: &EmissionSettings,
+    lattice: &[(f32, f64, f64)],
+) -> Option<SeepageFace> {
+    let rho = ctx.fluid_density;
+    let dx = settings.dx;
+    let (nrm, mag) = surface_normal(ctx, st, i);
+    if mag < settings.surface_threshold {
+        return None;
+    }
+    // Moments of the neighbour weights present: porous particles of any body, solids,
+    // and fluid particles (liquid touching the face takes its share through the
+    // fluid–porous exchange, so the sites it occupies are not air).
+    let (hi, v0) = (ctx.h[i], (dx as f64).powi(3));
+    let (mut w_in, mut m1) = (0.0f64, [0.0f64; 3]);
+    for &j in ctx.neighbors.of(i) {
+        let j = j as usize;
+        let porous = ctx.is_porous(j);
+        let (xij, r) = ctx.delta(i, j);
+        let dw = ctx.kernel.dw_dr_sym(r, hi, ctx.h[j]) as f64;
+        if dw == 0.0 || r <= 0.0 {
+            continue;
+        }
+        let vj = if porous { st.volume[j] } else { v0 };
+        let hbar = 0.5 * (hi as f64 + ctx.h[j] as f64);
+        let r = r as f64;
+        let w = vj * (r * dw.abs()) / (r * r + super::FLUX_EPS * hbar * hbar);
+        w_in += w;
+        m1[0] += w * xij.x as f64;
+        m1[1] += w * xij.y as f64;
+        m1[2] += w * xij.z as f64;
+    }
+    let (w_full, m_bulk) = lattice
+        .iter()
+        .find(|l| l.0 == hi)
+        .map_or_else(|| full_lattice_weights(ctx.kernel, hi, dx), |l| (l.1, l.2));
+    let w_miss = w_full - w_in;
+    if w_miss <= MISSING_WEIGHT_FRACTION * w_full {
+        return None;
+    }
+    // The face: halfway between i and the centroid x̄ of the missing (air) sites; the
+    // air's potential there is Ψ_air = −ρ_f g·x_face (P^w = P^c = 0).
+    let xi = ctx.pos[i];
+    let x_bar = [
+        xi.x as f64 + FACE_FRACTION * m1[0] / w_miss,
+        xi.y as f64 + FACE_FRACTION * m1[1] / w_miss,
+        xi.z as f64 + FACE_FRACTION * m1[2] / w_miss,
+    ];
+    let g = ctx.gravity;
+    let psi_ext = -rho * (g.x as f64 * x_bar[0] + g.y as f64 * x_bar[1] + g.z as f64 * x_bar[2]);
+    let mat = &ctx.materials[st.material[i] as usize];
+    // The pair formula of `transmissibility` with the same K on both sides (2K_n) and
+    // the moment renormalisation 2/(nᵀM_i n + the full lattice's), over the distance
+    // to the face: 1/FACE_FRACTION times the pairs' (free air has no flow resistance,
+    // as the harmonic mean 2K of a reservoir pair).
+    let k = st.permeability[i].along(nrm) / FACE_FRACTION;
+    let q = super::state::moment_along(&st.second_moment[i], nrm) + m_bulk;
+    let corr = if q > 0.0 {
+        (2.0 / q).clamp(
+            1.0 / super::state::MAX_MOMENT_CORRECTION,
+            super::state::MAX_MOMENT_CORRECTION,
+        )
+    } else {
+        1.0
+    };
+    let t = rho * 2.0 * k / mat.liquid_viscosity * st.volume[i] * w_miss * corr;
+    Some(SeepageFace {
+        normal: nrm,
+        transmissibility: t,
+        potential: psi_ext,
+    })
+}
+
 /// Seepage-face emission over `dt` (s): debits the seeping mass into `seep_pending` and
 /// returns the spawn requests (pending reset to 0 for those). `ids` are the stable particle
 /// ids (length N). Call after [`super::darcy::exchange_fluid`]; then refresh pressures.
@@ -183,13 +288,7 @@ pub fn seepage_spawns(
     let rho = ctx.fluid_density;
     let dx = settings.dx;
     // Full-lattice weights for each distinct porous h (one, unless bodies differ).
-    let mut lattice: Vec<(f32, f64, f64)> = Vec::new();
-    for i in 0..n {
-        if ctx.is_porous(i) && !lattice.iter().any(|l| l.0 == ctx.h[i]) {
-            let (w, m) = full_lattice_weights(ctx.kernel, ctx.h[i], dx);
-            lattice.push((ctx.h[i], w, m));
-        }
-    }
+    let lattice = lattice_weights_by_h(ctx, dx);
     // Parallel pass: candidates and seeping mass.
     let cand: Vec<Option<(Vec3A, f64)>> = (0..n)
         .into_par_iter()
@@ -204,84 +303,30 @@ pub fn seepage_spawns(
             if st.potential[i] - ctx.gravity_potential(i) <= -gravity_drop {
                 return None;
             }
-            let (nrm, mag) = surface_normal(ctx, st, i);
-            if mag < settings.surface_threshold {
-                return None;
+            let face = seepage_face(ctx, st, i, settings, &lattice)?;
+            if st.coupled.get(i).copied().unwrap_or(false) {
+                // Its seepage was taken implicitly by the pore-water solve
+                // (`consolidation`), into `seep_pending`: only the spawn is left.
+                return Some((face.normal, 0.0));
             }
-            // Moments of the neighbour weights present: porous particles of any body, solids,
-            // and fluid particles (liquid touching the face takes its share through the
-            // fluid–porous exchange, so the sites it occupies are not air).
-            let (hi, v0) = (ctx.h[i], (dx as f64).powi(3));
-            let (mut w_in, mut m1) = (0.0f64, [0.0f64; 3]);
-            for &j in ctx.neighbors.of(i) {
-                let j = j as usize;
-                let porous = ctx.is_porous(j);
-                let (xij, r) = ctx.delta(i, j);
-                let dw = ctx.kernel.dw_dr_sym(r, hi, ctx.h[j]) as f64;
-                if dw == 0.0 || r <= 0.0 {
-                    continue;
-                }
-                let vj = if porous { st.volume[j] } else { v0 };
-                let hbar = 0.5 * (hi as f64 + ctx.h[j] as f64);
-                let r = r as f64;
-                let w = vj * (r * dw.abs()) / (r * r + super::FLUX_EPS * hbar * hbar);
-                w_in += w;
-                m1[0] += w * xij.x as f64;
-                m1[1] += w * xij.y as f64;
-                m1[2] += w * xij.z as f64;
-            }
-            let (w_full, m_bulk) = lattice
-                .iter()
-                .find(|l| l.0 == hi)
-                .map_or_else(|| full_lattice_weights(ctx.kernel, hi, dx), |l| (l.1, l.2));
-            let w_miss = w_full - w_in;
-            if w_miss <= MISSING_WEIGHT_FRACTION * w_full {
-                return None;
-            }
-            // The face: halfway between i and the centroid x̄ of the missing (air) sites; the
-            // air's potential there is Ψ_air = −ρ_f g·x_face (P^w = P^c = 0).
-            let xi = ctx.pos[i];
-            let x_bar = [
-                xi.x as f64 + FACE_FRACTION * m1[0] / w_miss,
-                xi.y as f64 + FACE_FRACTION * m1[1] / w_miss,
-                xi.z as f64 + FACE_FRACTION * m1[2] / w_miss,
-            ];
-            let g = ctx.gravity;
-            let psi_ext =
-                -rho * (g.x as f64 * x_bar[0] + g.y as f64 * x_bar[1] + g.z as f64 * x_bar[2]);
-            let dpsi = st.potential[i] - psi_ext;
+            let dpsi = st.potential[i] - face.potential;
             if dpsi <= 0.0 {
                 return None;
             }
             let mat = &ctx.materials[st.material[i] as usize];
-            // The pair formula of `transmissibility` with the same K on both sides (2K_n) and
-            // the moment renormalisation 2/(nᵀM_i n + the full lattice's), over the distance
-            // to the face: 1/FACE_FRACTION times the pairs' (free air has no flow resistance,
-            // as the harmonic mean 2K of a reservoir pair).
-            let k = st.permeability[i].along(nrm) / FACE_FRACTION;
-            let q = super::state::moment_along(&st.second_moment[i], nrm) + m_bulk;
-            let corr = if q > 0.0 {
-                (2.0 / q).clamp(
-                    1.0 / super::state::MAX_MOMENT_CORRECTION,
-                    super::state::MAX_MOMENT_CORRECTION,
-                )
-            } else {
-                1.0
-            };
-            let t = rho * 2.0 * k / mat.liquid_viscosity * st.volume[i] * w_miss * corr;
             let kr = super::constitutive::relative_permeability(
                 st.saturation[i],
                 mat.relative_permeability_exponent,
             );
-            let rate_mass = dt * t * kr * dpsi;
+            let rate_mass = dt * face.transmissibility * kr * dpsi;
             // No overshoot: Ψ_i may not drop below Ψ_ext.
-            let keep = rho * st.pore_volume(i) * st.saturation_at_potential(ctx, i, psi_ext);
+            let keep = rho * st.pore_volume(i) * st.saturation_at_potential(ctx, i, face.potential);
             let m = (st.absorbed_mass[i] - keep)
                 .max(0.0)
                 .min(rate_mass)
                 .min(st.absorbed_mass[i]);
             if m > 0.0 {
-                Some((nrm, m))
+                Some((face.normal, m))
             } else {
                 None
             }
