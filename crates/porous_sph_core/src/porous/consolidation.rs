@@ -63,7 +63,7 @@
 //! the other (a fixed particle's share is booked as boundary inflow).
 
 use super::emission::SeepageFace;
-use super::state::{transmissibility, PorousContext, PorousState};
+use super::state::{PorousContext, PorousState};
 use crate::elastic::RestState;
 use crate::krylov;
 use glam::{DVec3, Vec3A};
@@ -356,23 +356,7 @@ pub fn solve_pore_water(
                 .map(|&j| j as usize)
                 .filter(|&j| ctx.is_porous(j))
                 .filter_map(|j| {
-                    let (mi, mj) = (
-                        &ctx.materials[st.material[i] as usize],
-                        &ctx.materials[st.material[j] as usize],
-                    );
-                    let t = transmissibility(
-                        ctx,
-                        i,
-                        j,
-                        &st.permeability[i],
-                        &st.permeability[j],
-                        mi.liquid_viscosity,
-                        mj.liquid_viscosity,
-                        st.volume[i],
-                        st.volume[j],
-                        &st.second_moment[i],
-                        &st.second_moment[j],
-                    );
+                    let t = super::implicit::pair_transmissibility(ctx, st, i, j);
                     (t != 0.0).then_some((j, t))
                 })
                 .collect()

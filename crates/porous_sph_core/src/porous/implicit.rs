@@ -236,7 +236,12 @@ impl Pairs {
 }
 
 /// T_ij of a pair of porous context particles i, j (0 when they do not interact).
-fn pair_transmissibility(ctx: &PorousContext, st: &PorousState, i: usize, j: usize) -> f64 {
+pub(crate) fn pair_transmissibility(
+    ctx: &PorousContext,
+    st: &PorousState,
+    i: usize,
+    j: usize,
+) -> f64 {
     let (mi, mj) = (
         &ctx.materials[st.material[i] as usize],
         &ctx.materials[st.material[j] as usize],
