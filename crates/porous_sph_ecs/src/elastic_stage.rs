@@ -442,19 +442,11 @@ pub fn elastic_body_forces(
         }
         // Inertia: the dry mass plus, for a porous skeleton, the liquid it holds ([LAD08]
         // Eq. 11: the wet body is heavier and slower to accelerate).
-        let absorbed = |k: u32| {
-            pores
-                .and_then(|(flow, _)| {
-                    let z = *flow.zone_of_slot.get(k as usize)?;
-                    flow.state.absorbed_mass.get(z as usize).copied()
-                })
-                .filter(|_| state.particles.phase[k as usize] == Phase::Porous)
-                .unwrap_or(0.0)
-        };
+        let flow = pores.map(|(flow, _)| flow);
         let inertia: Vec<f64> = er
             .slots
             .iter()
-            .map(|&k| state.particles.mass[k as usize] + absorbed(k))
+            .map(|&k| crate::pore_water_stage::inertia(flow, &state, k))
             .collect();
         let p = &mut state.particles;
         for (r, &k) in er.slots.iter().enumerate() {

@@ -164,8 +164,9 @@ fn zone_indices(er: &ElasticRest, flow: &PorousFlow, state: &SphState) -> Vec<u3
         .collect()
 }
 
-/// `StageSystems::SkeletonPores`: the pore space of every elastic skeleton from its J, and
-/// which particles are coupled (saturated, not fixed; Darcy model only).
+/// `StageSystems::SkeletonPores`: the pore space of every elastic skeleton from its integrated
+/// bulk volume V (`ElasticRest::volumes`), and which particles are coupled (saturated, not
+/// fixed; Darcy model only).
 pub fn skeleton_pore_space(
     mut bodies: Query<(&Body, &ElasticBody, &mut ElasticRest)>,
     config: Res<SphConfig>,
