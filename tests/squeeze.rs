@@ -21,7 +21,38 @@ fn liquid(w: &mut World) -> (f64, f64) {
 /// conserved to 1e-9, and water expelled (the held liquid falls by more than 5 %).
 #[test]
 fn saturated_sponge_squeezed_to_half_in_a_tenth_of_a_second() {
-    let (_, _, mut w) = load_validation("hard_squeeze_saturated");
+    let (_, _, w) = load_validation("hard_squeeze_saturated");
+    squeeze(w, 0.12);
+}
+
+/// The same sponge squeezed 1.5 times as fast (0.3 m/s, to half height in 1/15 s, held
+/// 0.02 s), which inverted a particle at t = 0.08 s before the pore-water solve became a
+/// complementarity problem (measured): the same checks.
+#[test]
+fn saturated_sponge_squeezed_faster_holds_together() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/scenes/validation");
+    let text = std::fs::read_to_string(dir.join("hard_squeeze_saturated.ron")).expect("scene");
+    let faster = text.replace(
+        "velocity: (0, 0, -0.2), start: 0, stop: 0.1",
+        "velocity: (0, 0, -0.3), start: 0, stop: 0.0666667",
+    );
+    assert_ne!(
+        faster, text,
+        "the plate's motion is where the test expects it"
+    );
+    let path = std::env::temp_dir().join(format!("squeeze_faster_{}.ron", std::process::id()));
+    std::fs::write(&path, faster).expect("temporary scene");
+    let scene = porous_sph::io::scene::load_scene(&path).unwrap_or_else(|e| panic!("{e}"));
+    let build = porous_sph::io::spawn::build_scene(&scene, &dir).unwrap_or_else(|e| panic!("{e}"));
+    let _ = std::fs::remove_file(&path);
+    let mut w = World::new();
+    install(&mut w);
+    build.spawn_into(&mut w);
+    squeeze(w, 0.0866667);
+}
+
+/// Runs a squeeze of `hard_squeeze_saturated`'s sponge for `duration` (s) and checks it.
+fn squeeze(mut w: World, duration: f64) {
     let (held0, free0) = liquid(&mut w);
     let plate_ids: Vec<Entity> = {
         let mut q = w.query_filtered::<(Entity, &Position), With<Boundary>>();
@@ -30,7 +61,7 @@ fn saturated_sponge_squeezed_to_half_in_a_tenth_of_a_second() {
             .map(|(e, _)| e)
             .collect()
     };
-    advance(&mut w, 0.12).expect("the squeeze runs to the end");
+    advance(&mut w, duration).expect("the squeeze runs to the end");
     let plate_bottom = plate_ids
         .iter()
         .map(|&e| w.get::<Position>(e).expect("plate particle").0.z)

@@ -172,6 +172,148 @@ pub fn bicgstab(
     max_it
 }
 
+/// Power iterations of [`mprgp`]'s estimate of the scaled operator's largest eigenvalue.
+const POWER_ITERATIONS: usize = 12;
+
+/// Solves the bound-constrained quadratic program min ½ xᵀA x − bᵀx subject to x ≥ 0, for a
+/// symmetric positive definite A, by MPRGP (modified proportioning with reduced gradient
+/// projections; Dostál & Schöberl 2005, "Minimizing quadratic functions subject to bound
+/// constraints with the rate of convergence and finite termination", Comput. Optim. Appl.
+/// 30, Alg. 3.1, with Γ = 1). Its solution is the linear complementarity x ≥ 0, A x − b ≥ 0,
+/// xᵀ(A x − b) = 0. A is scaled symmetrically by `inv_diag` (the inverse of its diagonal)
+/// first, so the CG steps are Jacobi preconditioned. Starts from `x` (projected onto x ≥ 0)
+/// and stops as soon as `converged` accepts the projected residual (b − A x on the free
+/// variables, max(b − A x, 0) on those at the bound) or after `max_it` iterations. `matvec`
+/// as in [`pcg`]. Returns the iterations done.
+pub fn mprgp(
+    mut matvec: impl FnMut(&[f64], &mut Vec<f64>),
+    inv_diag: &[f64],
+    b: &[f64],
+    x: &mut [f64],
+    max_it: usize,
+    converged: impl Fn(&[f64]) -> bool,
+) -> usize {
+    let n = b.len();
+    // Â = S A S, b̂ = S b, x = S y with S = diag(inv_diag)^½.
+    let scale: Vec<f64> = inv_diag.iter().map(|&d| d.max(0.0).sqrt()).collect();
+    let mut scaled_in = Vec::with_capacity(n);
+    let mut apply = |v: &[f64], out: &mut Vec<f64>| {
+        scaled_in.clear();
+        scaled_in.extend(v.iter().zip(&scale).map(|(v, s)| v * s));
+        matvec(&scaled_in, out);
+        update(out, |i, o| o * scale[i]);
+    };
+    let bh: Vec<f64> = b.iter().zip(&scale).map(|(b, s)| b * s).collect();
+    let mut y: Vec<f64> = x
+        .iter()
+        .zip(&scale)
+        .map(|(&x, &s)| if s > 0.0 { (x / s).max(0.0) } else { 0.0 })
+        .collect();
+    // ᾱ = 1/λ_max(Â) (the method asks for ᾱ ≤ 2/‖Â‖), λ_max by power iterations.
+    let mut v = vec![1.0 / (n.max(1) as f64).sqrt(); n];
+    let mut av = Vec::with_capacity(n);
+    let mut lambda = 1.0f64;
+    for _ in 0..POWER_ITERATIONS {
+        apply(&v, &mut av);
+        let norm = dot(&av, &av).sqrt();
+        if norm <= 0.0 || !norm.is_finite() {
+            break;
+        }
+        lambda = norm;
+        update(&mut v, |i, _| av[i] / norm);
+    }
+    let step = 1.0 / lambda;
+    let mut g = Vec::with_capacity(n);
+    apply(&y, &mut g);
+    update(&mut g, |i, g| g - bh[i]);
+    let free_gradient = |y: &[f64], g: &[f64], out: &mut Vec<f64>| {
+        out.clear();
+        out.extend((0..n).map(|i| if y[i] > 0.0 { g[i] } else { 0.0 }));
+    };
+    let mut phi = Vec::with_capacity(n);
+    free_gradient(&y, &g, &mut phi);
+    let mut p = phi.clone();
+    let mut ap = Vec::with_capacity(n);
+    let mut residual = vec![0.0; n];
+    for it in 0..max_it {
+        // Projected residual in the caller's units, −ν/S, and the proportioning test
+        // ‖β‖² ≤ Γ² φ̃ᵀφ (chopped gradient β, reduced free gradient φ̃).
+        let mut chopped2 = 0.0;
+        let mut reduced = 0.0;
+        for i in 0..n {
+            let nu = if y[i] > 0.0 {
+                reduced += (y[i] / step).min(g[i]) * g[i];
+                g[i]
+            } else {
+                let chopped = g[i].min(0.0);
+                chopped2 += chopped * chopped;
+                chopped
+            };
+            residual[i] = if scale[i] > 0.0 { -nu / scale[i] } else { 0.0 };
+        }
+        if converged(&residual) {
+            write_back(x, &y, &scale);
+            return it;
+        }
+        if chopped2 <= reduced {
+            apply(&p, &mut ap);
+            let pap = dot(&p, &ap);
+            if pap <= 0.0 || !pap.is_finite() {
+                write_back(x, &y, &scale);
+                return it;
+            }
+            let alpha_cg = dot(&g, &p) / pap;
+            let alpha_feasible = (0..n)
+                .filter(|&i| p[i] > 0.0)
+                .map(|i| y[i] / p[i])
+                .fold(f64::INFINITY, f64::min);
+            if alpha_cg <= alpha_feasible {
+                // Conjugate gradient step.
+                update(&mut y, |i, y| y - alpha_cg * p[i]);
+                update(&mut g, |i, g| g - alpha_cg * ap[i]);
+                free_gradient(&y, &g, &mut phi);
+                let beta = dot(&phi, &ap) / pap;
+                update(&mut p, |i, p| phi[i] - beta * p);
+            } else {
+                // Expansion step: to the bound, then a projected gradient step.
+                update(&mut y, |i, y| (y - alpha_feasible * p[i]).max(0.0));
+                update(&mut g, |i, g| g - alpha_feasible * ap[i]);
+                free_gradient(&y, &g, &mut phi);
+                update(&mut y, |i, y| (y - step * phi[i]).max(0.0));
+                apply(&y, &mut g);
+                update(&mut g, |i, g| g - bh[i]);
+                free_gradient(&y, &g, &mut phi);
+                p.clone_from(&phi);
+            }
+        } else {
+            // Proportioning step along the chopped gradient (frees variables at the bound).
+            let d: Vec<f64> = (0..n)
+                .map(|i| if y[i] > 0.0 { 0.0 } else { g[i].min(0.0) })
+                .collect();
+            apply(&d, &mut ap);
+            let dad = dot(&d, &ap);
+            if dad <= 0.0 || !dad.is_finite() {
+                write_back(x, &y, &scale);
+                return it;
+            }
+            let alpha = dot(&g, &d) / dad;
+            update(&mut y, |i, y| (y - alpha * d[i]).max(0.0));
+            update(&mut g, |i, g| g - alpha * ap[i]);
+            free_gradient(&y, &g, &mut phi);
+            p.clone_from(&phi);
+        }
+    }
+    write_back(x, &y, &scale);
+    max_it
+}
+
+/// x = S y.
+fn write_back(x: &mut [f64], y: &[f64], scale: &[f64]) {
+    for ((x, y), s) in x.iter_mut().zip(y).zip(scale) {
+        *x = y * s;
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -242,5 +384,53 @@ mod tests {
             .map(|(a, b)| (a - b).abs())
             .fold(0.0, f64::max);
         assert!(err < 1e-8, "max error {err}");
+    }
+    /// The obstacle problem −u'' = f with u ≥ 0 on a 1-D grid (n = 300, f changing sign):
+    /// MPRGP's answer is feasible and complementary (u ≥ 0, r = A u − b ≥ −1e-9 ‖b‖,
+    /// |u_i r_i| ≤ 1e-9), and it matches a projected Gauss–Seidel solve run to convergence
+    /// to 1e-6, in far fewer iterations.
+    #[test]
+    fn mprgp_solves_an_obstacle_problem() {
+        let n = 300;
+        let apply = |v: &[f64], out: &mut Vec<f64>| {
+            out.clear();
+            out.extend((0..n).map(|i| {
+                let left = if i > 0 { v[i - 1] } else { 0.0 };
+                let right = if i + 1 < n { v[i + 1] } else { 0.0 };
+                3.0 * v[i] - left - right
+            }));
+        };
+        let b: Vec<f64> = (0..n).map(|i| (i as f64 * 0.07).sin()).collect();
+        let bnorm = dot(&b, &b).sqrt();
+        let mut x = vec![0.0; n];
+        let tol = 1e-11 * bnorm;
+        let it = mprgp(apply, &vec![1.0 / 3.0; n], &b, &mut x, 2000, |r| {
+            r.iter().all(|r| r.abs() <= tol)
+        });
+        let mut ax = Vec::new();
+        apply(&x, &mut ax);
+        for i in 0..n {
+            let r = ax[i] - b[i];
+            assert!(x[i] >= 0.0, "x[{i}] = {}", x[i]);
+            assert!(r >= -1e-9 * bnorm, "residual {r} at {i}");
+            assert!((x[i] * r).abs() <= 1e-9, "not complementary at {i}");
+        }
+        // Projected Gauss–Seidel reference.
+        let mut z = vec![0.0; n];
+        for _ in 0..20_000 {
+            for i in 0..n {
+                let left = if i > 0 { z[i - 1] } else { 0.0 };
+                let right = if i + 1 < n { z[i + 1] } else { 0.0 };
+                z[i] = ((b[i] + left + right) / 3.0).max(0.0);
+            }
+        }
+        let err = x
+            .iter()
+            .zip(&z)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        assert!(err < 1e-6, "max difference to PGS {err}");
+        assert!(it < 300, "{it} iterations");
+        assert!(x.iter().any(|&v| v == 0.0) && x.iter().any(|&v| v > 0.1));
     }
 }

@@ -1,4 +1,5 @@
-//! The last line of wall impermeability: no fluid particle's centre ever enters a solid.
+//! The last line of wall impermeability: no fluid particle's centre ever enters a solid, and no
+//! free body particle's centre enters a wall or scripted solid of another body.
 //!
 //! The first line is the wall pressure of the fluid pass ([AHA12] extrapolated pressure on
 //! [AIS12] wall volumes). It is a force, so nothing bounds how far one substep carries a particle
@@ -37,7 +38,7 @@
 use crate::kernel::Kernel;
 use crate::neighbors::NeighborList;
 use crate::periodic::Periodicity;
-use crate::phase::Phase;
+use crate::phase::{DynamicsKind, Phase};
 use crate::state::ParticleArrays;
 use glam::Vec3A;
 use rayon::prelude::*;
@@ -102,14 +103,14 @@ fn field(
     vel: &[Vec3A],
     h: &[f32],
     vol: &[f32],
-    phase: &[Phase],
+    obstacle: impl Fn(usize) -> bool,
     kernel: Kernel,
     per: &Periodicity,
 ) -> (f32, Vec3A, Vec3A) {
     let (mut phi, mut grad, mut vw) = (0.0f32, Vec3A::ZERO, Vec3A::ZERO);
     for &j in list {
         let j = j as usize;
-        if !phase[j].is_solid() {
+        if !obstacle(j) {
             continue;
         }
         let d = per.delta(x, pos[j]);
@@ -143,14 +144,31 @@ pub fn guard_fluid(
 ) -> GuardReport {
     let n = p.len();
     debug_assert_eq!(prev.len(), n);
-    let (pos, vel, phase, mass, body, h, vol) =
-        (&p.pos, &p.vel, &p.phase, &p.mass, &p.body, &p.h, &p.volume);
+    let (pos, vel, phase, mass, body, h, vol, dynamics) = (
+        &p.pos,
+        &p.vel,
+        &p.phase,
+        &p.mass,
+        &p.body,
+        &p.h,
+        &p.volume,
+        &p.dynamics,
+    );
     let fixes: Vec<Correction> = (0..n)
         .into_par_iter()
         .filter_map(|i| {
-            if phase[i] != Phase::Fluid {
+            let fluid = phase[i] == Phase::Fluid;
+            let free_body = phase[i].is_solid() && dynamics[i] == DynamicsKind::Free;
+            if !(fluid || free_body) {
                 return None;
             }
+            // A fluid particle is kept out of every solid; a free body particle out of the
+            // walls and scripted solids of other bodies (its own body and other free bodies
+            // are its contact forces' business).
+            let obstacle = |j: usize| {
+                phase[j].is_solid()
+                    && (fluid || (dynamics[j] != DynamicsKind::Free && body[j] != body[i]))
+            };
             let list = nl.of(i);
             let mut step = per.delta(pos[i], prev[i]);
             let mut clamped = false;
@@ -171,7 +189,7 @@ pub fn guard_fluid(
             let mut phi_upper = 0.0f32;
             for &j in list {
                 let j = j as usize;
-                if phase[j].is_solid() {
+                if obstacle(j) {
                     any_solid = true;
                     let dj = per.delta(pos[j], prev[j]);
                     let dd = step - dj;
@@ -195,7 +213,7 @@ pub fn guard_fluid(
                 let mut phi = 0.0;
                 for &j in list {
                     let j = j as usize;
-                    if phase[j].is_solid() {
+                    if obstacle(j) {
                         let d0 = per.delta(prev[i], prev[j]);
                         let dd = step - per.delta(pos[j], prev[j]);
                         phi += vol[j] * kernel.w((d0 + dd * s).length(), h[j]);
@@ -203,7 +221,7 @@ pub fn guard_fluid(
                 }
                 phi
             };
-            let at = |x: Vec3A| field(x, list, pos, vel, h, vol, phase, kernel, per);
+            let at = |x: Vec3A| field(x, list, pos, vel, h, vol, obstacle, kernel, per);
             let samples = ((longest / (SAMPLE_STEP_RATIO * dx)).ceil() as u32).clamp(1, 64);
             let mut contact: Option<f32> = None;
             if phi_path(0.0) < level {
@@ -247,7 +265,7 @@ pub fn guard_fluid(
                     let imp = nrm * (m * vn);
                     for &j in list {
                         let j = j as usize;
-                        if !phase[j].is_solid() {
+                        if !obstacle(j) {
                             continue;
                         }
                         let w = vol[j] * kernel.w(per.delta(x, pos[j]).length(), h[j]) / phi;

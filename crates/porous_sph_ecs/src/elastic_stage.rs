@@ -20,7 +20,7 @@ use porous_sph_core::elastic::{
     GradientCorrection, RestState, DEFAULT_MIN_REST_NEIGHBORS,
 };
 use porous_sph_core::fluid::forces::{add_solid_reactions, PairTerms};
-use porous_sph_core::porous::constitutive::{effective_stress_pressure, pore_pressure};
+use porous_sph_core::porous::constitutive::effective_stress_pressure;
 use porous_sph_core::porous::DiffusionModel;
 use porous_sph_core::{DynamicsKind, Phase};
 use std::time::Instant;
@@ -43,26 +43,15 @@ pub struct ElasticBody {
     /// Fewest rest neighbours a particle may have (default
     /// [`DEFAULT_MIN_REST_NEIGHBORS`]).
     pub min_rest_neighbors: usize,
-    /// Extra P-wave modulus (Pa) of a porous skeleton from its pore pressure's response to
-    /// compression: η γ k_p, the slope of η P^p (Eq 6, P^p = k_p S((ρ^s/ρ^s_0)^γ − 1)) with
-    /// volumetric strain at S = 1 under the Darcy model ([`crate::BodyBuilder::elastic`]
-    /// sets it for porous bodies). It stiffens the body and enters the Δt bound. Default 0.
-    pub pore_modulus: f64,
 }
 
 impl ElasticBody {
-    /// The Δt bound (s) at smoothing length `h` (m): [`ElasticMaterial::max_time_step`] with
-    /// the P-wave speed √((λ + 2μ + pore modulus)/ρ).
+    /// The Δt bound (s) at smoothing length `h` (m): [`ElasticMaterial::max_time_step`] (the
+    /// P-wave speed √((λ + 2μ)/ρ)). A skeleton's pore term adds no stiffness of its own: it
+    /// is P^w = 0 in open pores, solved implicitly once saturated (Darcy model), or k_p S
+    /// (paper model), neither a function of the strain.
     pub fn max_time_step(&self, h: f64) -> f64 {
-        let m = &self.material;
-        let dt = m.max_time_step(h);
-        if self.pore_modulus > 0.0 {
-            let c = ((m.lame_lambda() + 2.0 * m.shear_modulus() + self.pore_modulus) / m.density)
-                .sqrt();
-            dt.min(porous_sph_core::elastic::ELASTIC_CFL * h / c)
-        } else {
-            dt
-        }
+        self.material.max_time_step(h)
     }
 }
 
@@ -73,7 +62,6 @@ impl ElasticBody {
             material,
             correction: GradientCorrection::Linear,
             min_rest_neighbors: DEFAULT_MIN_REST_NEIGHBORS,
-            pore_modulus: 0.0,
         }
     }
 }
@@ -298,24 +286,22 @@ fn build_rest(
     Ok(())
 }
 
-/// Smallest det F used in the pore pressure (dimensionless): an 80 % volume loss already gives
-/// (1/J)^γ = 8e4 at γ = 7; beyond, the body is failing anyway (the explosion guard stops it).
-const MIN_PORE_J: f64 = 0.2;
-
 /// The pore term η P of [LAD08] Eq. 12 of each rest particle of a porous skeleton (Pa): the
-/// Biot coefficient η (`PorousMaterial::effective_stress_factor`) times the pore pressure
-/// P^p of Eq 6 (with ρ^s/ρ^s_0 = 1/J) in the Darcy model, or k_p S in the paper's model
-/// ([`effective_stress_pressure`]). Empty when no particle of the body is porous.
+/// Biot coefficient η (`PorousMaterial::effective_stress_factor`) times the pore pressure:
+/// P^w in the Darcy model, k_p S in the paper's model ([`effective_stress_pressure`]). Empty
+/// when no particle of the body is porous.
 ///
-/// Not the overfill part K_w (S − 1)⁺ of the Darcy model's P^w: saturated pore water is
-/// nearly incompressible (K_w ≫ E), and fed explicitly into the stress it made a soaked
-/// sponge explode within 0.1 s (T8 on an elastic sponge, measured); it needs the implicit
-/// pore-water solve of a deforming body (the consolidation case, not built yet).
+/// In the Darcy model a skeleton's unsaturated pores are open to the air, so P^w = 0 there
+/// (only a fixed-saturation particle carries its prescribed P^w); a saturated (coupled)
+/// particle's P^w is solved implicitly with the body (`crate::pore_water_stage`) and added
+/// there. Eq 6's P^p = k_p S ((ρ^s/ρ^s_0)^γ − 1), fed explicitly into the stress, is a bulk
+/// stiffness of γ k_p S J^{−γ−1} (9e7 Pa at J = 0.5 for k_p = 5e4 Pa, γ = 7): it inverted
+/// squeezed sponges and tore a poured one (measured); the pore-space change replaces it
+/// (docs/design.md §2.3).
 fn pore_terms(
     pores: Option<(&PorousFlow, &PorousSettings)>,
     slots: &[u32],
     p: &porous_sph_core::state::ParticleArrays,
-    deformation: &[glam::Mat3A],
     out: &mut Vec<f32>,
 ) {
     out.clear();
@@ -332,7 +318,7 @@ fn pore_terms(
         return;
     }
     let st = &flow.state;
-    out.extend(slots.iter().enumerate().map(|(r, &k)| {
+    out.extend(slots.iter().map(|&k| {
         let Some(z) = zone_of(k) else {
             return 0.0;
         };
@@ -350,22 +336,11 @@ fn pore_terms(
         };
         let eta = m.effective_stress_factor;
         let term = match settings.model {
-            // Eq 6 with Eq 5's mass balance ρ^s/ρ^s_0 = 1/J of the skeleton's own deformation
-            // (the previous pass's F): a function of F, like the elastic stress, rather than of
-            // the SPH-summed ρ^s, whose noise and lag fed energy into a squeezed sponge.
-            DiffusionModel::Darcy => {
-                let j = deformation
-                    .get(r)
-                    .map_or(1.0, |f| f64::from(f.determinant()))
-                    .max(MIN_PORE_J);
-                eta * pore_pressure(
-                    m.pore_pressure_stiffness,
-                    m.pore_pressure_exponent,
-                    st.saturation[z],
-                    1.0 / j,
-                    1.0,
-                )
-            }
+            // Open pores: P^w = 0 (its overfill K_w (S − 1)⁺ after this substep's
+            // absorption is stiff and waits for the coupled solve); a fixed particle's is
+            // prescribed.
+            DiffusionModel::Darcy if st.fixed[z] => eta * st.fixed_pressure[z],
+            DiffusionModel::Darcy => 0.0,
             DiffusionModel::Paper => {
                 effective_stress_pressure(eta, m.pore_pressure_stiffness, st.saturation[z])
             }
@@ -406,7 +381,7 @@ pub fn elastic_body_forces(
         er.vel.extend(er.slots.iter().map(|&k| p.vel[k as usize]));
         er.forces.resize(er.slots.len(), Vec3A::ZERO);
         let mut terms = std::mem::take(&mut er.scratch.pore_term);
-        pore_terms(pores, &er.slots, p, &er.scratch.deformation, &mut terms);
+        pore_terms(pores, &er.slots, p, &mut terms);
         er.scratch.pore_term = terms;
         if let Err(e) = elastic_forces(
             rest,

@@ -18,7 +18,7 @@ use crate::resources::{SphConfig, SphFault, SphLedger, SphState, SphStats};
 use bevy_ecs::prelude::*;
 use glam::Vec3A;
 use porous_sph_core::porous::consolidation::{
-    solve_pore_water, PoreWaterSettings, Skeleton, COUPLED_SATURATION,
+    solve_pore_water, PoreWaterSettings, Skeleton, CONSTRAINED_SATURATION, COUPLED_SATURATION,
 };
 use porous_sph_core::porous::emission::{lattice_weights_by_h, seepage_face, EmissionSettings};
 use porous_sph_core::porous::state::update_pressures_at;
@@ -199,6 +199,7 @@ pub fn skeleton_pore_space(
         }
         let rest = er.rest().expect("checked above");
         let st = &mut pf.state;
+        let darcy = ps.model == DiffusionModel::Darcy;
         let mut idx = Vec::new();
         for (r, &z) in zones.iter().enumerate() {
             if z == u32::MAX {
@@ -211,11 +212,17 @@ pub fn skeleton_pore_space(
             let v = er.volume[r].max(v0 * (1.0 - phi0) * (1.0 + MIN_PORE_FRACTION));
             st.volume[zi] = v;
             st.porosity[zi] = 1.0 - (1.0 - phi0) * v0 / v;
+            if darcy {
+                // The compression is carried by the pore space itself (S rises as V_p
+                // shrinks, and P^w is solved once saturated), so Eq 6's equation-of-state
+                // stand-in for it is not added on top: ρ^s/ρ^s_0 = 1 makes P^p = 0
+                // (docs/design.md §2.3).
+                st.solid_density[zi] = st.rest_solid_density[zi];
+            }
             idx.push(z);
         }
         update_pressures_at(&ctx, st, &idx);
         er.pore_water.resize(zones.len(), 0.0);
-        let darcy = ps.model == DiffusionModel::Darcy;
         for (r, &z) in zones.iter().enumerate() {
             let coupled = z != u32::MAX && darcy && {
                 let zi = z as usize;
@@ -326,6 +333,16 @@ pub fn pore_water_solve(
     }
     let ctx = crate::porous_stage::context(&pf.zone, &config, &ps.materials);
     let coupled = pf.state.coupled.clone();
+    // Unsaturated Darcy skeleton particles close to saturation: constraints of the solve.
+    let constrained: Vec<bool> = {
+        let st = &pf.state;
+        let darcy = ps.model == DiffusionModel::Darcy;
+        (0..n)
+            .map(|z| {
+                darcy && !coupled[z] && !st.fixed[z] && st.saturation[z] >= CONSTRAINED_SATURATION
+            })
+            .collect()
+    };
     // Faces open to air of the coupled particles (seepage, solved with them).
     let emission = EmissionSettings::new(config.spacing, config.nominal_fluid_mass());
     let lattice = lattice_weights_by_h(&ctx, config.spacing);
@@ -353,6 +370,7 @@ pub fn pore_water_solve(
             &ctx,
             &mut pf.state,
             &coupled,
+            &constrained,
             &previous,
             &faces,
             &skeletons,

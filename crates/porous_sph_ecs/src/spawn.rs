@@ -301,13 +301,7 @@ impl<'a> BodyBuilder<'a> {
         if let Some(m) = self.motion {
             world.entity_mut(body).insert(m);
         }
-        if let Some(mut eb) = self.elastic {
-            if let (Some(m), true) = (&material, eb.pore_modulus == 0.0) {
-                // η γ k_p: the slope of η P^p (Eq 6) with volumetric strain at S = 1.
-                eb.pore_modulus = m.effective_stress_factor
-                    * m.pore_pressure_exponent
-                    * m.pore_pressure_stiffness;
-            }
+        if let Some(eb) = self.elastic {
             world.entity_mut(body).insert(eb);
         }
         for (k, p) in self.points.iter().enumerate() {

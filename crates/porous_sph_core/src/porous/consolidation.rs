@@ -74,6 +74,15 @@ use rayon::prelude::*;
 /// unsaturated law's (capillary suction) of the ordinary porous solve.
 pub const COUPLED_SATURATION: f64 = 1.0 - 1e-4;
 
+/// Smallest saturation at which an unsaturated skeleton particle still takes part in the
+/// solve as a constraint, m ≤ ρ_f V_p with p ≥ 0, without Darcy fluxes of its own
+/// (dimensionless): a squeeze that fills its pores within the substep then meets the pore
+/// water's resistance in that substep instead of overfilling it by a whole step's
+/// compression (1 % at a strain rate of 70 /s and Δt = 1.3e-4 s: 2e7 Pa of K_w (S − 1) the
+/// next step, which blew up squeezed sponges; measured). Filling the remaining 10 % of the
+/// pores in one substep would take a strain rate of 0.1/Δt.
+pub const CONSTRAINED_SATURATION: f64 = 0.9;
+
 /// Solver settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PoreWaterSettings {
@@ -83,8 +92,6 @@ pub struct PoreWaterSettings {
     pub tolerance: f64,
     /// Most CG iterations per solve.
     pub max_iterations: usize,
-    /// Most active-set passes (releasing particles whose pressure came out negative).
-    pub max_passes: usize,
 }
 
 impl Default for PoreWaterSettings {
@@ -92,7 +99,6 @@ impl Default for PoreWaterSettings {
         Self {
             tolerance: 1e-7,
             max_iterations: 2000,
-            max_passes: 4,
         }
     }
 }
@@ -136,7 +142,8 @@ pub struct PoreWaterStep {
     pub iterations: usize,
     /// Final max |residual|/(ρ_f V_p) (saturation units).
     pub residual: f64,
-    /// Coupled particles released to p = 0 (negative pressure).
+    /// Coupled particles at p = 0 in the solution (their water fits their pores: the
+    /// skeleton would pull on it otherwise).
     pub released: usize,
     /// Net liquid given by fixed particles (kg; negative: taken, e.g. through a drained face).
     pub boundary_inflow: f64,
@@ -308,6 +315,7 @@ pub fn solve_pore_water(
     ctx: &PorousContext,
     st: &mut PorousState,
     coupled: &[bool],
+    constrained: &[bool],
     previous: &[f64],
     faces: &[Option<SeepageFace>],
     skeletons: &[Skeleton],
@@ -326,11 +334,13 @@ pub fn solve_pore_water(
             }
         }
     }
-    let mut active: Vec<bool> = (0..n)
-        .map(|i| coupled[i] && place[i].0 != u32::MAX && !st.fixed[i])
+    // Unknowns: every constrained particle (p ≥ 0 against m ≤ ρ_f V_p); of them, the
+    // saturated ones (`wet`) also carry their Darcy fluxes.
+    let member = |i: usize| place[i].0 != u32::MAX && !st.fixed[i];
+    let active: Vec<bool> = (0..n)
+        .map(|i| (coupled[i] || constrained.get(i).copied().unwrap_or(false)) && member(i))
         .collect();
-    // Coupled particles released to p = 0 by the active set.
-    let mut released = vec![false; n];
+    let wet: Vec<bool> = (0..n).map(|i| coupled[i] && member(i)).collect();
     let mut out = PoreWaterStep {
         pressure: vec![0.0; n],
         acceleration: skeletons
@@ -342,13 +352,12 @@ pub fn solve_pore_water(
     // Pair transmissibilities of every coupled particle with its porous neighbours.
     let nl = ctx.neighbors;
     let st_ro = &*st;
-    let active_ro = &active;
+    let wet_ro = &wet;
     let pairs: Vec<Vec<(usize, f64)>> = (0..n)
         .into_par_iter()
         .map(|i| {
             let st = st_ro;
-            let active = active_ro;
-            if !active[i] {
+            if !wet_ro[i] {
                 return Vec::new();
             }
             nl.of(i)
@@ -367,7 +376,32 @@ pub fn solve_pore_water(
         .map(|i| {
             let f = faces.get(i).copied().flatten()?;
             let open = previous[i].max(0.0) + ctx.gravity_potential(i) > f.potential;
-            (active[i] && open).then_some((f.transmissibility, f.potential))
+            (wet[i] && open).then_some((f.transmissibility, f.potential))
+        })
+        .collect();
+    // Potential of the non-coupled neighbours, held through the solve. Its capillary suction
+    // (Eq 4, stiff near S = 1 for small α: 6 kPa at S = 1 − 1e-4 for k_c = 1.5e4 Pa, α = 0.1)
+    // is limited to what fills the neighbour's remaining pore room within this substep: held
+    // at full strength it pulled a whole percent of pore volume into such a particle in one
+    // substep (measured; 2e7 Pa of overfill at the next), a flux that in fact stops as the
+    // particle fills.
+    let mut conductance = vec![0.0; n];
+    for i in (0..n).filter(|&i| wet[i]) {
+        for &(j, t) in &pairs[i] {
+            if !wet[j] && !st.fixed[j] {
+                conductance[j] += dt * t;
+            }
+        }
+    }
+    let held: Vec<f64> = (0..n)
+        .map(|j| {
+            if conductance[j] > 0.0 {
+                let room = (rho * st.pore_volume(j) - st.absorbed_mass[j]).max(0.0);
+                let pc = st.capillary_pressure[j].max(0.0);
+                st.potential[j] + pc - pc.min(room / conductance[j])
+            } else {
+                st.potential[j]
+            }
         })
         .collect();
     let mut p_unk: Vec<f64> = Vec::new();
@@ -375,7 +409,7 @@ pub fn solve_pore_water(
     let mut unk_of_ctx = vec![u32::MAX; n];
     let mut force = Vec::new();
     let mut w: Vec<Vec<DVec3>> = vec![Vec::new(); bodies.len()];
-    for _pass in 0..settings.max_passes.max(1) {
+    'solve: {
         unknowns.clear();
         unk_of_ctx.fill(u32::MAX);
         for body in &mut bodies {
@@ -394,7 +428,7 @@ pub fn solve_pore_water(
         let m = unknowns.len();
         out.unknowns = m;
         if m == 0 {
-            break;
+            break 'solve;
         }
         // Row data: storage ρ_f V_p/K_w, Darcy diagonal, right-hand side.
         let storage: Vec<f64> = unknowns
@@ -426,11 +460,11 @@ pub fn solve_pore_water(
             }
             for &(j, t) in &pairs[u.ctx] {
                 d += dt * t;
-                if active[j] || released[j] {
-                    // Coupled (p in the unknowns) or released (p = 0).
+                if wet[j] {
+                    // Coupled: p in the unknowns.
                     b -= dt * t * (gu - ctx.gravity_potential(j));
                 } else {
-                    b -= dt * t * (gu - st.potential[j]);
+                    b -= dt * t * (gu - held[j]);
                 }
             }
             rhs[k] = b;
@@ -467,7 +501,8 @@ pub fn solve_pore_water(
                     }
                     for &(j, t) in &pairs[u.ctx] {
                         let uj = unk_of_ctx[j];
-                        s += dt * t * (x[k] - if uj == u32::MAX { 0.0 } else { x[uj as usize] });
+                        let xj = if wet[j] { x[uj as usize] } else { 0.0 };
+                        s += dt * t * (x[k] - xj);
                     }
                     *out = s;
                 });
@@ -477,7 +512,7 @@ pub fn solve_pore_water(
             .map(|u| settings.tolerance * rho * st.pore_volume(u.ctx))
             .collect();
         let converged = |r: &[f64]| r.iter().zip(&limit).all(|(&r, &l)| r.abs() <= l);
-        out.iterations += krylov::pcg(
+        out.iterations += krylov::mprgp(
             &mut matvec,
             &inv_diag,
             &rhs,
@@ -485,24 +520,20 @@ pub fn solve_pore_water(
             settings.max_iterations,
             converged,
         );
-        // Residual of the result.
+        // Residual of the result (where p > 0; at p = 0 the water only has to fit).
         let mut y = Vec::new();
         matvec(&p_unk, &mut y);
         out.residual = (0..m)
-            .map(|k| ((rhs[k] - y[k]) / (rho * st.pore_volume(unknowns[k].ctx))).abs())
+            .map(|k| {
+                let r = (rhs[k] - y[k]) / (rho * st.pore_volume(unknowns[k].ctx));
+                if p_unk[k] > 0.0 {
+                    r.abs()
+                } else {
+                    r.max(0.0)
+                }
+            })
             .fold(0.0, f64::max);
-        let negative: Vec<usize> = (0..m)
-            .filter(|&k| p_unk[k] < 0.0)
-            .map(|k| unknowns[k].ctx)
-            .collect();
-        if negative.is_empty() {
-            break;
-        }
-        out.released += negative.len();
-        for i in negative {
-            active[i] = false;
-            released[i] = true;
-        }
+        out.released = p_unk.iter().filter(|&&p| p <= 0.0).count();
     }
     let m = unknowns.len();
     let pressure_of = |i: usize| {
@@ -537,12 +568,10 @@ pub fn solve_pore_water(
     }
     // Mass: the Darcy fluxes at the solution (released particles have p = 0).
     let potential = |i: usize| {
-        if unk_of_ctx[i] != u32::MAX {
+        if wet[i] {
             pressure_of(i) + ctx.gravity_potential(i)
-        } else if released[i] {
-            ctx.gravity_potential(i)
         } else {
-            st.potential[i]
+            held[i]
         }
     };
     // Flux from i to j of every pair (each coupled pair once, from its lower index).
@@ -551,24 +580,42 @@ pub fn solve_pore_water(
         let i = u.ctx;
         let psi_i = potential(i);
         for &(j, t) in &pairs[i] {
-            if unk_of_ctx[j] != u32::MAX && j < i {
+            if wet[j] && j < i {
                 continue;
             }
             flows.push((i, j, dt * t * (psi_i - potential(j))));
         }
     }
-    // A non-coupled donor never gives more than it holds: its outflows scale by
-    // min(1, m_j / Σ outflow_j) (pair-wise, so mass stays conserved).
+    // A non-coupled donor never gives more than it holds, and a non-coupled receiver never
+    // takes more than its pores' room after this substep's volume change: its flows scale
+    // by min(1, m_j / Σ outflow_j), or min(1, room_j / Σ inflow_j) (pair-wise, so mass stays
+    // conserved; what a coupled particle could not give is its next step's residual).
     let mut outflow = vec![0.0; n];
+    let mut inflow = vec![0.0; n];
     for &(_, j, f) in &flows {
-        if f < 0.0 && unk_of_ctx[j] == u32::MAX && !st.fixed[j] {
-            outflow[j] -= f;
+        if !wet[j] && !st.fixed[j] {
+            if f < 0.0 {
+                outflow[j] -= f;
+            } else {
+                inflow[j] += f;
+            }
         }
     }
+    let room_after = |j: usize| {
+        let dv = match place[j] {
+            (b, r) if b != u32::MAX => out.volume_change[b as usize][r as usize],
+            _ => 0.0,
+        };
+        (rho * (st.pore_volume(j) + dv) - st.absorbed_mass[j]).max(0.0)
+    };
     let mut dm = vec![0.0; n];
     for &(i, j, f) in &flows {
-        let f = if f < 0.0 && outflow[j] > st.absorbed_mass[j] && !st.fixed[j] {
+        let f = if wet[j] || st.fixed[j] {
+            f
+        } else if f < 0.0 && outflow[j] > st.absorbed_mass[j] {
             f * (st.absorbed_mass[j].max(0.0) / outflow[j])
+        } else if f > 0.0 && inflow[j] > room_after(j) {
+            f * (room_after(j) / inflow[j])
         } else {
             f
         };
