@@ -431,6 +431,6 @@ mod tests {
             .fold(0.0, f64::max);
         assert!(err < 1e-6, "max difference to PGS {err}");
         assert!(it < 300, "{it} iterations");
-        assert!(x.iter().any(|&v| v == 0.0) && x.iter().any(|&v| v > 0.1));
+        assert!(x.contains(&0.0) && x.iter().any(|&v| v > 0.1));
     }
 }
