@@ -318,19 +318,24 @@ fn write_back(x: &mut [f64], y: &[f64], scale: &[f64]) {
 mod tests {
     use super::*;
 
+    /// The n × n operator `diagonal`·v_i − v_{i−1} − v_{i+1} (Dirichlet ends).
+    fn tridiagonal(n: usize, diagonal: f64) -> impl Fn(&[f64], &mut Vec<f64>) + Copy {
+        move |v: &[f64], out: &mut Vec<f64>| {
+            out.clear();
+            out.extend((0..n).map(|i| {
+                let left = if i > 0 { v[i - 1] } else { 0.0 };
+                let right = if i + 1 < n { v[i + 1] } else { 0.0 };
+                diagonal * v[i] - left - right
+            }));
+        }
+    }
+
     /// The 1-D Dirichlet Laplacian (n = 200, symmetric positive definite): CG meets
     /// ‖b − Ax‖ ≤ 1e-10 ‖b‖ within n iterations and x matches the exact solution to 1e-7.
     #[test]
     fn pcg_solves_a_laplacian() {
         let n = 200;
-        let apply = |v: &[f64], out: &mut Vec<f64>| {
-            out.clear();
-            out.extend((0..n).map(|i| {
-                let left = if i > 0 { v[i - 1] } else { 0.0 };
-                let right = if i + 1 < n { v[i + 1] } else { 0.0 };
-                2.0 * v[i] - left - right
-            }));
-        };
+        let apply = tridiagonal(n, 2.0);
         let exact: Vec<f64> = (0..n).map(|i| (i as f64 * 0.05).cos()).collect();
         let mut b = Vec::new();
         apply(&exact, &mut b);
@@ -392,14 +397,7 @@ mod tests {
     #[test]
     fn mprgp_solves_an_obstacle_problem() {
         let n = 300;
-        let apply = |v: &[f64], out: &mut Vec<f64>| {
-            out.clear();
-            out.extend((0..n).map(|i| {
-                let left = if i > 0 { v[i - 1] } else { 0.0 };
-                let right = if i + 1 < n { v[i + 1] } else { 0.0 };
-                3.0 * v[i] - left - right
-            }));
-        };
+        let apply = tridiagonal(n, 3.0);
         let b: Vec<f64> = (0..n).map(|i| (i as f64 * 0.07).sin()).collect();
         let bnorm = dot(&b, &b).sqrt();
         let mut x = vec![0.0; n];
