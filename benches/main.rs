@@ -1,6 +1,7 @@
 //! Criterion benches (one binary): neighbour search (grid, kiddo, brute force, the bare
 //! cell-list enumeration floor), the CSR build, the density and force passes, whole fluid
-//! substeps at 10 k and 100 k particles, and the porous stages. Run with
+//! substeps at 10 k and 100 k particles, the porous stages and the deformable skeleton's
+//! overhead (`porous_elastic`). Run with
 //! `cargo bench --bench sph` (one group: `cargo bench --bench sph -- substep`).
 
 use bevy_ecs::prelude::*;
@@ -129,7 +130,12 @@ fn substeps(c: &mut Criterion) {
 
 /// Loads a bench scene from `benches/scenes` and runs it to `t` seconds.
 fn scene_world(name: &str, t: f64) -> World {
-    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("benches/scenes");
+    scene_world_in("benches/scenes", name, t)
+}
+
+/// Loads scene `name` from `folder` (relative to the repository) and runs it to `t` seconds.
+fn scene_world_in(folder: &str, name: &str, t: f64) -> World {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(folder);
     let scene = porous_sph::io::scene::load_scene(&dir.join(format!("{name}.ron")))
         .unwrap_or_else(|e| panic!("{e}"));
     let build = porous_sph::io::spawn::build_scene(&scene, &dir).unwrap_or_else(|e| panic!("{e}"));
@@ -275,5 +281,45 @@ fn porous(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, neighbor_search, passes, substeps, porous);
+/// The deformable overhead: whole substeps of the T8 pour (a 5 cm sponge of 1000 porous
+/// particles at dx = 5 mm under a 2 cm jet, after 0.25 s: the stream has soaked the top) on
+/// the rigid sponge (`t8_pour_fixed_cube`) and on the same sponge made elastic with Eq 12's
+/// pore term (`t8_pour_elastic_sponge`), per substep (the elastic one takes more of them:
+/// its step follows the skeleton's P-wave speed). Issue 12's target: elastic ≤ 1.2 × rigid.
+fn porous_elastic(c: &mut Criterion) {
+    let mut g = c.benchmark_group("porous_elastic");
+    g.sample_size(10)
+        .warm_up_time(std::time::Duration::from_millis(500))
+        .measurement_time(std::time::Duration::from_secs(2));
+    for name in ["t8_pour_fixed_cube", "t8_pour_elastic_sponge"] {
+        let mut w = scene_world_in("assets/scenes/validation", name, 0.25);
+        // The same 100 substeps from the same state for both, stage by stage (criterion's
+        // samples below run on from there: the rigid scene's state moves further on).
+        let before = w.resource::<SphStats>().clone();
+        let t0 = std::time::Instant::now();
+        for _ in 0..100 {
+            step(&mut w).expect("substep");
+        }
+        let ms = t0.elapsed().as_secs_f64() * 10.0;
+        let n = w.query::<&Particle>().iter(&w).count();
+        eprintln!(
+            "{name} at 0.25 s: {n} particles, dt {:.2e} s; 100 substeps, {ms:.2} ms each: {}",
+            w.resource::<SphState>().dt,
+            stage_breakdown(&w, &before)
+        );
+        g.bench_function(BenchmarkId::new("substep", name), |b| {
+            b.iter(|| step(&mut w).expect("substep"))
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(
+    benches,
+    neighbor_search,
+    passes,
+    substeps,
+    porous,
+    porous_elastic
+);
 criterion_main!(benches);

@@ -173,6 +173,8 @@ pub struct RestState {
     /// V0_j c_ji per pair (m²): the reverse coefficient the force pass needs
     /// (f_a = V0_a P_a s_a − Σ_j P_j V0_j c_ja).
     pub reverse_coeff: Vec<Vec3A>,
+    /// Index of the reverse pair (j, i) of every pair (i, j) (the lists are symmetric).
+    pub reverse_pair: Vec<u32>,
     /// V0_j W_ij / |X_ij|² per pair (1/m²), the weight of the hourglass term.
     pub hourglass_weight: Vec<f32>,
     /// Rest volume V0_i (m³).
@@ -403,6 +405,7 @@ pub fn build_rest_state_with(
     }
     // Reverse coefficients V0_j c_ji (the pair lists are symmetric and sorted by index).
     let mut reverse_coeff = Vec::with_capacity(total);
+    let mut reverse_pair = Vec::with_capacity(total);
     let mut coeff_sum = Vec::with_capacity(n);
     for i in 0..n {
         let (a, b) = (offsets[i] as usize, offsets[i + 1] as usize);
@@ -415,6 +418,7 @@ pub fn build_rest_state_with(
                 .binary_search(&(i as u32))
                 .expect("rest neighbour lists are symmetric");
             reverse_coeff.push((coeff[ja + pos_in_j] * volume[j]).as_vec3a());
+            reverse_pair.push((ja + pos_in_j) as u32);
         }
         coeff_sum.push(s.as_vec3a());
     }
@@ -424,6 +428,7 @@ pub fn build_rest_state_with(
         rest_offset,
         coeff: coeff.iter().map(|c| c.as_vec3a()).collect(),
         reverse_coeff,
+        reverse_pair,
         hourglass_weight,
         volume: volume.to_vec(),
         correction,

@@ -184,8 +184,6 @@ struct Body<'a> {
     pair: Vec<DVec3>,
     /// ∂V_r/∂x_r = −Σ_j b_rj per rest particle (m²).
     own: Vec<DVec3>,
-    /// Index of the reverse pair (j, r) of every pair (r, j) (`u32::MAX`: none).
-    reverse: Vec<u32>,
     /// Unknown index per rest particle (`u32::MAX`: not coupled in this pass).
     unknown: Vec<u32>,
 }
@@ -196,42 +194,32 @@ impl<'a> Body<'a> {
         let per = &rest.periodic;
         let n = rest.len();
         let lambda = sk.normalisation;
-        let mut pair = Vec::with_capacity(rest.neighbors.len());
-        let mut own = Vec::with_capacity(n);
-        for r in 0..n {
-            let mut sum = DVec3::ZERO;
-            for k in rest.range(r) {
-                let j = rest.neighbors[k] as usize;
-                let d = per.delta(sk.pos[j], sk.pos[r]);
-                let len = d.length();
-                let b = if len > 0.0 {
-                    let dw = rest.kernel.dw_dr_sym(len, rest.h[r], rest.h[j]) as f64;
-                    dv(d) * (-dw / f64::from(len) * rest.volume[r] * rest.volume[j] / lambda)
-                } else {
-                    DVec3::ZERO
-                };
-                sum += b;
-                pair.push(b);
-            }
-            own.push(-sum);
-        }
-        let reverse = (0..n)
-            .flat_map(|r| {
+        let pair: Vec<DVec3> = (0..n)
+            .into_par_iter()
+            .with_min_len(ROWS_PER_TASK)
+            .flat_map_iter(|r| {
                 rest.range(r).map(move |k| {
                     let j = rest.neighbors[k] as usize;
-                    let row = rest.range(j);
-                    let start = row.start;
-                    rest.neighbors[row]
-                        .binary_search(&(r as u32))
-                        .map_or(u32::MAX, |q| (start + q) as u32)
+                    let d = per.delta(sk.pos[j], sk.pos[r]);
+                    let len = d.length();
+                    if len > 0.0 {
+                        let dw = rest.kernel.dw_dr_sym(len, rest.h[r], rest.h[j]) as f64;
+                        dv(d) * (-dw / f64::from(len) * rest.volume[r] * rest.volume[j] / lambda)
+                    } else {
+                        DVec3::ZERO
+                    }
                 })
             })
+            .collect();
+        let own = (0..n)
+            .into_par_iter()
+            .with_min_len(ROWS_PER_TASK)
+            .map(|r| -rest.range(r).map(|k| pair[k]).sum::<DVec3>())
             .collect();
         Self {
             sk,
             pair,
             own,
-            reverse,
             unknown: vec![u32::MAX; n],
         }
     }
@@ -259,9 +247,8 @@ impl<'a> Body<'a> {
                 let mut acc = self.own[a] * e[a];
                 for k in rest.range(a) {
                     let j = rest.neighbors[k] as usize;
-                    let q = self.reverse[k];
-                    if e[j] != 0.0 && q != u32::MAX {
-                        acc += self.pair[q as usize] * e[j];
+                    if e[j] != 0.0 {
+                        acc += self.pair[rest.reverse_pair[k] as usize] * e[j];
                     }
                 }
                 *g = acc;
