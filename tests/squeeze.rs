@@ -6,6 +6,9 @@ use crate::common::*;
 use bevy_ecs::prelude::*;
 use porous_sph::prelude::*;
 
+/// Particle spacing of `hard_squeeze_saturated` (m).
+const FLOOR_SPACING: f32 = 0.005;
+
 /// Liquid held by the porous particles (absorbed plus waiting at a seepage face) and free (kg).
 fn liquid(w: &mut World) -> (f64, f64) {
     let mut q = w.query::<(&AbsorbedMass, &Porous)>();
@@ -93,7 +96,13 @@ fn squeeze(mut w: World, duration: f64) {
         (plate_bottom - 0.02 - 0.0025).abs() < 1e-4,
         "the plate stands at half height"
     );
-    assert!(lo > 0.0 && hi < plate_bottom, "a particle passed a plate");
+    // The floor's top layer of centres lies dx/2 below its surface z = 0 (the walls' contract:
+    // no centre more than dx/2 inside a wall), the plate's bottom layer at `plate_bottom`.
+    let floor_top_layer = -0.5 * FLOOR_SPACING;
+    assert!(
+        lo > floor_top_layer && hi < plate_bottom,
+        "a particle passed a plate: z in [{lo}, {hi}]"
+    );
     assert!(det_min > 0.0, "an inverted particle (det F {det_min})");
     assert!(
         balance.abs() < 1e-9 * held0,

@@ -103,18 +103,27 @@ type ParticleContacts = (Vec3A, u32, Vec<(u32, Vec3A)>);
 
 /// Adds the contact acceleration to every free solid particle with a Young's modulus
 /// (`modulus[i] > 0`, Pa) from the solid particles of other bodies (and walls) within d0.
-/// A particle j without a modulus (a wall) contributes with i's. Returns the contact count and
-/// the impulse over `dt` (s) given to the non-free particles.
+/// A particle j without a modulus (a wall) contributes with i's. `inertia[i]` (kg) is the
+/// particle's inertia where it is more than its mass (a soaked skeleton's dry plus absorbed
+/// mass, [LAD08] Eq 11), 0 elsewhere: the spring's damping and the acceleration use it, so the
+/// contact's period 2π√(m/k_n) stays the one the elastic time step was chosen for (divided by
+/// the dry mass of a saturated sponge, 1/24 of its inertia, the contact rang at ω Δt ≈ 1 and
+/// threw skeleton particles off a squeezing plate at metres per second; measured). Returns the
+/// contact count and the impulse over `dt` (s) given to the non-free particles.
 pub fn add_contact_accelerations(
     p: &mut ParticleArrays,
     nl: &NeighborList,
     per: &Periodicity,
     modulus: &[f32],
+    inertia: &[f64],
     params: &ContactParams,
     dt: f32,
 ) -> ContactReport {
-    let (pos, vel, phase, mass, body, dynamics) =
-        (&p.pos, &p.vel, &p.phase, &p.mass, &p.body, &p.dynamics);
+    let (pos, vel, phase, body, dynamics) = (&p.pos, &p.vel, &p.phase, &p.body, &p.dynamics);
+    let mass = |i: usize| match inertia.get(i) {
+        Some(&m) if m > p.mass[i] => m,
+        _ => p.mass[i],
+    };
     let d0 = params.distance;
     debug_assert!(d0 <= SUPPORT_RATIO * p.h.iter().copied().fold(f32::MAX, f32::min));
     let per_particle: Vec<ParticleContacts> = (0..p.len())
@@ -146,10 +155,10 @@ pub fn add_contact_accelerations(
                     modulus[i]
                 };
                 let m_bar = if free_j {
-                    let (mi, mj) = (mass[i] as f32, mass[j] as f32);
+                    let (mi, mj) = (mass(i) as f32, mass(j) as f32);
                     mi * mj / (mi + mj)
                 } else {
-                    mass[i] as f32
+                    mass(i) as f32
                 };
                 let fij = pair_force(
                     params,
@@ -164,7 +173,7 @@ pub fn add_contact_accelerations(
                     given.push((body[j], -fij));
                 }
             }
-            (f / mass[i] as f32, count, given)
+            (f / mass(i) as f32, count, given)
         })
         .collect();
     let mut report = ContactReport::default();

@@ -438,26 +438,31 @@ pub fn body_contacts(
     bodies: Query<(&ElasticBody, &ElasticRest)>,
     config: Res<SphConfig>,
     settings: Res<ContactSettings>,
+    porous: Option<Res<PorousFlow>>,
     mut state: ResMut<SphState>,
     mut stats: ResMut<SphStats>,
     mut ledger: ResMut<SphLedger>,
 ) {
     let t0 = Instant::now();
-    let s = &mut *state;
-    let n = s.particles.len();
+    let n = state.particles.len();
     let mut modulus = vec![0.0f32; n];
+    // Eq 11: a soaked skeleton particle's inertia is its dry plus absorbed mass.
+    let mut inertia = vec![0.0f64; n];
     let mut any = false;
     for (eb, er) in &bodies {
-        if er.slots.len() != er.ids.len() || er.slots_build != s.list_builds {
+        if er.slots.len() != er.ids.len() || er.slots_build != state.list_builds {
             continue;
         }
         for &k in &er.slots {
-            if s.particles.dynamics[k as usize] == DynamicsKind::Free {
+            if state.particles.dynamics[k as usize] == DynamicsKind::Free {
                 modulus[k as usize] = eb.material.youngs_modulus as f32;
+                inertia[k as usize] =
+                    crate::pore_water_stage::inertia(porous.as_deref(), &state, k);
                 any = true;
             }
         }
     }
+    let s = &mut *state;
     if !any {
         return;
     }
@@ -471,6 +476,7 @@ pub fn body_contacts(
         &s.neighbors,
         &config.periodic,
         &modulus,
+        &inertia,
         &params,
         s.dt,
     );
