@@ -198,6 +198,7 @@ pub fn add_contact_accelerations(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::phase::Phase;
 
     fn params() -> ContactParams {
         ContactParams::for_spacing(0.01)
@@ -245,6 +246,50 @@ mod tests {
         assert!(
             (f.x + DEFAULT_FRICTION * fn_mag).abs() < 1e-6 * fn_mag,
             "{f}"
+        );
+    }
+
+    /// Eq 11 inertia: a soaked particle resting 1 mm into a wall particle is accelerated by
+    /// k_n ξ over its inertia (24× its dry mass here), not over its dry mass, to 1e-5.
+    #[test]
+    fn acceleration_uses_the_soaked_inertia() {
+        let dx = 0.01;
+        let (e, m) = (1e5f32, 1e-3f64);
+        let run = |inertia: &[f64]| {
+            let mut p = ParticleArrays::default();
+            p.push(
+                0,
+                Phase::Boundary,
+                NO_BODY,
+                Vec3A::ZERO,
+                Vec3A::ZERO,
+                1.0,
+                1.2 * dx,
+            );
+            let x = Vec3A::new(0.0, 0.0, 0.009);
+            p.push(1, Phase::Porous, 0, x, Vec3A::ZERO, m, 1.2 * dx);
+            p.dynamics[1] = DynamicsKind::Free;
+            let nl =
+                crate::neighbors::brute_force(&p.pos, &p.h, SUPPORT_RATIO, &Periodicity::none());
+            let modulus = [0.0, e];
+            add_contact_accelerations(
+                &mut p,
+                &nl,
+                &Periodicity::none(),
+                &modulus,
+                inertia,
+                &params(),
+                1e-4,
+            );
+            p.acc[1].z as f64
+        };
+        let force = f64::from(CONTACT_STIFFNESS * e * dx) * 0.001;
+        let dry = run(&[]);
+        assert!((dry - force / m).abs() < 1e-5 * force / m, "dry: {dry}");
+        let wet = run(&[0.0, 24.0 * m]);
+        assert!(
+            (wet - force / (24.0 * m)).abs() < 1e-5 * force / (24.0 * m),
+            "wet: {wet}"
         );
     }
 
