@@ -343,12 +343,12 @@ pub fn pore_water_solve(
             })
             .collect()
     };
-    // Faces open to air of the coupled particles (seepage, solved with them).
+    // Faces open to air of the coupled and constrained particles (seepage, solved with them).
     let emission = EmissionSettings::new(config.spacing, config.nominal_fluid_mass());
     let lattice = lattice_weights_by_h(&ctx, config.spacing);
     let faces: Vec<_> = (0..n)
         .map(|z| {
-            coupled[z]
+            (coupled[z] || constrained[z])
                 .then(|| seepage_face(&ctx, &pf.state, z, &emission, &lattice))
                 .flatten()
         })

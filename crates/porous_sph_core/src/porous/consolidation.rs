@@ -54,7 +54,7 @@
 //! pressure through the ordinary porous solve instead. After the solve every skeleton
 //! particle's V advances by Δt B v' ([`PoreWaterStep::volume_change`]).
 //!
-//! A coupled particle at a face open to air ([`SeepageFace`], the same face and
+//! A coupled or constrained particle at a face open to air ([`SeepageFace`], the same face and
 //! transmissibility as the explicit seepage of [`super::emission`]) drains into it implicitly:
 //! Δt T_face (Ψ_u − Ψ_air) joins its row while Ψ_u > Ψ_air at the previous pressure, and what
 //! leaves waits in `seep_pending` for the emission to spawn it as droplets.
@@ -75,12 +75,16 @@ use rayon::prelude::*;
 pub const COUPLED_SATURATION: f64 = 1.0 - 1e-4;
 
 /// Smallest saturation at which an unsaturated skeleton particle still takes part in the
-/// solve as a constraint, m ≤ ρ_f V_p with p ≥ 0, without Darcy fluxes of its own
-/// (dimensionless): a squeeze that fills its pores within the substep then meets the pore
-/// water's resistance in that substep instead of overfilling it by a whole step's
-/// compression (1 % at a strain rate of 70 /s and Δt = 1.3e-4 s: 2e7 Pa of K_w (S − 1) the
-/// next step, which blew up squeezed sponges; measured). Filling the remaining 10 % of the
-/// pores in one substep would take a strain rate of 0.1/Δt.
+/// solve as a constraint, m ≤ ρ_f V_p with p ≥ 0 (dimensionless): a squeeze that fills its
+/// pores within the substep then meets the pore water's resistance in that substep instead
+/// of overfilling it by a whole step's compression (1 % at a strain rate of 70 /s and
+/// Δt = 1.3e-4 s: 2e7 Pa of K_w (S − 1) the next step, which blew up squeezed sponges;
+/// measured). Filling the remaining 10 % of the pores in one substep would take a strain rate
+/// of 0.1/Δt. Its pressure drives Darcy fluxes to its neighbours and seepage at an open face
+/// like a saturated particle's (its capillary and gravity flow between unsaturated particles
+/// stays the porous solve's): held without them, a squeezed surface particle just below
+/// saturation could relieve its pressure only by pushing the skeleton, and reached 38 kPa
+/// where its saturated neighbours had 5 kPa (measured in the 0.2 m/s saturated squeeze).
 pub const CONSTRAINED_SATURATION: f64 = 0.9;
 
 /// Solver settings.
@@ -321,8 +325,8 @@ pub fn solve_pore_water(
             }
         }
     }
-    // Unknowns: every constrained particle (p ≥ 0 against m ≤ ρ_f V_p); of them, the
-    // saturated ones (`wet`) also carry their Darcy fluxes.
+    // Unknowns: every coupled or constrained particle (p ≥ 0 against m ≤ ρ_f V_p, its
+    // pressure driving Darcy fluxes); the saturated ones (`wet`) carry their whole flux.
     let member = |i: usize| place[i].0 != u32::MAX && !st.fixed[i];
     let active: Vec<bool> = (0..n)
         .map(|i| (coupled[i] || constrained.get(i).copied().unwrap_or(false)) && member(i))
@@ -339,12 +343,12 @@ pub fn solve_pore_water(
     // Pair transmissibilities of every coupled particle with its porous neighbours.
     let nl = ctx.neighbors;
     let st_ro = &*st;
-    let wet_ro = &wet;
+    let active_ro = &active;
     let pairs: Vec<Vec<(usize, f64)>> = (0..n)
         .into_par_iter()
         .map(|i| {
             let st = st_ro;
-            if !wet_ro[i] {
+            if !active_ro[i] {
                 return Vec::new();
             }
             nl.of(i)
@@ -362,8 +366,13 @@ pub fn solve_pore_water(
     let face: Vec<Option<(f64, f64)>> = (0..n)
         .map(|i| {
             let f = faces.get(i).copied().flatten()?;
-            let open = previous[i].max(0.0) + ctx.gravity_potential(i) > f.potential;
-            (wet[i] && open).then_some((f.transmissibility, f.potential))
+            let base = if wet[i] {
+                ctx.gravity_potential(i)
+            } else {
+                st.potential[i]
+            };
+            let open = previous[i].max(0.0) + base > f.potential;
+            (active[i] && open).then_some((f.transmissibility, f.potential))
         })
         .collect();
     // Potential of the non-coupled neighbours, held through the solve. Its capillary suction
@@ -391,6 +400,15 @@ pub fn solve_pore_water(
             }
         })
         .collect();
+    // Potential of a particle without its pore-water pressure: gravity for a saturated one,
+    // the held potential (capillary suction limited as above, and gravity) otherwise.
+    let base_potential = |i: usize| {
+        if wet[i] {
+            ctx.gravity_potential(i)
+        } else {
+            held[i]
+        }
+    };
     let mut p_unk: Vec<f64> = Vec::new();
     let mut unknowns: Vec<Unknown> = Vec::new();
     let mut unk_of_ctx = vec![u32::MAX; n];
@@ -440,18 +458,15 @@ pub fn solve_pore_water(
                 - rho * st.pore_volume(u.ctx)
                 - rho * dt * body.volume_rate(&w[u.body], u.rest);
             let mut d = storage[k] + rho * dt * dt * body.sk.biot * body.inertia_diagonal(u.rest);
-            let gu = ctx.gravity_potential(u.ctx);
+            let gu = base_potential(u.ctx);
             if let Some((t, psi_air)) = face[u.ctx] {
                 d += dt * t;
                 b -= dt * t * (gu - psi_air);
             }
             for &(j, t) in &pairs[u.ctx] {
                 d += dt * t;
-                if wet[j] {
-                    // Coupled: p in the unknowns.
-                    b -= dt * t * (gu - ctx.gravity_potential(j));
-                } else {
-                    b -= dt * t * (gu - held[j]);
+                if wet[u.ctx] || wet[j] {
+                    b -= dt * t * (gu - base_potential(j));
                 }
             }
             rhs[k] = b;
@@ -488,7 +503,7 @@ pub fn solve_pore_water(
                     }
                     for &(j, t) in &pairs[u.ctx] {
                         let uj = unk_of_ctx[j];
-                        let xj = if wet[j] { x[uj as usize] } else { 0.0 };
+                        let xj = if uj != u32::MAX { x[uj as usize] } else { 0.0 };
                         s += dt * t * (x[k] - xj);
                     }
                     *out = s;
@@ -554,23 +569,24 @@ pub fn solve_pore_water(
         );
     }
     // Mass: the Darcy fluxes at the solution (released particles have p = 0).
-    let potential = |i: usize| {
-        if wet[i] {
-            pressure_of(i) + ctx.gravity_potential(i)
-        } else {
-            held[i]
-        }
-    };
+    let potential = |i: usize| pressure_of(i) + base_potential(i);
     // Flux from i to j of every pair (each coupled pair once, from its lower index).
     let mut flows: Vec<(usize, usize, f64)> = Vec::new();
     for u in &unknowns {
         let i = u.ctx;
         let psi_i = potential(i);
         for &(j, t) in &pairs[i] {
-            if wet[j] && j < i {
+            if active[j] && j < i {
                 continue;
             }
-            flows.push((i, j, dt * t * (psi_i - potential(j))));
+            // Between two unsaturated particles only the pore water's share: their capillary
+            // and gravity flow is the porous solve's.
+            let f = if wet[i] || wet[j] {
+                psi_i - potential(j)
+            } else {
+                pressure_of(i) - pressure_of(j)
+            };
+            flows.push((i, j, dt * t * f));
         }
     }
     // A non-coupled donor never gives more than it holds, and a non-coupled receiver never
@@ -580,7 +596,7 @@ pub fn solve_pore_water(
     let mut outflow = vec![0.0; n];
     let mut inflow = vec![0.0; n];
     for &(_, j, f) in &flows {
-        if !wet[j] && !st.fixed[j] {
+        if !active[j] && !st.fixed[j] {
             if f < 0.0 {
                 outflow[j] -= f;
             } else {
@@ -597,7 +613,7 @@ pub fn solve_pore_water(
     };
     let mut dm = vec![0.0; n];
     for &(i, j, f) in &flows {
-        let f = if wet[j] || st.fixed[j] {
+        let f = if active[j] || st.fixed[j] {
             f
         } else if f < 0.0 && outflow[j] > st.absorbed_mass[j] {
             f * (st.absorbed_mass[j].max(0.0) / outflow[j])
