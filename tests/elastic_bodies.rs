@@ -373,3 +373,82 @@ fn saturated_porous_elastic_cube_swells_by_the_effective_stress() {
         );
     }
 }
+
+/// Eq 11's momentum (issue 12): a dry porous elastic cube moving at 0.5 m/s through still
+/// liquid in a fully periodic box absorbs liquid (to saturation at K = 1e-9 m²) and takes up
+/// its momentum. Liquid plus body (each skeleton particle's dry plus absorbed mass times its
+/// velocity) keep Σ m v to 1e-4 of it (measured 1.9e-8 at K = 1e-10 m², 1.6e-5 at 1e-9),
+/// while the body absorbs more than its dry mass: a body that absorbed liquid at rest without
+/// taking up its momentum would gain 0.5 m/s times the absorbed mass. Before, liquid moved by
+/// the Darcy fluxes inside the body and forces acting on the inertia before the pore-water
+/// solve's move changed the total by 1 % at 1e-9 (measured).
+#[test]
+fn porous_body_takes_up_the_momentum_of_the_liquid_it_absorbs() {
+    for permeability in [1e-10, 1e-9] {
+        let (err, absorbed) = absorb_while_moving(permeability);
+        println!("absorbed momentum: K {permeability:.0e}, error {err:.3e}, absorbed {absorbed:.3} of the dry mass");
+        assert!(
+            absorbed > 1.0,
+            "K {permeability:.0e}: absorbed only {absorbed:.4} of the dry mass"
+        );
+        assert!(err < 1e-4, "K {permeability:.0e}: momentum error {err:.3e}");
+    }
+}
+
+/// Runs the cube of [`porous_body_takes_up_the_momentum_of_the_liquid_it_absorbs`] for
+/// 0.03 s: (relative momentum error, liquid absorbed over the dry mass).
+fn absorb_while_moving(permeability: f64) -> (f64, f64) {
+    let l = 0.16;
+    let mut cfg = config(0.0);
+    cfg.periodic = Periodicity::new([true; 3], Vec3A::ZERO, Vec3A::splat(l));
+    cfg.fluid.sound_speed = 20.0;
+    cfg.fluid.artificial_viscosity = 0.05;
+    cfg.fluid.boundary_friction = 0.05;
+    let mut w = world_with(cfg);
+    {
+        let mut ps = w.resource_mut::<PorousSettings>();
+        ps.materials.push(PorousMaterial {
+            solid_density: 200.0,
+            liquid_viscosity: 1e-3,
+            ..PorousMaterial::with_scalar_permeability(permeability)
+        });
+        ps.deformable = true;
+    }
+    let body_min = Vec3A::splat(0.055);
+    let body_max = body_min + Vec3A::splat(5.0 * DX);
+    let fluid: Vec<Vec3A> = fill_box(Vec3A::ZERO, Vec3A::splat(l), DX)
+        .into_iter()
+        .filter(|p| {
+            p.cmplt(body_min - Vec3A::splat(0.5 * DX)).any()
+                || p.cmpgt(body_max + Vec3A::splat(0.5 * DX)).any()
+        })
+        .collect();
+    porous_sph::ecs::spawn::spawn_fluid(&mut w, &fluid, Vec3::ZERO);
+    let pts = cube(body_min, 6);
+    let mat = ElasticMaterial {
+        density: 200.0,
+        ..soft()
+    };
+    BodyBuilder::new("sponge", Phase::Porous, &pts)
+        .material(0)
+        .saturation(0.01)
+        .elastic(ElasticBody::new(mat))
+        .velocity(Vec3::new(0.5, 0.0, 0.0))
+        .spawn(&mut w)
+        .expect("registered material");
+    // (Σ (dry + held) v, dry mass, held liquid) of the sponge.
+    let body = |w: &mut World| -> (DVec3, f64, f64) {
+        let mut q = w.query::<(&Velocity, &Mass, &AbsorbedMass, &Porous)>();
+        q.iter(w)
+            .fold((DVec3::ZERO, 0.0, 0.0), |(p, dry, wet), (v, m, a, c)| {
+                let held = a.0 + c.seep_pending;
+                (p + v.0.as_dvec3() * (m.0 + held), dry + m.0, wet + held)
+            })
+    };
+    let (b0, dry, held0) = body(&mut w);
+    let p0 = b0 + moments::<Fluid>(&mut w).2;
+    advance(&mut w, 0.03).expect("coupled run");
+    let (b1, _, held1) = body(&mut w);
+    let p1 = b1 + moments::<Fluid>(&mut w).2;
+    ((p1 - p0).length() / p0.length(), (held1 - held0) / dry)
+}

@@ -499,17 +499,33 @@ pub fn body_contacts(
 /// pair-wise ghost pressures).
 pub fn fluid_reactions(
     config: Res<SphConfig>,
+    porous: Option<Res<PorousFlow>>,
     mut state: ResMut<SphState>,
     mut stats: ResMut<SphStats>,
 ) {
     let t0 = Instant::now();
-    let s = &mut *state;
-    let p = &s.particles;
+    let p = &state.particles;
     let free_solid =
         (0..p.len()).any(|i| p.phase[i].is_solid() && p.dynamics[i] == DynamicsKind::Free);
     if !free_solid {
         return;
     }
+    // Eq 11: a free porous particle's inertia is its dry plus absorbed mass.
+    let inertia: Vec<f64> = match porous.as_deref() {
+        Some(flow) => (0..p.len() as u32)
+            .map(|k| {
+                let free_porous = p.phase[k as usize] == Phase::Porous
+                    && p.dynamics[k as usize] == DynamicsKind::Free;
+                if free_porous {
+                    crate::pore_water_stage::inertia(Some(flow), &state, k)
+                } else {
+                    0.0
+                }
+            })
+            .collect(),
+        None => Vec::new(),
+    };
+    let s = &mut *state;
     let fp = crate::stages::forces::fluid_params(&config);
     let terms = PairTerms {
         pressure: fp.pressure_solver.is_wcsph(),
@@ -522,6 +538,7 @@ pub fn fluid_reactions(
         &config.periodic,
         &fp,
         terms,
+        &inertia,
     );
     stats.last.forces += t0.elapsed();
 }

@@ -353,6 +353,7 @@ pub fn pore_water_solve(
                 .flatten()
         })
         .collect();
+    let before = pf.state.absorbed_mass.clone();
     let step = {
         let skeletons: Vec<Skeleton> = items
             .iter()
@@ -400,6 +401,15 @@ pub fn pore_water_solve(
             }
         }
     }
+    // Eq 11: the liquid the Darcy fluxes moved carries its momentum, and the forces act on
+    // the inertia after the move.
+    crate::porous_stage::carry_moved_momentum(
+        &mut state.particles,
+        &pf.zone.slots,
+        &before,
+        &pf.state.absorbed_mass,
+        true,
+    );
     ledger.inflow_mass += step.boundary_inflow;
     pf.pressures_stale = true;
     pw.solves += 1;

@@ -38,7 +38,7 @@ use porous_sph_core::porous::state::{
 };
 use porous_sph_core::porous::zone::{Zone, ZoneParent};
 use porous_sph_core::porous::{paper, DiffusionModel, Permeability, PorousMaterial, PorousState};
-use porous_sph_core::Phase;
+use porous_sph_core::{DynamicsKind, Phase};
 use std::time::Instant;
 
 /// Porous-flow configuration: materials and solver settings. Edit it at run time (a material's
@@ -425,6 +425,58 @@ fn momentum_update(v: Vec3A, m_old: f64, m_new: f64, dp: [f64; 3]) -> Vec3A {
     )
 }
 
+/// [LAD08] Eq 11 for liquid moved between porous particles (the porous and pore-water
+/// solves' Darcy fluxes): within each free body the liquid the donors gave (absorbed mass
+/// `before` → `after`, by zone index, `slots` the particles' packed slots) carries their
+/// mass-weighted mean velocity to the receivers, v' = (M v + Δm v̄)/(M + Δm), so the body's
+/// momentum Σ (dry + absorbed) v is kept. Without it liquid soaking into a moving sponge's
+/// interior, received at the receivers' velocity, changed the momentum of sponge plus liquid
+/// by 1 % (measured, `porous_body_takes_up_the_momentum_of_the_liquid_it_absorbs` at
+/// K = 1e-9 m²). With `rescale_acc` the accelerations already summed (forces over the
+/// inertia before the move) are rescaled to the inertia after it, so each force still
+/// changes the momentum by itself times Δt.
+pub(crate) fn carry_moved_momentum(
+    p: &mut porous_sph_core::state::ParticleArrays,
+    slots: &[u32],
+    before: &[f64],
+    after: &[f64],
+    rescale_acc: bool,
+) {
+    use std::collections::BTreeMap;
+    let free = |g: usize| p.dynamics[g] == DynamicsKind::Free && p.phase[g] == Phase::Porous;
+    // Per body: (mass given, momentum it carried).
+    let mut given: BTreeMap<u32, (f64, [f64; 3])> = BTreeMap::new();
+    for (z, &g) in slots.iter().enumerate() {
+        let (g, dm) = (g as usize, after[z] - before[z]);
+        if dm < 0.0 && free(g) {
+            let e = given.entry(p.body[g]).or_insert((0.0, [0.0; 3]));
+            e.0 -= dm;
+            for (a, v) in e.1.iter_mut().zip(p.vel[g].to_array()) {
+                *a -= dm * f64::from(v);
+            }
+        }
+    }
+    if given.is_empty() {
+        return;
+    }
+    for (z, &g) in slots.iter().enumerate() {
+        let (g, dm) = (g as usize, after[z] - before[z]);
+        if rescale_acc && dm != 0.0 && free(g) {
+            let (old, new) = (p.mass[g] + before[z], p.mass[g] + after[z]);
+            p.acc[g] *= (old / new) as f32;
+        }
+        if dm <= 0.0 || !free(g) {
+            continue;
+        }
+        let Some(&(m, mom)) = given.get(&p.body[g]) else {
+            continue;
+        };
+        let mean = mom.map(|c| c / m);
+        let m_new = p.mass[g] + after[z];
+        p.vel[g] = momentum_update(p.vel[g], m_new - dm, m_new, mean.map(|c| c * dm));
+    }
+}
+
 /// `PorousFlow`: the mass exchange of the chosen model, the volume floor, seepage emission,
 /// Eq 7.
 pub fn exchange_pore_mass(
@@ -464,6 +516,7 @@ fn exchange_on_zones(
         DiffusionModel::Darcy => {
             pf.pending_dt += dt;
             if pf.pending_dt >= ps.porous_dt {
+                let before = pf.state.absorbed_mass.clone();
                 let (stats, region) = exchange_porous_wet_cached(
                     &zctx,
                     &mut pf.state,
@@ -475,6 +528,13 @@ fn exchange_on_zones(
                 );
                 pf.last_implicit = stats;
                 pf.last_wet_region = region;
+                carry_moved_momentum(
+                    &mut s.particles,
+                    &pf.zone.slots,
+                    &before,
+                    &pf.state.absorbed_mass,
+                    false,
+                );
                 ledger.inflow_mass += pf.last_implicit.boundary_inflow;
                 pf.implicit_solves += 1;
                 pf.pending_dt = 0.0;
@@ -505,9 +565,16 @@ fn exchange_on_zones(
                     dt,
                 );
                 ledger.inflow_mass += ex.boundary_inflow;
-                for (_, p) in &ex.body_momentum {
-                    for (acc, dp) in ledger.absorbed_momentum.iter_mut().zip(p) {
-                        *acc += dp;
+                // [LAD08] Eq 11: a free porous particle takes up the momentum of the liquid it
+                // absorbs; what fixed and kinematic bodies take is booked.
+                let mut received = ex.porous_received.clone();
+                let mut momentum_in = ex.porous_momentum_in.clone();
+                for (k, &g) in global.iter().enumerate() {
+                    if iz.phase[k] == Phase::Porous && s.particles.dynamics[g] != DynamicsKind::Free
+                    {
+                        for (acc, dp) in ledger.absorbed_momentum.iter_mut().zip(momentum_in[k]) {
+                            *acc += dp;
+                        }
                     }
                 }
                 // A particle emptied below the volume floor is removed right after (its
@@ -525,6 +592,29 @@ fn exchange_on_zones(
                     }
                 }
                 let floor = absorption_floor(&ictx, &mut sub, &mut mass, nominal, ps.volume_floor);
+                for pl in &floor.placements {
+                    if iz.phase[pl.to] == Phase::Porous {
+                        let v = s.particles.vel[global[pl.from]];
+                        received[pl.to] += pl.mass;
+                        for (a, c) in momentum_in[pl.to].iter_mut().zip(v.to_array()) {
+                            *a += pl.mass * f64::from(c);
+                        }
+                    }
+                }
+                for (k, &g) in global.iter().enumerate() {
+                    if iz.phase[k] == Phase::Porous
+                        && s.particles.dynamics[g] == DynamicsKind::Free
+                        && received[k] > 0.0
+                    {
+                        let m_new = s.particles.mass[g] + sub.absorbed_mass[k];
+                        s.particles.vel[g] = momentum_update(
+                            s.particles.vel[g],
+                            m_new - received[k],
+                            m_new,
+                            momentum_in[k],
+                        );
+                    }
+                }
                 for k in floor.despawn {
                     requests.despawn_emptied.push(s.particles.id[global[k]]);
                 }
@@ -541,6 +631,14 @@ fn exchange_on_zones(
             settings.step = s.step;
             let before: f64 = pf.state.absorbed_mass.iter().sum();
             for r in seepage_spawns(&zctx, &mut pf.state, &pf.zone_ids, &settings, dt) {
+                // The droplet leaves with the Darcy flux on top of the particle's velocity: a
+                // free particle takes the recoil, so the pair keeps its momentum.
+                let g = pf.zone.slots[r.source] as usize;
+                if s.particles.dynamics[g] == DynamicsKind::Free {
+                    let left = s.particles.mass[g] + pf.state.absorbed_mass[r.source];
+                    let v = s.particles.vel[g];
+                    s.particles.vel[g] = v - (r.velocity - v) * (r.mass / left) as f32;
+                }
                 requests.spawn_emitted.push(SpawnParticle {
                     position: r.position,
                     velocity: r.velocity,

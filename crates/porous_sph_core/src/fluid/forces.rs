@@ -161,6 +161,8 @@ fn no_slip_term(vg: Vec3A, mb_nu: f32, rhoi: f32, rho0: f32, x_grad: f32, soft: 
 /// as [`add_pair_accelerations`] for the same [`PairTerms`]. Fluid plus free solids then
 /// exchange momentum with equal and opposite forces (their sum is zero to f32 round-off of
 /// the two summation orders). Fixed and kinematic solids are walls of infinite mass.
+/// `inertia` (kg, by slot; empty, or 0 for a slot, means its mass) is what the reaction
+/// accelerates: a soaked porous particle's dry plus absorbed mass ([LAD08] Eq 11).
 pub fn add_solid_reactions(
     p: &mut ParticleArrays,
     nl: &NeighborList,
@@ -168,6 +170,7 @@ pub fn add_solid_reactions(
     per: &Periodicity,
     fp: &FluidParams,
     terms: PairTerms,
+    inertia: &[f64],
 ) {
     let (pos, vel, h, phase, mass, rho, pres, vol, wall_vel, dynamics) = (
         &p.pos,
@@ -227,7 +230,11 @@ pub fn add_solid_reactions(
             }
             force -= a * (mass[f] as f32);
         }
-        *acc += force / (mass[b] as f32);
+        let m = match inertia.get(b) {
+            Some(&m) if m > 0.0 => m,
+            _ => mass[b],
+        };
+        *acc += force / (m as f32);
     });
 }
 

@@ -35,6 +35,13 @@ pub struct FluidExchange {
     pub boundary_inflow: f64,
     /// Momentum carried into each body by absorbed liquid, Σ Δm v_fluid (kg·m/s), sorted by body.
     pub body_momentum: Vec<(u32, [f64; 3])>,
+    /// Liquid every porous particle received from fluid particles (kg), length N (zero for
+    /// other phases); with [`Self::porous_momentum_in`] it sets a free particle's new velocity
+    /// ([LAD08] Eq 11: the absorbed liquid's momentum goes to the body).
+    pub porous_received: Vec<f64>,
+    /// Momentum Σ Δm v_fluid the liquid received by every porous particle carried (kg·m/s),
+    /// length N.
+    pub porous_momentum_in: Vec<[f64; 3]>,
     /// Particles whose fluxes were scaled down.
     pub limited_particles: usize,
 }
@@ -73,6 +80,8 @@ pub fn exchange_fluid(
     let mut out = FluidExchange {
         fluid_mass_delta: vec![0.0; n],
         fluid_momentum_delta: vec![[0.0; 3]; n],
+        porous_received: vec![0.0; n],
+        porous_momentum_in: vec![[0.0; 3]; n],
         ..Default::default()
     };
 
@@ -266,6 +275,8 @@ pub fn exchange_fluid(
             } else {
                 st.absorbed_mass[i] += dm[i];
             }
+            out.porous_received[i] = per[i].1;
+            out.porous_momentum_in[i] = per[i].2;
             if per[i].1 > 0.0 {
                 let e = bodies.entry(ctx.body[i]).or_insert([0.0; 3]);
                 for a in 0..3 {
