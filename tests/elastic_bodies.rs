@@ -452,3 +452,93 @@ fn absorb_while_moving(permeability: f64) -> (f64, f64) {
     let p1 = b1 + moments::<Fluid>(&mut w).2;
     ((p1 - p0).length() / p0.length(), (held1 - held0) / dry)
 }
+
+/// Floating porous body (issue 12, coarse CI rung): a porous elastic block (φ = 0.7, dry
+/// density 400 kg/m³) in a water layer floats dry, its immersed fraction within 0.05 of
+/// ρ_dry/ρ_w = 0.4 (K = 1e-14 m²: it takes up no liquid in the run; measured 0.362, the same
+/// 2 mm (0.2 dx) depth deficit as the 500 kg/m³ elastic block's 0.467 at this rung), and sinks
+/// to the floor once saturated (bulk density 400 + 0.7 × 1000 = 1100 kg/m³; measured bottom
+/// face 3 mm into the floor's contact skin): Eq 11's absorbed liquid adds to the weight, while
+/// the liquid's reaction acts on the wet inertia.
+#[test]
+fn porous_block_floats_dry_and_sinks_saturated() {
+    let dry = float_porous_block(0.0);
+    println!(
+        "porous floating: dry immersed fraction {:.4}, bottom {:.4} m",
+        dry.0, dry.1
+    );
+    assert!(
+        (dry.0 - 0.4).abs() < 0.05,
+        "dry immersed fraction {:.4} vs ρ_dry/ρ_w = 0.4",
+        dry.0
+    );
+    let wet = float_porous_block(1.0);
+    println!("porous floating: saturated bottom {:.4} m", wet.1);
+    assert!(
+        wet.1 < DX,
+        "the saturated block's bottom {:.4} m is not on the floor",
+        wet.1
+    );
+}
+
+/// Runs a porous block of saturation `s` spawned with its bottom at the still surface for
+/// 1 s: (immersed fraction, bottom face height above the floor (m)).
+fn float_porous_block(s: f64) -> (f32, f32) {
+    let (l, depth, dx) = (0.12f32, 0.08f32, DX);
+    let mut cfg = config(9.81);
+    cfg.periodic = Periodicity::new([true, true, false], Vec3A::ZERO, Vec3A::new(l, l, 1.0));
+    cfg.fluid.sound_speed = 20.0;
+    cfg.fluid.artificial_viscosity = 0.1;
+    cfg.fluid.boundary_friction = 0.1;
+    let mut w = world_with(cfg);
+    {
+        let mut ps = w.resource_mut::<PorousSettings>();
+        ps.materials.push(PorousMaterial {
+            solid_density: 400.0,
+            liquid_viscosity: 1e-3,
+            ..PorousMaterial::with_scalar_permeability(1e-14)
+        });
+        ps.deformable = true;
+    }
+    let n_b = 6u32;
+    let hb = n_b as f32 * dx;
+    let lo = Vec3A::new(
+        0.5 * l - 0.5 * hb + 0.5 * dx,
+        0.5 * l - 0.5 * hb + 0.5 * dx,
+        depth + 0.5 * dx,
+    );
+    let block = cube(lo, n_b);
+    let fluid = fill_box(Vec3A::ZERO, Vec3A::new(l, l, depth), dx);
+    porous_sph::ecs::spawn::spawn_fluid(&mut w, &fluid, Vec3::ZERO);
+    let floor = fill_box(Vec3A::new(0.0, 0.0, -3.0 * dx), Vec3A::new(l, l, 0.0), dx);
+    spawn_boundary(&mut w, "floor", &floor);
+    let mat = ElasticMaterial {
+        density: 400.0,
+        damping: 20.0,
+        ..soft()
+    };
+    BodyBuilder::new("block", Phase::Porous, &block)
+        .material(0)
+        .saturation(s)
+        .elastic(ElasticBody::new(mat))
+        .spawn(&mut w)
+        .expect("registered material");
+    advance(&mut w, 1.0).expect("floating");
+    let mut q = w.query_filtered::<&Position, With<Porous>>();
+    let bottom = q.iter(&w).map(|p| p.0.z).fold(f32::MAX, f32::min) - 0.5 * dx;
+    let centre = q.iter(&w).map(|p| Vec3A::from(p.0)).sum::<Vec3A>() / block.len() as f32;
+    let mut q = w.query_filtered::<&Position, With<Fluid>>();
+    let far: Vec<f32> = q
+        .iter(&w)
+        .filter(|p| {
+            let dxy = Vec3A::from(p.0) - centre;
+            dxy.x.abs().min(l - dxy.x.abs()) > 0.5 * hb + 2.0 * dx
+                || dxy.y.abs().min(l - dxy.y.abs()) > 0.5 * hb + 2.0 * dx
+        })
+        .map(|p| p.0.z)
+        .collect();
+    let top = far.iter().copied().fold(f32::MIN, f32::max);
+    let skin: Vec<f32> = far.into_iter().filter(|z| *z > top - 0.5 * dx).collect();
+    let surface = skin.iter().sum::<f32>() / skin.len() as f32 + 0.5 * dx;
+    ((surface - bottom) / hb, bottom)
+}
