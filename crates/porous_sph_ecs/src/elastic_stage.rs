@@ -511,20 +511,7 @@ pub fn fluid_reactions(
         return;
     }
     // Eq 11: a free porous particle's inertia is its dry plus absorbed mass.
-    let inertia: Vec<f64> = match porous.as_deref() {
-        Some(flow) => (0..p.len() as u32)
-            .map(|k| {
-                let free_porous = p.phase[k as usize] == Phase::Porous
-                    && p.dynamics[k as usize] == DynamicsKind::Free;
-                if free_porous {
-                    crate::pore_water_stage::inertia(Some(flow), &state, k)
-                } else {
-                    0.0
-                }
-            })
-            .collect(),
-        None => Vec::new(),
-    };
+    let inertia = crate::pore_water_stage::free_porous_inertia(porous.as_deref(), &state);
     let s = &mut *state;
     let fp = crate::stages::forces::fluid_params(&config);
     let terms = PairTerms {

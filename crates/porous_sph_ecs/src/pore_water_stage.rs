@@ -100,6 +100,27 @@ pub(crate) fn inertia(pores: Option<&PorousFlow>, state: &SphState, k: u32) -> f
     state.particles.mass[k as usize] + absorbed
 }
 
+/// The inertia (kg) of every packed slot that the fluid's reaction on free solids accelerates:
+/// dry plus absorbed mass ([`inertia`]) for a free porous particle, 0 (its mass) for the
+/// others; empty without porous flow.
+pub(crate) fn free_porous_inertia(pores: Option<&PorousFlow>, state: &SphState) -> Vec<f64> {
+    let Some(flow) = pores else {
+        return Vec::new();
+    };
+    let p = &state.particles;
+    (0..p.len() as u32)
+        .map(|k| {
+            let free_porous = p.phase[k as usize] == Phase::Porous
+                && p.dynamics[k as usize] == DynamicsKind::Free;
+            if free_porous {
+                inertia(Some(flow), state, k)
+            } else {
+                0.0
+            }
+        })
+        .collect()
+}
+
 /// `ForceSystems::NonPressure`, after the contacts: the surface loads' forces.
 pub fn apply_surface_loads(
     mut loads: Query<(&Body, &mut SurfaceLoad)>,

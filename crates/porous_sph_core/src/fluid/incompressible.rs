@@ -467,6 +467,13 @@ fn mean_error(res: &[f64], x: &[f64], to_density: &[f64], rho0: f64) -> f64 {
 /// acceleration to `acc`, which must hold the non-pressure accelerations (module docs).
 /// `pressure` holds the warm start on entry (scaled by
 /// [`IncompressibleSettings::warm_start`]) and the result on return (solids keep theirs).
+/// The pressure's reaction on a free solid particle accelerates its `inertia` (kg, by slot;
+/// empty, or 0 for a slot, means its mass): a soaked porous particle's dry plus absorbed mass
+/// ([LAD08] Eq 11).
+#[expect(
+    clippy::too_many_arguments,
+    reason = "the solve's inputs, each a different array"
+)]
 pub fn solve_pressure(
     p: &mut ParticleArrays,
     nl: &NeighborList,
@@ -475,6 +482,7 @@ pub fn solve_pressure(
     fp: &FluidParams,
     settings: &IncompressibleSettings,
     dt: f32,
+    inertia: &[f64],
 ) -> IncompressibleStats {
     let sys = PairSystem::build(p, nl, kernel, per, fp);
     let rows = &sys.rows;
@@ -524,7 +532,11 @@ pub fn solve_pressure(
         p.acc[i] += ap[k];
     }
     for (b, f) in reactions {
-        p.acc[b] += f / p.mass[b] as f32;
+        let m = match inertia.get(b) {
+            Some(&m) if m > 0.0 => m,
+            _ => p.mass[b],
+        };
+        p.acc[b] += f / m as f32;
     }
     stats
 }
@@ -902,7 +914,7 @@ mod tests {
             warm_start: 0.0,
             consistency_sweeps: 0,
         };
-        let st = solve_pressure(&mut p, &nl, kernel, &per, &fp, &settings, 1e-3);
+        let st = solve_pressure(&mut p, &nl, kernel, &per, &fp, &settings, 1e-3, &[]);
         assert!(st.density_error <= 1e-7, "solve error {}", st.density_error);
         let lp = layer_pressures(&p, layers);
         let slope = (lp[0] - lp[15]) / (15.0 * f64::from(DX));
@@ -951,7 +963,7 @@ mod tests {
             let nl = brute_force(&p.pos, &p.h, 2.0, &per);
             fluid_density(&mut p, &nl, kernel, &per, fp.rest_density);
             fluid_accelerations(&mut p, &nl, kernel, &per, &fp);
-            solve_pressure(&mut p, &nl, kernel, &per, &fp, &settings, dt);
+            solve_pressure(&mut p, &nl, kernel, &per, &fp, &settings, dt, &[]);
             crate::integrate::symplectic_euler(&mut p, dt, &per);
             for i in 0..p.len() {
                 if p.phase[i] == Phase::Fluid {
@@ -1005,7 +1017,7 @@ mod tests {
                 ..IncompressibleSettings::default()
             };
             let dt = 1e-3;
-            solve_pressure(&mut p, &nl, kernel, &per, &fp, &settings, dt);
+            solve_pressure(&mut p, &nl, kernel, &per, &fp, &settings, dt, &[]);
             let v: Vec<Vec3A> = (0..p.len())
                 .map(|i| {
                     if p.phase[i].is_solid() {

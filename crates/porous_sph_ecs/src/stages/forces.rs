@@ -70,6 +70,7 @@ pub fn fluid_non_pressure_forces(
 /// particle id.
 pub fn fluid_pressure_forces(
     config: Res<SphConfig>,
+    porous: Option<Res<crate::porous_stage::PorousFlow>>,
     mut state: ResMut<SphState>,
     mut stats: ResMut<SphStats>,
     mut fault: ResMut<SphFault>,
@@ -104,6 +105,16 @@ pub fn fluid_pressure_forces(
                         .unwrap_or(0.0);
                 }
             }
+            // Eq 11: the reaction on a free porous particle accelerates its wet inertia.
+            let free_porous = (0..s.particles.len()).any(|i| {
+                s.particles.phase[i] == porous_sph_core::Phase::Porous
+                    && s.particles.dynamics[i] == porous_sph_core::DynamicsKind::Free
+            });
+            let inertia = if free_porous {
+                crate::pore_water_stage::free_porous_inertia(porous.as_deref(), s)
+            } else {
+                Vec::new()
+            };
             let solve = solve_pressure(
                 &mut s.particles,
                 &s.neighbors,
@@ -112,6 +123,7 @@ pub fn fluid_pressure_forces(
                 &fp,
                 &settings,
                 s.dt,
+                &inertia,
             );
             stats.pressure_iterations += u64::from(solve.iterations);
             stats.last_density_error = solve.density_error;
