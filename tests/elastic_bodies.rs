@@ -250,30 +250,12 @@ fn light_elastic_block_floats_half_immersed_in_incompressible_liquid() {
 }
 
 fn floats_half_immersed(incompressible: Option<porous_sph::core::fluid::IncompressibleSettings>) {
-    let (l, depth, dx) = (0.12f32, 0.08f32, DX);
     let mut cfg = config(9.81);
     if let Some(settings) = incompressible {
         cfg.fluid.pressure_solver =
             porous_sph::core::fluid::PressureSolver::Incompressible(settings);
     }
-    cfg.periodic = Periodicity::new([true, true, false], Vec3A::ZERO, Vec3A::new(l, l, 1.0));
-    cfg.fluid.sound_speed = 20.0;
-    cfg.fluid.artificial_viscosity = 0.1;
-    cfg.fluid.boundary_friction = 0.1;
-    let mut w = world_with(cfg);
-    let n_b = 6u32;
-    let hb = n_b as f32 * dx;
-    // Block spawned with its bottom at the still surface: it sinks in and settles.
-    let lo = Vec3A::new(
-        0.5 * l - 0.5 * hb + 0.5 * dx,
-        0.5 * l - 0.5 * hb + 0.5 * dx,
-        depth + 0.5 * dx,
-    );
-    let block = cube(lo, n_b);
-    let fluid = fill_box(Vec3A::ZERO, Vec3A::new(l, l, depth), dx);
-    porous_sph::ecs::spawn::spawn_fluid(&mut w, &fluid, Vec3::ZERO);
-    let floor = fill_box(Vec3A::new(0.0, 0.0, -3.0 * dx), Vec3A::new(l, l, 0.0), dx);
-    spawn_boundary(&mut w, "floor", &floor);
+    let (mut w, block) = floating_tank(cfg);
     let mut mat = soft();
     mat.density = 500.0;
     mat.damping = 20.0;
@@ -283,24 +265,7 @@ fn floats_half_immersed(incompressible: Option<porous_sph::core::fluid::Incompre
         .expect("valid material");
     advance(&mut w, 1.0).expect("floating");
     let (m, _, mv, _) = moments::<Elastic>(&mut w);
-    let mut q = w.query_filtered::<&Position, With<Elastic>>();
-    let bottom = q.iter(&w).map(|p| p.0.z).fold(f32::MAX, f32::min) - 0.5 * dx;
-    let centre = q.iter(&w).map(|p| Vec3A::from(p.0)).sum::<Vec3A>() / block.len() as f32;
-    // Surface far from the block: the highest liquid particle of each far column, averaged.
-    let mut q = w.query_filtered::<&Position, With<Fluid>>();
-    let far: Vec<f32> = q
-        .iter(&w)
-        .filter(|p| {
-            let dxy = Vec3A::from(p.0) - centre;
-            dxy.x.abs().min(l - dxy.x.abs()) > 0.5 * hb + 2.0 * dx
-                || dxy.y.abs().min(l - dxy.y.abs()) > 0.5 * hb + 2.0 * dx
-        })
-        .map(|p| p.0.z)
-        .collect();
-    let top = far.iter().copied().fold(f32::MIN, f32::max);
-    let skin: Vec<f32> = far.into_iter().filter(|z| *z > top - 0.5 * dx).collect();
-    let surface = skin.iter().sum::<f32>() / skin.len() as f32 + 0.5 * dx;
-    let fraction = (surface - bottom) / hb;
+    let (fraction, surface, bottom) = immersion::<Elastic>(&mut w);
     println!(
         "floating ({}): immersed fraction {fraction:.4} (surface {surface:.4} m, bottom {bottom:.4} m), \
          block speed {:.2e} m/s",
@@ -311,6 +276,59 @@ fn floats_half_immersed(incompressible: Option<porous_sph::core::fluid::Incompre
         (fraction - 0.5).abs() < 0.05,
         "immersed fraction {fraction:.4} vs ρ_b/ρ_w = 0.5"
     );
+}
+
+/// Side (m) of the floating tests' periodic tank, depth (m) of its water layer and particles
+/// along a side of their cubic block.
+const TANK: (f32, f32, u32) = (0.12, 0.08, 6);
+
+/// The floating tests' tank with `cfg` (periodic in x and y): a water layer on a floor, and
+/// the lattice points of a block centred in it with its bottom at the still surface (it sinks
+/// in and settles).
+fn floating_tank(mut cfg: SphConfig) -> (World, Vec<Vec3A>) {
+    let ((l, depth, n_b), dx) = (TANK, DX);
+    cfg.periodic = Periodicity::new([true, true, false], Vec3A::ZERO, Vec3A::new(l, l, 1.0));
+    cfg.fluid.sound_speed = 20.0;
+    cfg.fluid.artificial_viscosity = 0.1;
+    cfg.fluid.boundary_friction = 0.1;
+    let mut w = world_with(cfg);
+    let hb = n_b as f32 * dx;
+    let lo = Vec3A::new(
+        0.5 * l - 0.5 * hb + 0.5 * dx,
+        0.5 * l - 0.5 * hb + 0.5 * dx,
+        depth + 0.5 * dx,
+    );
+    let fluid = fill_box(Vec3A::ZERO, Vec3A::new(l, l, depth), dx);
+    porous_sph::ecs::spawn::spawn_fluid(&mut w, &fluid, Vec3::ZERO);
+    let floor = fill_box(Vec3A::new(0.0, 0.0, -3.0 * dx), Vec3A::new(l, l, 0.0), dx);
+    spawn_boundary(&mut w, "floor", &floor);
+    (w, cube(lo, n_b))
+}
+
+/// (immersed fraction, still surface (m), bottom face (m)) of the floating block made of the
+/// particles with `T`: the surface is the mean top of the liquid far from the block plus
+/// dx/2, the bottom face its lowest particles minus dx/2.
+fn immersion<T: Component>(w: &mut World) -> (f32, f32, f32) {
+    let ((l, _, n_b), dx) = (TANK, DX);
+    let hb = n_b as f32 * dx;
+    let mut q = w.query_filtered::<&Position, With<T>>();
+    let bottom = q.iter(w).map(|p| p.0.z).fold(f32::MAX, f32::min) - 0.5 * dx;
+    let centre = q.iter(w).map(|p| Vec3A::from(p.0)).sum::<Vec3A>() / n_b.pow(3) as f32;
+    // Surface far from the block: the highest liquid particles of the far columns, averaged.
+    let mut q = w.query_filtered::<&Position, With<Fluid>>();
+    let far: Vec<f32> = q
+        .iter(w)
+        .filter(|p| {
+            let dxy = Vec3A::from(p.0) - centre;
+            dxy.x.abs().min(l - dxy.x.abs()) > 0.5 * hb + 2.0 * dx
+                || dxy.y.abs().min(l - dxy.y.abs()) > 0.5 * hb + 2.0 * dx
+        })
+        .map(|p| p.0.z)
+        .collect();
+    let top = far.iter().copied().fold(f32::MIN, f32::max);
+    let skin: Vec<f32> = far.into_iter().filter(|z| *z > top - 0.5 * dx).collect();
+    let surface = skin.iter().sum::<f32>() / skin.len() as f32 + 0.5 * dx;
+    ((surface - bottom) / hb, surface, bottom)
 }
 
 /// [LAD08] Eq. 12 in the pipeline: a saturated porous elastic cube (fixed saturation S = 1,
@@ -484,13 +502,7 @@ fn porous_block_floats_dry_and_sinks_saturated() {
 /// Runs a porous block of saturation `s` spawned with its bottom at the still surface for
 /// 1 s: (immersed fraction, bottom face height above the floor (m)).
 fn float_porous_block(s: f64) -> (f32, f32) {
-    let (l, depth, dx) = (0.12f32, 0.08f32, DX);
-    let mut cfg = config(9.81);
-    cfg.periodic = Periodicity::new([true, true, false], Vec3A::ZERO, Vec3A::new(l, l, 1.0));
-    cfg.fluid.sound_speed = 20.0;
-    cfg.fluid.artificial_viscosity = 0.1;
-    cfg.fluid.boundary_friction = 0.1;
-    let mut w = world_with(cfg);
+    let (mut w, block) = floating_tank(config(9.81));
     {
         let mut ps = w.resource_mut::<PorousSettings>();
         ps.materials.push(PorousMaterial {
@@ -500,18 +512,6 @@ fn float_porous_block(s: f64) -> (f32, f32) {
         });
         ps.deformable = true;
     }
-    let n_b = 6u32;
-    let hb = n_b as f32 * dx;
-    let lo = Vec3A::new(
-        0.5 * l - 0.5 * hb + 0.5 * dx,
-        0.5 * l - 0.5 * hb + 0.5 * dx,
-        depth + 0.5 * dx,
-    );
-    let block = cube(lo, n_b);
-    let fluid = fill_box(Vec3A::ZERO, Vec3A::new(l, l, depth), dx);
-    porous_sph::ecs::spawn::spawn_fluid(&mut w, &fluid, Vec3::ZERO);
-    let floor = fill_box(Vec3A::new(0.0, 0.0, -3.0 * dx), Vec3A::new(l, l, 0.0), dx);
-    spawn_boundary(&mut w, "floor", &floor);
     let mat = ElasticMaterial {
         density: 400.0,
         damping: 20.0,
@@ -524,21 +524,6 @@ fn float_porous_block(s: f64) -> (f32, f32) {
         .spawn(&mut w)
         .expect("registered material");
     advance(&mut w, 1.0).expect("floating");
-    let mut q = w.query_filtered::<&Position, With<Porous>>();
-    let bottom = q.iter(&w).map(|p| p.0.z).fold(f32::MAX, f32::min) - 0.5 * dx;
-    let centre = q.iter(&w).map(|p| Vec3A::from(p.0)).sum::<Vec3A>() / block.len() as f32;
-    let mut q = w.query_filtered::<&Position, With<Fluid>>();
-    let far: Vec<f32> = q
-        .iter(&w)
-        .filter(|p| {
-            let dxy = Vec3A::from(p.0) - centre;
-            dxy.x.abs().min(l - dxy.x.abs()) > 0.5 * hb + 2.0 * dx
-                || dxy.y.abs().min(l - dxy.y.abs()) > 0.5 * hb + 2.0 * dx
-        })
-        .map(|p| p.0.z)
-        .collect();
-    let top = far.iter().copied().fold(f32::MIN, f32::max);
-    let skin: Vec<f32> = far.into_iter().filter(|z| *z > top - 0.5 * dx).collect();
-    let surface = skin.iter().sum::<f32>() / skin.len() as f32 + 0.5 * dx;
-    ((surface - bottom) / hb, bottom)
+    let (fraction, _, bottom) = immersion::<Porous>(&mut w);
+    (fraction, bottom)
 }
