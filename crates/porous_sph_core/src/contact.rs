@@ -18,10 +18,16 @@
 //! needs no step of its own. Damping k_d = 2ζ√(k_n m̄) with the pair's reduced mass m̄ and
 //! the damping ratio ζ ([`ContactParams::damping_ratio`]); k_t = k_d.
 //!
+//! Two particles of the same body touch the same way when they are not rest neighbours
+//! ([`SelfContact`]): at rest they lie at least the kernel support (2.4 dx) apart, so they come
+//! within d0 only where the body folds onto itself (a crease of a squeezed surface, a buckled
+//! wall), and without it a fold passes through itself.
+//!
 //! Each pair's force is antisymmetric (the same expression with i ↔ j negates n and v_ij), so
 //! a contact between two free bodies conserves momentum to round-off; the force on a fixed or
 //! kinematic particle is returned as an impulse for the ledger, not applied.
 
+use crate::elastic::RestState;
 use crate::kernel::SUPPORT_RATIO;
 use crate::neighbors::NeighborList;
 use crate::periodic::Periodicity;
@@ -98,6 +104,36 @@ pub struct ContactReport {
     pub impulses: Vec<(u32, [f64; 3])>,
 }
 
+/// Self-contact: which pairs of one body's particles touch like two bodies' particles. A pair
+/// of rest neighbours is held by the elastic force; two particles of the same body that are not
+/// rest neighbours (at rest at least the kernel support, 2.4 dx, apart) come within d0 only
+/// where the body folds onto itself (a crease, a buckled wall), and repel there instead of
+/// passing through each other.
+#[derive(Debug, Clone, Copy)]
+pub struct SelfContact<'a> {
+    /// Rest index of each packed slot within its body's rest state (`u32::MAX`: none).
+    pub rest_index: &'a [u32],
+    /// Rest state of each body index (`None`: that body has no self-contact).
+    pub rest: &'a [Option<&'a RestState>],
+}
+
+impl SelfContact<'_> {
+    /// Whether slots `i` and `j` of body `b` touch as strangers: both in its rest state and
+    /// not rest neighbours.
+    fn strangers(&self, b: u32, i: usize, j: usize) -> bool {
+        let Some(Some(rest)) = self.rest.get(b as usize) else {
+            return false;
+        };
+        let (ri, rj) = (self.rest_index[i], self.rest_index[j]);
+        if ri == u32::MAX || rj == u32::MAX {
+            return false;
+        }
+        rest.neighbors[rest.range(ri as usize)]
+            .binary_search(&rj)
+            .is_err()
+    }
+}
+
 /// One particle's contact acceleration, pair count and the forces it gives non-free bodies.
 type ParticleContacts = (Vec3A, u32, Vec<(u32, Vec3A)>);
 
@@ -108,8 +144,13 @@ type ParticleContacts = (Vec3A, u32, Vec<(u32, Vec3A)>);
 /// mass, [LAD08] Eq 11), 0 elsewhere: the spring's damping and the acceleration use it, so the
 /// contact's period 2π√(m/k_n) stays the one the elastic time step was chosen for (divided by
 /// the dry mass of a saturated sponge, 1/24 of its inertia, the contact rang at ω Δt ≈ 1 and
-/// threw skeleton particles off a squeezing plate at metres per second; measured). Returns the
+/// threw skeleton particles off a squeezing plate at metres per second; measured). With `own`,
+/// particles of one body that are not rest neighbours touch too (self-contact). Returns the
 /// contact count and the impulse over `dt` (s) given to the non-free particles.
+#[expect(
+    clippy::too_many_arguments,
+    reason = "the packed arrays, the per-particle moduli and inertias, and the body rest states"
+)]
 pub fn add_contact_accelerations(
     p: &mut ParticleArrays,
     nl: &NeighborList,
@@ -118,6 +159,7 @@ pub fn add_contact_accelerations(
     inertia: &[f64],
     params: &ContactParams,
     dt: f32,
+    own: Option<&SelfContact>,
 ) -> ContactReport {
     let (pos, vel, phase, body, dynamics) = (&p.pos, &p.vel, &p.phase, &p.body, &p.dynamics);
     let mass = |i: usize| match inertia.get(i) {
@@ -141,11 +183,18 @@ pub fn add_contact_accelerations(
             let mut given = Vec::new();
             for &j in nl.of(i) {
                 let j = j as usize;
-                if !phase[j].is_solid() || (body[j] == body[i] && body[i] != NO_BODY) {
+                if !phase[j].is_solid() {
+                    continue;
+                }
+                let same = body[j] == body[i] && body[i] != NO_BODY;
+                if same && own.is_none() {
                     continue;
                 }
                 let d = per.delta(pos[i], pos[j]);
                 if d.length_squared() >= d0 * d0 {
+                    continue;
+                }
+                if same && !own.is_some_and(|sc| sc.strangers(body[i], i, j)) {
                     continue;
                 }
                 let free_j = dynamics[j] == DynamicsKind::Free;
@@ -216,6 +265,96 @@ mod tests {
         assert!(a.length() > 0.0);
     }
 
+    /// Self-contact: two clusters of one body, 10 dx apart at rest (so not rest neighbours),
+    /// folded until a particle of one sits 0.9 dx from a particle of the other, repel with
+    /// k_n ξ (ξ = 0.1 dx) when the body's rest state is given, and pass through each other
+    /// without it; two rest neighbours pushed to 0.9 dx feel no contact (the elastic force
+    /// holds them).
+    #[test]
+    fn folded_body_repels_itself_but_not_its_rest_neighbours() {
+        use crate::elastic::{
+            build_rest_state_with, GradientCorrection, DEFAULT_MIN_REST_NEIGHBORS,
+        };
+        use crate::kernel::{Kernel, KernelKind};
+        let dx = 0.01f32;
+        let cluster = |x0: f32| -> Vec<Vec3A> {
+            (0..27)
+                .map(|k| {
+                    Vec3A::new(
+                        x0 + (k % 3) as f32 * dx,
+                        (k / 3 % 3) as f32 * dx,
+                        (k / 9) as f32 * dx,
+                    )
+                })
+                .collect()
+        };
+        let rest_pos: Vec<Vec3A> = cluster(0.0).into_iter().chain(cluster(12.0 * dx)).collect();
+        let n = rest_pos.len();
+        let rest = build_rest_state_with(
+            &rest_pos,
+            &vec![(dx as f64).powi(3); n],
+            &vec![1.2 * dx; n],
+            Kernel::new(KernelKind::WendlandC2),
+            &Periodicity::none(),
+            DEFAULT_MIN_REST_NEIGHBORS,
+            GradientCorrection::default(),
+        )
+        .expect("rest state");
+        // Fold: the second cluster's first particle (27) 0.9 dx beyond the first's corner (2).
+        let shift = rest_pos[2] + Vec3A::new(0.9 * dx, 0.0, 0.0) - rest_pos[27];
+        let run = |pos: &[Vec3A], own: bool| -> Vec<Vec3A> {
+            let mut p = ParticleArrays::default();
+            for (i, &x) in pos.iter().enumerate() {
+                p.push(i as u64, Phase::Elastic, 0, x, Vec3A::ZERO, 1e-3, 1.2 * dx);
+                p.dynamics[i] = DynamicsKind::Free;
+            }
+            let nl =
+                crate::neighbors::brute_force(&p.pos, &p.h, SUPPORT_RATIO, &Periodicity::none());
+            let rest_index: Vec<u32> = (0..n as u32).collect();
+            let rests = [Some(&rest)];
+            let sc = SelfContact {
+                rest_index: &rest_index,
+                rest: &rests,
+            };
+            add_contact_accelerations(
+                &mut p,
+                &nl,
+                &Periodicity::none(),
+                &vec![1e5; n],
+                &[],
+                &params(),
+                1e-4,
+                own.then_some(&sc),
+            );
+            p.acc
+        };
+        let folded: Vec<Vec3A> = rest_pos
+            .iter()
+            .enumerate()
+            .map(|(i, &x)| if i >= 27 { x + shift } else { x })
+            .collect();
+        let acc = run(&folded, true);
+        let expected = 1e5 * dx * 0.1 * dx / 1e-3;
+        assert!(
+            (acc[2].x + expected).abs() < 1e-3 * expected
+                && (acc[27].x - expected).abs() < 1e-3 * expected,
+            "folded pair: {} and {} against ∓{expected}",
+            acc[2],
+            acc[27]
+        );
+        assert!(
+            run(&folded, false).iter().all(|a| *a == Vec3A::ZERO),
+            "without self-contact"
+        );
+        // Rest neighbours 0 and 1 pushed to 0.9 dx apart: no contact.
+        let mut squeezed = rest_pos.clone();
+        squeezed[1].x -= 0.1 * dx;
+        assert!(
+            run(&squeezed, true).iter().all(|a| *a == Vec3A::ZERO),
+            "rest neighbours"
+        );
+    }
+
     /// Static overlap: |F| = k_n ξ along n (Hooke), zero beyond d0.
     #[test]
     fn static_overlap_is_hookean() {
@@ -280,6 +419,7 @@ mod tests {
                 inertia,
                 &params(),
                 1e-4,
+                None,
             );
             p.acc[1].z as f64
         };

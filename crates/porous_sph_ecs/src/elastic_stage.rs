@@ -14,7 +14,7 @@ use crate::porous_stage::{PorousFlow, PorousSettings};
 use crate::resources::{SphConfig, SphError, SphFault, SphLedger, SphState, SphStats, StepLimits};
 use bevy_ecs::prelude::*;
 use glam::Vec3A;
-use porous_sph_core::contact::{add_contact_accelerations, ContactParams};
+use porous_sph_core::contact::{add_contact_accelerations, ContactParams, SelfContact};
 use porous_sph_core::elastic::{
     build_rest_state_with, elastic_forces, ElasticError, ElasticMaterial, ElasticScratch,
     GradientCorrection, RestState, DEFAULT_MIN_REST_NEIGHBORS,
@@ -435,7 +435,7 @@ pub fn elastic_body_forces(
 /// with the solid particles of other bodies and walls; the impulse given to fixed and
 /// kinematic bodies is booked in [`SphLedger`].
 pub fn body_contacts(
-    bodies: Query<(&ElasticBody, &ElasticRest)>,
+    bodies: Query<(&Body, &ElasticBody, &ElasticRest)>,
     config: Res<SphConfig>,
     settings: Res<ContactSettings>,
     porous: Option<Res<PorousFlow>>,
@@ -449,9 +449,22 @@ pub fn body_contacts(
     // Eq 11: a soaked skeleton particle's inertia is its dry plus absorbed mass.
     let mut inertia = vec![0.0f64; n];
     let mut any = false;
-    for (eb, er) in &bodies {
+    // Self-contact: each body's rest state, and every slot's rest index in it.
+    let mut rest_index = vec![u32::MAX; n];
+    let mut rests: Vec<Option<&porous_sph_core::elastic::RestState>> = Vec::new();
+    for (body, eb, er) in &bodies {
         if er.slots.len() != er.ids.len() || er.slots_build != state.list_builds {
             continue;
+        }
+        if let Some(rest) = er.rest() {
+            let b = body.index() as usize;
+            if rests.len() <= b {
+                rests.resize(b + 1, None);
+            }
+            rests[b] = Some(rest);
+            for (r, &k) in er.slots.iter().enumerate() {
+                rest_index[k as usize] = r as u32;
+            }
         }
         for &k in &er.slots {
             if state.particles.dynamics[k as usize] == DynamicsKind::Free {
@@ -479,6 +492,10 @@ pub fn body_contacts(
         &inertia,
         &params,
         s.dt,
+        Some(&SelfContact {
+            rest_index: &rest_index,
+            rest: &rests,
+        }),
     );
     let ledger = &mut *ledger;
     for (body, imp) in report.impulses {
