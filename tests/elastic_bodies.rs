@@ -192,6 +192,27 @@ fn elastic_cube_comes_to_rest_on_a_wall() {
 /// the two sides' pair forces), and the body has given a measurable part (> 1 %) away.
 #[test]
 fn fluid_and_free_body_exchange_momentum_without_loss() {
+    let (mut w, pts) = liquid_box();
+    BodyBuilder::new("cube", Phase::Elastic, &pts)
+        .elastic(ElasticBody::new(soft()))
+        .velocity(Vec3::new(0.5, 0.0, 0.0))
+        .spawn(&mut w)
+        .expect("valid material");
+    let p0 = moments::<Elastic>(&mut w).2 + moments::<Fluid>(&mut w).2;
+    let body0 = moments::<Elastic>(&mut w).2;
+    advance(&mut w, 0.03).expect("coupled run");
+    let body = moments::<Elastic>(&mut w).2;
+    let p1 = body + moments::<Fluid>(&mut w).2;
+    let err = (p1 - p0).length() / p0.length();
+    assert!(err < 1e-4, "momentum {p0} → {p1} (relative {err:.3e})");
+    let given = (body0.x - body.x) / body0.x;
+    println!("coupling: momentum error {err:.3e}, body gave {given:.3e}");
+    assert!(given > 0.01, "the body gave {given:.3e} of its momentum");
+}
+
+/// The momentum tests' world: a fully periodic 0.16 m box of still liquid (no gravity) with a
+/// hole for a 6³ cube whose lowest particle sits at 0.055 m, and the cube's lattice points.
+fn liquid_box() -> (World, Vec<Vec3A>) {
     let l = 0.16;
     let mut cfg = config(0.0);
     cfg.periodic = Periodicity::new([true; 3], Vec3A::ZERO, Vec3A::splat(l));
@@ -209,22 +230,7 @@ fn fluid_and_free_body_exchange_momentum_without_loss() {
         })
         .collect();
     porous_sph::ecs::spawn::spawn_fluid(&mut w, &fluid, Vec3::ZERO);
-    let pts = cube(body_min, 6);
-    BodyBuilder::new("cube", Phase::Elastic, &pts)
-        .elastic(ElasticBody::new(soft()))
-        .velocity(Vec3::new(0.5, 0.0, 0.0))
-        .spawn(&mut w)
-        .expect("valid material");
-    let p0 = moments::<Elastic>(&mut w).2 + moments::<Fluid>(&mut w).2;
-    let body0 = moments::<Elastic>(&mut w).2;
-    advance(&mut w, 0.03).expect("coupled run");
-    let body = moments::<Elastic>(&mut w).2;
-    let p1 = body + moments::<Fluid>(&mut w).2;
-    let err = (p1 - p0).length() / p0.length();
-    assert!(err < 1e-4, "momentum {p0} → {p1} (relative {err:.3e})");
-    let given = (body0.x - body.x) / body0.x;
-    println!("coupling: momentum error {err:.3e}, body gave {given:.3e}");
-    assert!(given > 0.01, "the body gave {given:.3e} of its momentum");
+    (w, cube(body_min, 6))
 }
 
 /// Floating (issue 12, coarse CI rung): a stiff elastic block of density 500 kg/m³ in a
@@ -416,13 +422,7 @@ fn porous_body_takes_up_the_momentum_of_the_liquid_it_absorbs() {
 /// Runs the cube of [`porous_body_takes_up_the_momentum_of_the_liquid_it_absorbs`] for
 /// 0.03 s: (relative momentum error, liquid absorbed over the dry mass).
 fn absorb_while_moving(permeability: f64) -> (f64, f64) {
-    let l = 0.16;
-    let mut cfg = config(0.0);
-    cfg.periodic = Periodicity::new([true; 3], Vec3A::ZERO, Vec3A::splat(l));
-    cfg.fluid.sound_speed = 20.0;
-    cfg.fluid.artificial_viscosity = 0.05;
-    cfg.fluid.boundary_friction = 0.05;
-    let mut w = world_with(cfg);
+    let (mut w, pts) = liquid_box();
     {
         let mut ps = w.resource_mut::<PorousSettings>();
         ps.materials.push(PorousMaterial {
@@ -432,17 +432,6 @@ fn absorb_while_moving(permeability: f64) -> (f64, f64) {
         });
         ps.deformable = true;
     }
-    let body_min = Vec3A::splat(0.055);
-    let body_max = body_min + Vec3A::splat(5.0 * DX);
-    let fluid: Vec<Vec3A> = fill_box(Vec3A::ZERO, Vec3A::splat(l), DX)
-        .into_iter()
-        .filter(|p| {
-            p.cmplt(body_min - Vec3A::splat(0.5 * DX)).any()
-                || p.cmpgt(body_max + Vec3A::splat(0.5 * DX)).any()
-        })
-        .collect();
-    porous_sph::ecs::spawn::spawn_fluid(&mut w, &fluid, Vec3::ZERO);
-    let pts = cube(body_min, 6);
     let mat = ElasticMaterial {
         density: 200.0,
         ..soft()
