@@ -70,9 +70,28 @@ pub fn load_validation(
     porous_sph::io::spawn::SceneBuild,
     World,
 ) {
+    load_validation_edited(name, &[])
+}
+
+/// [`load_validation`] with each `(from, to)` of `edits` replaced in the scene's text (each
+/// `from` must occur, so a test never runs an unedited scene by mistake).
+pub fn load_validation_edited(
+    name: &str,
+    edits: &[(&str, &str)],
+) -> (
+    porous_sph::io::scene::Scene,
+    porous_sph::io::spawn::SceneBuild,
+    World,
+) {
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/scenes/validation");
     let path = dir.join(format!("{name}.ron"));
-    let scene = porous_sph::io::scene::load_scene(&path).unwrap_or_else(|e| panic!("{e}"));
+    let mut text = std::fs::read_to_string(&path).expect("scene file");
+    for (from, to) in edits {
+        assert!(text.contains(from), "`{from}` is not in {name}.ron");
+        text = text.replace(from, to);
+    }
+    let scene =
+        porous_sph::io::scene::parse_scene_in(&text, &path, &dir).unwrap_or_else(|e| panic!("{e}"));
     let build = porous_sph::io::spawn::build_scene(&scene, &dir).unwrap_or_else(|e| panic!("{e}"));
     let mut w = World::new();
     install(&mut w);

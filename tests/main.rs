@@ -11,3 +11,4 @@ mod porous_columns;
 mod schedule;
 mod squeeze;
 mod walls;
+mod wet_weakening;

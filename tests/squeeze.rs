@@ -33,24 +33,13 @@ fn saturated_sponge_squeezed_to_half_in_a_tenth_of_a_second() {
 /// complementarity problem (measured): the same checks.
 #[test]
 fn saturated_sponge_squeezed_faster_holds_together() {
-    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/scenes/validation");
-    let text = std::fs::read_to_string(dir.join("hard_squeeze_saturated.ron")).expect("scene");
-    let faster = text.replace(
-        "velocity: (0, 0, -0.2), start: 0, stop: 0.1",
-        "velocity: (0, 0, -0.3), start: 0, stop: 0.0666667",
+    let (_, _, w) = load_validation_edited(
+        "hard_squeeze_saturated",
+        &[(
+            "velocity: (0, 0, -0.2), start: 0, stop: 0.1",
+            "velocity: (0, 0, -0.3), start: 0, stop: 0.0666667",
+        )],
     );
-    assert_ne!(
-        faster, text,
-        "the plate's motion is where the test expects it"
-    );
-    let path = std::env::temp_dir().join(format!("squeeze_faster_{}.ron", std::process::id()));
-    std::fs::write(&path, faster).expect("temporary scene");
-    let scene = porous_sph::io::scene::load_scene(&path).unwrap_or_else(|e| panic!("{e}"));
-    let build = porous_sph::io::spawn::build_scene(&scene, &dir).unwrap_or_else(|e| panic!("{e}"));
-    let _ = std::fs::remove_file(&path);
-    let mut w = World::new();
-    install(&mut w);
-    build.spawn_into(&mut w);
     squeeze(w, 0.0866667);
 }
 

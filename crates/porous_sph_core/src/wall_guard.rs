@@ -79,12 +79,18 @@ pub struct GuardReport {
     /// Momentum given to each body by the corrections (kg·m/s), `(body index, impulse)`;
     /// solids without a body are booked under [`crate::state::NO_BODY`].
     pub impulses: Vec<(u32, [f64; 3])>,
+    /// Position corrections of free body particles, `(slot, x_guarded − x_drifted)` (m): the
+    /// part of their motion that their velocity did not make. A skeleton whose volume is
+    /// integrated from velocities adds it (`consolidation::add_displacement_volume`).
+    pub body_shifts: Vec<(u32, Vec3A)>,
 }
 
 /// One particle's correction.
 struct Correction {
     slot: usize,
     pos: Vec3A,
+    /// x − x_drifted (m), before wrapping.
+    shift: Vec3A,
     vel: Vec3A,
     hit: bool,
     pushes: u32,
@@ -318,6 +324,7 @@ pub fn guard_fluid(
             Some(Correction {
                 slot: i,
                 pos: per.wrap(x),
+                shift: x - (prev[i] + per.delta(pos[i], prev[i])),
                 vel: v,
                 hit,
                 pushes,
@@ -328,6 +335,9 @@ pub fn guard_fluid(
         .collect();
     let mut report = GuardReport::default();
     for f in fixes {
+        if p.phase[f.slot] != Phase::Fluid {
+            report.body_shifts.push((f.slot as u32, f.shift));
+        }
         p.pos[f.slot] = f.pos;
         p.vel[f.slot] = f.vel;
         report.hits += u64::from(f.hit);

@@ -70,11 +70,11 @@ impl ElasticBody {
 /// substep) and the buffers of its force pass.
 #[derive(Component, Debug, Clone, Default)]
 pub struct ElasticRest {
-    rest: Option<RestState>,
+    pub(crate) rest: Option<RestState>,
     /// Particle ids in rest order.
-    ids: Vec<u64>,
+    pub(crate) ids: Vec<u64>,
     /// Packed slot of each rest particle (valid for `slots_build`).
-    slots: Vec<u32>,
+    pub(crate) slots: Vec<u32>,
     slots_build: u64,
     pub(crate) pos: Vec<Vec3A>,
     vel: Vec<Vec3A>,
@@ -571,6 +571,10 @@ pub(crate) fn add_elastic_systems(s: &mut Schedule) {
             .run_if(any_elastic_body),
         crate::pore_water_stage::pore_water_solve
             .in_set(ForceSystems::PoreWater)
+            .run_if(any_elastic_body),
+        crate::pore_water_stage::skeleton_guard_volumes
+            .after(StageSystems::WallGuard)
+            .in_set(crate::schedule::SphStepSystems::Integrate)
             .run_if(any_elastic_body),
     ));
 }

@@ -18,7 +18,8 @@ use crate::resources::{SphConfig, SphFault, SphLedger, SphState, SphStats};
 use bevy_ecs::prelude::*;
 use glam::Vec3A;
 use porous_sph_core::porous::consolidation::{
-    solve_pore_water, PoreWaterSettings, Skeleton, CONSTRAINED_SATURATION, COUPLED_SATURATION,
+    add_displacement_volume, solve_pore_water, PoreWaterSettings, Skeleton, CONSTRAINED_SATURATION,
+    COUPLED_SATURATION,
 };
 use porous_sph_core::porous::emission::{lattice_weights_by_h, seepage_face, EmissionSettings};
 use porous_sph_core::porous::state::update_pressures_at;
@@ -261,6 +262,43 @@ pub fn skeleton_pore_space(
         }
     }
     stats.last.porous_flow += t0.elapsed();
+}
+
+/// `Integrate`, after the wall guard: the bulk volume change of every skeleton particle
+/// near one the guard moved ([`add_displacement_volume`]). The volume is integrated from the
+/// velocities in [`pore_water_solve`]; the guard's corrections are displacements without a
+/// velocity, and without this a body resting on a wall that the guard touched gained pore
+/// volume every substep at a constant deformation (docs/design.md §2.3).
+pub fn skeleton_guard_volumes(mut bodies: Query<&mut ElasticRest>, state: Res<SphState>) {
+    if state.guard_body_shifts.is_empty() {
+        return;
+    }
+    let shifted: std::collections::HashMap<u32, Vec3A> =
+        state.guard_body_shifts.iter().copied().collect();
+    for mut er in &mut bodies {
+        let er = &mut *er;
+        let Some(rest) = er.rest.as_ref() else {
+            continue;
+        };
+        if er.slots.len() != er.ids.len() || er.volume.len() != er.slots.len() {
+            continue;
+        }
+        let shifts: Vec<(usize, Vec3A)> = er
+            .slots
+            .iter()
+            .enumerate()
+            .filter_map(|(r, k)| shifted.get(k).map(|&d| (r, d)))
+            .collect();
+        if shifts.is_empty() {
+            continue;
+        }
+        let pos: Vec<Vec3A> = er
+            .slots
+            .iter()
+            .map(|&k| state.particles.pos[k as usize])
+            .collect();
+        add_displacement_volume(rest, &pos, er.volume_normalisation, &shifts, &mut er.volume);
+    }
 }
 
 /// `ForceSystems::PoreWater`: the implicit pore-water solve of every skeleton with coupled

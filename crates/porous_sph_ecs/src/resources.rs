@@ -206,6 +206,9 @@ pub struct SphState {
     /// Positions (sorted order) before this substep's drift: the start of each particle's
     /// motion for the wall guard ([`porous_sph_core::wall_guard`]).
     pub(crate) prev_pos: Vec<Vec3A>,
+    /// This substep's wall-guard corrections of free body particles, `(slot, δ)` (m):
+    /// displacements their velocities did not make (cleared by the drift).
+    pub(crate) guard_body_shifts: Vec<(u32, Vec3A)>,
     /// The last [`DT_HISTORY_LEN`] substeps' Δt (s), oldest first.
     pub(crate) dt_history: std::collections::VecDeque<f32>,
 }

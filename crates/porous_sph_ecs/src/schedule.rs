@@ -47,7 +47,8 @@ pub enum SphSystems {
 /// 9. `Integrate` — `vel`, `pos` advanced by Δt by each particle's dynamics (free, kinematic,
 ///    fixed); periodic wrap; then, only when
 ///    `FluidParams::shifting` is set, particle shifting (positions and velocities corrected);
-///    last the wall guard (`porous_sph_core::wall_guard`): no fluid centre inside a solid.
+///    then the wall guard (`porous_sph_core::wall_guard`): no fluid centre inside a solid;
+///    last (elastic) the skeletons' bulk volume change of the guard's corrections.
 /// 10. `Scatter` — arrays → components.
 /// 11. `Topology` — spawn/despawn requests, sinks and domain outflow applied as commands.
 /// 12. `Diagnostics` — `SphStats` updated, time advanced.

@@ -178,6 +178,41 @@ pub fn volume_rate_normalisation(rest: &RestState) -> f64 {
         .fold(0.0, f64::max)
 }
 
+/// Adds to the bulk volumes `volume` (m³, rest order) of a skeleton the change its volume rate
+/// gives for displacements its velocities did not make: `shifts` holds `(rest index, δ)` (m),
+/// e.g. the wall guard's corrections of particles it stopped at a wall.
+///
+/// The bulk volume is integrated as dV_r/dt = Σ_j b_rj·(v_j − v_r) with the velocities, and a
+/// position correction δ_a is a displacement without a velocity: left out, a particle held at
+/// a wall by the guard while its velocity pushed into it integrated a volume change it never
+/// had, every substep (measured: a dry ball at rest in a funnel gained 6 % pore volume in
+/// 2 s at a constant det F). Each pair (a, j) of a shifted particle a changes V_a and V_j by
+/// b_aj·(0 − δ_a), as the rate does for a velocity; b at the positions `pos` (rest order).
+pub fn add_displacement_volume(
+    rest: &RestState,
+    pos: &[Vec3A],
+    lambda: f64,
+    shifts: &[(usize, Vec3A)],
+    volume: &mut [f64],
+) {
+    let per = &rest.periodic;
+    for &(a, delta) in shifts {
+        let da = dv(delta);
+        for k in rest.range(a) {
+            let j = rest.neighbors[k] as usize;
+            let d = per.delta(pos[j], pos[a]);
+            let len = d.length();
+            if len > 0.0 {
+                let dw = rest.kernel.dw_dr_sym(len, rest.h[a], rest.h[j]) as f64;
+                let b = dv(d) * (-dw / f64::from(len) * rest.volume[a] * rest.volume[j] / lambda);
+                let change = -b.dot(da);
+                volume[a] += change;
+                volume[j] += change;
+            }
+        }
+    }
+}
+
 /// Rows per parallel task of the operator passes (each row holds ~60 pairs).
 const ROWS_PER_TASK: usize = 64;
 

@@ -19,6 +19,7 @@ pub fn integrate_particles(
     let s = &mut *state;
     let dt = s.dt;
     s.prev_pos.clone_from(&s.particles.pos);
+    s.guard_body_shifts.clear();
     symplectic_euler(&mut s.particles, dt, &config.periodic);
     check_finite_vec(s, &mut fault, &s.particles.vel, "Integrate", "velocity");
     check_finite_vec(s, &mut fault, &s.particles.pos, "Integrate", "position");
@@ -60,6 +61,7 @@ pub fn guard_walls(
         config.spacing,
         reach,
     );
+    s.guard_body_shifts = report.body_shifts;
     stats.guard_hits += report.hits;
     stats.guard_pushed_out += report.pushed_out;
     stats.guard_clamped += report.clamped;

@@ -1,0 +1,129 @@
+//! Fig. 8 of the paper (issue 12): a porous elastic ball held dry in a funnel sags through the
+//! throat once water poured on it has made it heavier (scene `fig8_funnel_weakening.ron`; the
+//! mechanism and the predicted margin are in the scene's header and docs/validation.md).
+
+use crate::common::*;
+use bevy_ecs::prelude::*;
+use porous_sph::prelude::*;
+
+/// Height of the funnel's throat (m): its top at z = 0.1 m minus its height 0.06 m.
+const THROAT_Z: f64 = 0.04;
+/// The ball's radius (m).
+const BALL_RADIUS: f64 = 0.04;
+/// The ball's rest porosity φ0 (dimensionless).
+const POROSITY: f64 = 0.7;
+/// Time the pour starts (s).
+const POUR_START: f64 = 2.0;
+
+/// The ball's centre of mass height (m, dry plus absorbed mass), its dry and absorbed mass
+/// (kg), and its total pore space Σ (V − V0 (1 − φ0)) (m³) with φ0 = 0.7.
+fn ball(w: &mut World) -> (f64, f64, f64, f64) {
+    let mut q = w.query_filtered::<(&Position, &Mass, &AbsorbedMass), With<Porous>>();
+    let (mut dry, mut held, mut mz) = (0.0, 0.0, 0.0);
+    for (x, m, a) in q.iter(w) {
+        dry += m.0;
+        held += a.0;
+        mz += (m.0 + a.0) * f64::from(x.0.z);
+    }
+    let mut q = w.query::<&ElasticRest>();
+    let pores = q
+        .iter(w)
+        .filter_map(|er| {
+            let rest = er.rest()?;
+            Some(
+                er.volumes()
+                    .iter()
+                    .zip(&rest.volume)
+                    .map(|(v, &v0)| v - v0 * (1.0 - POROSITY))
+                    .sum::<f64>(),
+            )
+        })
+        .sum();
+    (mz / (dry + held), dry, held, pores)
+}
+
+/// Dry, the ball stays in the funnel for 2 s (its centre of mass above the throat, and it no
+/// longer moves: the centre within 2 mm of where it was at 1 s) and its pore space stays what
+/// its deformation gives (within 0.5 % from 1 s to 2 s; the wall guard's corrections used to be
+/// integrated as volume, +6 % in 2 s); with water poured on it from t = 2 s it sags through the
+/// throat: by t = 3.5 s its centre of mass is below the throat by more than its radius, having
+/// absorbed more than its dry mass (the weight rise the scene's header predicts it needs is a
+/// factor 1.8).
+#[test]
+fn dry_ball_holds_in_the_funnel_and_passes_once_wet() {
+    let (_, _, mut w) = load_validation("fig8_funnel_weakening");
+    advance(&mut w, 1.0).expect("the dry hold runs");
+    let (z1, dry, held1, pores1) = ball(&mut w);
+    advance(&mut w, POUR_START - 1.0).expect("the dry hold runs");
+    let (z2, _, held2, pores2) = ball(&mut w);
+    // The pour, in 0.05 s steps: when the centre of mass first falls below the throat, and
+    // what the ball held then.
+    let mut passed: Option<(f64, f64)> = None;
+    for k in 1..=30 {
+        advance(&mut w, 0.05).expect("the pour runs");
+        let (z, _, held, _) = ball(&mut w);
+        if passed.is_none() && z < THROAT_Z {
+            passed = Some((POUR_START + 0.05 * f64::from(k), held));
+        }
+    }
+    let (z3, _, held3, _) = ball(&mut w);
+    let (t_pass, held_pass) = passed.unwrap_or((f64::NAN, f64::NAN));
+    println!(
+        "fig8: dry mass {dry:.4} kg; centre of mass {z1:.4} m at 1 s, {z2:.4} m at 2 s \
+         (throat {THROAT_Z} m), {z3:.4} m at 3.5 s; absorbed {held1:.2e}, {held2:.2e}, \
+         {held3:.4} kg; below the throat at t = {t_pass:.2} s holding {held_pass:.4} kg \
+         ({:.2} of the dry mass); pore space {pores1:.5e} -> {pores2:.5e} m^3",
+        held_pass / dry
+    );
+    assert!(
+        held1 == 0.0 && held2 == 0.0,
+        "the ball is dry before the pour"
+    );
+    assert!(
+        z2 > THROAT_Z && (z2 - z1).abs() < 0.002,
+        "the dry ball is not held: centre {z1:.4} m at 1 s, {z2:.4} m at 2 s"
+    );
+    assert!(
+        (pores2 / pores1 - 1.0).abs() < 5e-3,
+        "the dry ball's pore space drifts at rest: {pores1:.5e} -> {pores2:.5e} m^3"
+    );
+    assert!(
+        z3 < THROAT_Z - BALL_RADIUS,
+        "the wet ball did not pass the throat: centre {z3:.4} m"
+    );
+    assert!(
+        held3 > dry,
+        "the ball passed with less water than its dry mass: {held3:.4} kg"
+    );
+}
+
+/// The absorbed weight alone (Eq 11): the same ball soaked beforehand (saturation 1, no pour,
+/// 2.75 times the dry weight) passes the throat within 1.5 s, where the dry ball is held
+/// (above). Under the pour the water pooled above the ball pushes too (an impermeable ball
+/// under the same pour passes about 0.3 s after the absorbing one, measured); this case has
+/// no free water at all.
+#[test]
+fn soaked_ball_passes_the_throat_by_its_weight() {
+    let (_, _, mut w) = load_validation_edited(
+        "fig8_funnel_weakening",
+        &[
+            (
+                r#"material: "foam")"#,
+                r#"material: "foam", saturation: 1)"#,
+            ),
+            ("start: 2.0, stop: 3.0", "start: 3.4, stop: 3.5"),
+        ],
+    );
+    let (z0, dry, held0, _) = ball(&mut w);
+    advance(&mut w, 1.5).expect("the soaked ball runs");
+    let (z, _, held, _) = ball(&mut w);
+    println!(
+        "fig8 soaked: dry mass {dry:.4} kg holding {held0:.4} kg; centre of mass {z0:.4} m -> \
+         {z:.4} m after 1.5 s, holding {held:.4} kg"
+    );
+    assert!(held0 > 1.5 * dry, "the ball is soaked: {held0:.4} kg");
+    assert!(
+        z < THROAT_Z - BALL_RADIUS,
+        "the soaked ball did not pass the throat: centre {z:.4} m"
+    );
+}
