@@ -104,6 +104,40 @@ fn dry_ball_holds_in_the_funnel_and_passes_once_wet() {
 /// no free water at all.
 #[test]
 fn soaked_ball_passes_the_throat_by_its_weight() {
+    let (z0, z, dry, held) = soaked_ball(4000.0, None);
+    assert!(held > 1.5 * dry, "the ball is soaked: {held:.4} kg");
+    assert!(
+        z < THROAT_Z - BALL_RADIUS,
+        "the soaked ball did not pass the throat: centre {z0:.4} -> {z:.4} m"
+    );
+}
+
+/// The wet modulus ([LAD08] §7's weakening by a saturation-dependent Young's modulus): a
+/// soaked ball of E = 9000 Pa, which its wet weight alone does not push through the throat
+/// (the soaked threshold is E ≈ 6000 Pa, scene header), is held for 1.5 s; with
+/// `wet_youngs_modulus: 3000` (E(S = 1) = 3000 Pa, below that threshold) it passes.
+#[test]
+fn wet_modulus_weakens_a_soaked_ball_through_the_throat() {
+    let (z0, z_stiff, _, _) = soaked_ball(9000.0, None);
+    let (_, z_weak, _, _) = soaked_ball(9000.0, Some(3000.0));
+    assert!(
+        z_stiff > THROAT_Z && (z_stiff - z0).abs() < 0.02,
+        "the stiff soaked ball is not held: centre {z0:.4} -> {z_stiff:.4} m"
+    );
+    assert!(
+        z_weak < THROAT_Z - BALL_RADIUS,
+        "the weakened soaked ball did not pass the throat: centre {z_weak:.4} m"
+    );
+}
+
+/// The fig. 8 ball soaked (saturation 1) and without the pour, of Young's modulus `e` (Pa) and
+/// wet modulus `wet`, after 1.5 s: (centre of mass at the start and at the end (m), dry mass
+/// and held liquid (kg) at the start).
+fn soaked_ball(e: f64, wet: Option<f64>) -> (f64, f64, f64, f64) {
+    let elastic = match wet {
+        Some(w) => format!("youngs_modulus: {e}, wet_youngs_modulus: {w},"),
+        None => format!("youngs_modulus: {e},"),
+    };
     let (_, _, mut w) = load_validation_edited(
         "fig8_funnel_weakening",
         &[
@@ -112,18 +146,15 @@ fn soaked_ball_passes_the_throat_by_its_weight() {
                 r#"material: "foam", saturation: 1)"#,
             ),
             ("start: 2.0, stop: 3.0", "start: 3.4, stop: 3.5"),
+            ("youngs_modulus: 4000,", &elastic),
         ],
     );
     let (z0, dry, held0, _) = ball(&mut w);
     advance(&mut w, 1.5).expect("the soaked ball runs");
     let (z, _, held, _) = ball(&mut w);
     println!(
-        "fig8 soaked: dry mass {dry:.4} kg holding {held0:.4} kg; centre of mass {z0:.4} m -> \
-         {z:.4} m after 1.5 s, holding {held:.4} kg"
+        "fig8 soaked, E = {e} Pa, wet {wet:?}: dry mass {dry:.4} kg holding {held0:.4} kg; \
+         centre of mass {z0:.4} m -> {z:.4} m after 1.5 s, holding {held:.4} kg"
     );
-    assert!(held0 > 1.5 * dry, "the ball is soaked: {held0:.4} kg");
-    assert!(
-        z < THROAT_Z - BALL_RADIUS,
-        "the soaked ball did not pass the throat: centre {z:.4} m"
-    );
+    (z0, z, dry, held0)
 }

@@ -40,6 +40,7 @@ fn shear_wave_speed_and_kelvin_voigt_decay() {
             damping: eta,
             model: ElasticModel::Corotated,
             hourglass: 0.0,
+            wet_youngs_modulus: None,
         };
         let cs = (mat.shear_modulus() / mat.density).sqrt();
         let omega = cs * k;

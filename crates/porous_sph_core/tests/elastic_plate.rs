@@ -39,6 +39,7 @@ fn material(alpha: f64) -> ElasticMaterial {
         damping: 0.0,
         model: ElasticModel::Corotated,
         hourglass: alpha,
+        wet_youngs_modulus: None,
     }
 }
 

@@ -16,10 +16,19 @@ const DX: f32 = 0.01;
 /// Relaxes a free n³ cube under the uniform pore term `eta_p` (Pa) with velocity drag and
 /// returns the mean (J − 1) of its interior particles (two layers in from every face).
 fn swelling(n: usize, mat: &ElasticMaterial, eta_p: f32) -> f64 {
+    swelling_at(n, mat, eta_p, 1.0)
+}
+
+/// [`swelling`] with every particle's modulus scaled by `scale` (`ElasticScratch::
+/// modulus_scale`, a soaked skeleton's E(S)/E).
+fn swelling_at(n: usize, mat: &ElasticMaterial, eta_p: f32, scale: f32) -> f64 {
     let pos = lattice([n, n, n], DX, Vec3A::ZERO);
     let rest = rest_of(&pos, DX, &Periodicity::none());
     let mut s = Stepper::new(&rest, &pos, mat.density);
     s.scratch.pore_term = vec![eta_p; pos.len()];
+    if scale != 1.0 {
+        s.scratch.modulus_scale = vec![scale; pos.len()];
+    }
     let dt = mat.max_time_step(f64::from(H_OVER_DX * DX));
     let length = n as f64 * f64::from(DX);
     let c_e = (mat.youngs_modulus / mat.density).sqrt();
@@ -66,4 +75,24 @@ fn uniform_pore_pressure_swells_a_free_body_by_the_closed_form() {
             "twice the pressure: ratio {ratio:.4}"
         );
     }
+}
+
+/// A saturation-dependent modulus ([LAD08] §7; `ElasticMaterial::wet_youngs_modulus`): a
+/// soaked skeleton at E(S) = E/2 swells by the closed form with E/2, i.e. twice the dry
+/// skeleton's swelling, within 2 % (the stress scales with both Lamé constants, ν unchanged).
+#[test]
+fn a_softer_wet_modulus_swells_by_the_closed_form_of_the_softer_modulus() {
+    let mat = ElasticMaterial {
+        youngs_modulus: 1.0e5,
+        poisson_ratio: 0.3,
+        density: 1000.0,
+        wet_youngs_modulus: Some(0.5e5),
+        ..Default::default()
+    };
+    let p = 100.0f32;
+    let dry = swelling(10, &mat, p);
+    let soaked = swelling_at(10, &mat, p, mat.wet_modulus_factor(1.0) as f32);
+    let ratio = soaked / dry;
+    println!("wet modulus E/2: ΔV/V {soaked:.5e} against {dry:.5e} dry (ratio {ratio:.4})");
+    assert!((ratio - 2.0).abs() < 0.04, "ratio {ratio:.4}");
 }

@@ -349,6 +349,41 @@ fn pore_terms(
     }));
 }
 
+/// Saturation of the porous particle in slot `k` (dimensionless), `None` for a particle that
+/// is not porous or not in the porous context.
+fn saturation_of(
+    flow: Option<&PorousFlow>,
+    p: &porous_sph_core::state::ParticleArrays,
+    k: u32,
+) -> Option<f64> {
+    let flow = flow?;
+    let z = *flow.zone_of_slot.get(k as usize)?;
+    if z == u32::MAX || p.phase[k as usize] != Phase::Porous {
+        return None;
+    }
+    flow.state.saturation.get(z as usize).copied()
+}
+
+/// E(S)/E of every particle of a body in rest order (`ElasticScratch::modulus_scale`): empty
+/// when the material's modulus does not depend on the water.
+fn modulus_scales(
+    mat: &ElasticMaterial,
+    flow: Option<&PorousFlow>,
+    slots: &[u32],
+    p: &porous_sph_core::state::ParticleArrays,
+    out: &mut Vec<f32>,
+) {
+    out.clear();
+    if mat.wet_youngs_modulus.is_none() || flow.is_none() {
+        return;
+    }
+    out.extend(
+        slots
+            .iter()
+            .map(|&k| saturation_of(flow, p, k).map_or(1.0, |s| mat.wet_modulus_factor(s) as f32)),
+    );
+}
+
 /// `ForceSystems::NonPressure`: the elastic forces of every elastic body added to `acc`
 /// (a = f/m with the particle's mass), the rest state built at a body's first substep.
 pub fn elastic_body_forces(
@@ -383,6 +418,15 @@ pub fn elastic_body_forces(
         let mut terms = std::mem::take(&mut er.scratch.pore_term);
         pore_terms(pores, &er.slots, p, &mut terms);
         er.scratch.pore_term = terms;
+        let mut scales = std::mem::take(&mut er.scratch.modulus_scale);
+        modulus_scales(
+            &eb.material,
+            pores.map(|(f, _)| f),
+            &er.slots,
+            p,
+            &mut scales,
+        );
+        er.scratch.modulus_scale = scales;
         if let Err(e) = elastic_forces(
             rest,
             &eb.material,
@@ -468,7 +512,10 @@ pub fn body_contacts(
         }
         for &k in &er.slots {
             if state.particles.dynamics[k as usize] == DynamicsKind::Free {
-                modulus[k as usize] = eb.material.youngs_modulus as f32;
+                // The contact spring softens with the skeleton (E(S), [LAD08] §7).
+                let factor = saturation_of(porous.as_deref(), &state.particles, k)
+                    .map_or(1.0, |s| eb.material.wet_modulus_factor(s));
+                modulus[k as usize] = (eb.material.youngs_modulus * factor) as f32;
                 inertia[k as usize] =
                     crate::pore_water_stage::inertia(porous.as_deref(), &state, k);
                 any = true;

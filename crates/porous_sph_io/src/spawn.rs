@@ -195,6 +195,7 @@ pub fn core_elastic(e: &scene::Elasticity, density: f64) -> (ElasticMaterial, Gr
             scene::ElasticLaw::NeoHookean => ElasticModel::NeoHookean,
         },
         hourglass: e.hourglass,
+        wet_youngs_modulus: e.wet_youngs_modulus,
     };
     let correction = match e.correction {
         scene::Correction::Linear => GradientCorrection::Linear,

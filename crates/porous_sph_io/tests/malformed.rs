@@ -126,6 +126,20 @@ const CASES: &[Case] = &[
         "youngs_modulus must be in (0, 1e13] Pa, got 0",
     ),
     case(
+        "wet_youngs_modulus_negative.ron",
+        11,
+        64,
+        "materials[\"foam\"].elastic.wet_youngs_modulus",
+        "wet_youngs_modulus must be in (0, 1e13] Pa, got -1",
+    ),
+    case(
+        "wet_modulus_on_impermeable.ron",
+        11,
+        33,
+        "materials[\"rubber\"].wet_youngs_modulus",
+        "an impermeable elastic material holds no water",
+    ),
+    case(
         "porosity_zero.ron",
         9,
         23,

@@ -107,6 +107,10 @@ pub struct ElasticScratch {
     /// (cof F = J F⁻ᵀ, the Piola transform of the isotropic pore stress), so a uniform pore
     /// pressure swells a free body by ΔV/V = 3(1 − 2ν) η p / E (small strain).
     pub pore_term: Vec<f32>,
+    /// E(S)/E per particle ([`ElasticMaterial::wet_modulus_factor`]; a soaked skeleton's
+    /// modulus). Empty: 1 everywhere. Scales the constitutive stress (not the Kelvin–Voigt
+    /// viscosity or the pore term) and, pair-averaged, the hourglass force.
+    pub modulus_scale: Vec<f32>,
 }
 
 fn check_len(what: &'static str, expected: usize, got: usize) -> Result<(), ElasticError> {
@@ -129,6 +133,7 @@ fn particle_stress(
     f: DMat3,
     f_dot: Option<DMat3>,
     i: usize,
+    scale: f64,
 ) -> Result<DMat3, ElasticError> {
     let (p, r) = match mat.model {
         ElasticModel::Corotated => corotated(f, lame),
@@ -140,6 +145,8 @@ fn particle_stress(
             (p, DMat3::IDENTITY)
         }
     };
+    // Both Lamé constants scale with E(S)/E, and P is linear in them in both models.
+    let p = p * scale;
     let p = match f_dot {
         Some(fd) => {
             let r = if mat.model == ElasticModel::NeoHookean
@@ -174,9 +181,13 @@ pub fn compute_stresses(
     if !scratch.pore_term.is_empty() {
         check_len("pore terms", n, scratch.pore_term.len())?;
     }
+    if !scratch.modulus_scale.is_empty() {
+        check_len("modulus scales", n, scratch.modulus_scale.len())?;
+    }
     scratch.deformation.resize(n, Mat3A::IDENTITY);
     scratch.stress.resize(n, Mat3A::ZERO);
     let pore = std::mem::take(&mut scratch.pore_term);
+    let scales = std::mem::take(&mut scratch.modulus_scale);
     let lame = Lame {
         mu: mat.shear_modulus(),
         lambda: mat.lame_lambda(),
@@ -201,7 +212,8 @@ pub fn compute_stresses(
                 return Some(ElasticError::NonFinite { particle: i });
             }
             let fd64 = fd.map(|m| glam::Mat3::from(m).as_dmat3());
-            match particle_stress(mat, lame, f64m, fd64, i) {
+            let scale = scales.get(i).map_or(1.0, |&s| f64::from(s));
+            match particle_stress(mat, lame, f64m, fd64, i, scale) {
                 Ok(p) => {
                     let p = match pore.get(i) {
                         Some(&eta_p) if eta_p != 0.0 => {
@@ -222,6 +234,7 @@ pub fn compute_stresses(
         })
         .min_by_key(ElasticError::particle);
     scratch.pore_term = pore;
+    scratch.modulus_scale = scales;
     match err {
         Some(e) => Err(e),
         None => Ok(()),
@@ -248,10 +261,13 @@ pub fn assemble_forces(
         let elastic = ps[a] * rest.coeff_sum[a];
         let mut hgf = Vec3A::ZERO;
         let mut reverse = Vec3A::ZERO;
+        let scale_of = |i: usize| scratch.modulus_scale.get(i).copied().unwrap_or(1.0);
         for k in rest.range(a) {
             let j = rest.neighbors[k] as usize;
             reverse += ps[j] * rest.reverse_coeff[k];
             if hg > 0.0 {
+                // The pair's mean E(S)/E keeps the pair force antisymmetric.
+                let hg = hg * 0.5 * (scale_of(a) + scale_of(j));
                 let xaj = per.delta(pos[j], xa);
                 hgf += hourglass::pair_force(
                     fa,

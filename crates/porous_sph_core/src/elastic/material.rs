@@ -65,6 +65,12 @@ pub struct ElasticMaterial {
     /// Hourglass-control coefficient α of Ganzenmüller 2015 (dimensionless). Default 0.05,
     /// range [0, 100].
     pub hourglass: f64,
+    /// Young's modulus of a porous skeleton when saturated (Pa), or `None` (default): the
+    /// modulus does not depend on the water. With it, E(S) = E + (E_wet − E) S for saturation S
+    /// in [0, 1], ν unchanged ([LAD08] §7: "Young's modulus generally seems to decrease with
+    /// increasing water saturation"; the paper proposes the effective stress alone). Range
+    /// (0, 1e13]; read only for porous skeletons.
+    pub wet_youngs_modulus: Option<f64>,
 }
 
 impl Default for ElasticMaterial {
@@ -76,6 +82,7 @@ impl Default for ElasticMaterial {
             damping: DEFAULT_DAMPING,
             model: ElasticModel::Corotated,
             hourglass: DEFAULT_HOURGLASS,
+            wet_youngs_modulus: None,
         }
     }
 }
@@ -136,7 +143,22 @@ impl ElasticMaterial {
         {
             return err("hourglass", self.hourglass, "0 <= alpha <= 100");
         }
+        if let Some(w) = self.wet_youngs_modulus {
+            if !(w.is_finite() && w > 0.0 && w <= MAX_YOUNGS_MODULUS) {
+                return err("wet_youngs_modulus", w, "0 < E_wet <= 1e13 Pa");
+            }
+        }
         Ok(())
+    }
+
+    /// E(S)/E (dimensionless) at saturation `s` (clamped to [0, 1]): 1 without a
+    /// [`Self::wet_youngs_modulus`]. Both Lamé constants scale with it (ν is kept), so every
+    /// elastic stress of the model scales with it too.
+    pub fn wet_modulus_factor(&self, s: f64) -> f64 {
+        match self.wet_youngs_modulus {
+            Some(w) => 1.0 + (w / self.youngs_modulus - 1.0) * s.clamp(0.0, 1.0),
+            None => 1.0,
+        }
     }
 
     /// Shear modulus μ = E / (2(1 + ν)) (Pa).
@@ -166,7 +188,9 @@ impl ElasticMaterial {
     /// diffusivity of a longitudinal wave under σ_v = 2ηD (measured: a 6³ cube with η = 50 Pa·s
     /// at dx = 0.01 m blew up at the wave bound alone, 3.1e-4 s, against 2.9e-4 s for 0.1 h²/ν_v).
     pub fn max_time_step(&self, h: f64) -> f64 {
-        let wave = ELASTIC_CFL * h / self.p_wave_speed();
+        // A skeleton that stiffens when wet is bounded by its wet wave speed.
+        let stiffest = self.wet_modulus_factor(1.0).max(1.0);
+        let wave = ELASTIC_CFL * h / (self.p_wave_speed() * stiffest.sqrt());
         if self.damping > 0.0 {
             let nu_v = 2.0 * self.damping / self.density;
             wave.min(ELASTIC_VISCOUS_FACTOR * h * h / nu_v)
@@ -244,5 +268,35 @@ mod tests {
             },
             "hourglass",
         );
+        bad(
+            ElasticMaterial {
+                wet_youngs_modulus: Some(0.0),
+                ..d
+            },
+            "wet_youngs_modulus",
+        );
+    }
+
+    /// E(S)/E is linear in S from 1 (dry) to E_wet/E (saturated), clamped outside [0, 1]; a
+    /// skeleton that stiffens when wet is bounded by its wet wave speed.
+    #[test]
+    fn wet_modulus_factor_interpolates_and_bounds_the_step() {
+        let m = ElasticMaterial {
+            youngs_modulus: 1.0e5,
+            wet_youngs_modulus: Some(4.0e4),
+            ..Default::default()
+        };
+        assert_eq!(m.wet_modulus_factor(0.0), 1.0);
+        assert!((m.wet_modulus_factor(0.5) - 0.7).abs() < 1e-12);
+        assert!((m.wet_modulus_factor(1.0) - 0.4).abs() < 1e-12);
+        assert!((m.wet_modulus_factor(1.5) - 0.4).abs() < 1e-12);
+        assert_eq!(ElasticMaterial::default().wet_modulus_factor(1.0), 1.0);
+        let dry = ElasticMaterial::default();
+        assert_eq!(m.max_time_step(0.006), dry.max_time_step(0.006));
+        let stiffer = ElasticMaterial {
+            wet_youngs_modulus: Some(4.0e5),
+            ..Default::default()
+        };
+        assert!((stiffer.max_time_step(0.006) - 0.5 * dry.max_time_step(0.006)).abs() < 1e-15);
     }
 }

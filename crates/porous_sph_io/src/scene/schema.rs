@@ -360,6 +360,11 @@ pub struct Elasticity {
     /// Reconstruction of the deformation gradient. Default `Linear` (Bonet–Lok).
     #[serde(default)]
     pub correction: Correction,
+    /// Young's modulus when saturated, in Pa: a porous skeleton's modulus goes linearly from
+    /// `youngs_modulus` (dry) to this (S = 1), ν unchanged ([LAD08] §7). Default `None` (no
+    /// change); in (0, 1e13] Pa; only in a porous material's `elastic`.
+    #[serde(default)]
+    pub wet_youngs_modulus: Option<f64>,
 }
 
 fn default_poisson_ratio() -> f64 {

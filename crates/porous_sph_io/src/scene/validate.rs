@@ -110,13 +110,23 @@ pub(crate) fn validate(scene: &Scene) -> Check {
                     if e.density.is_some() {
                         return fail(
                             field(&e_path, "density"),
-                            "a porous material's dry density is its `solid_density`; remove                              `density` from `elastic`",
+                            "a porous material's dry density is its `solid_density`; remove \
+                             `density` from `elastic`",
                         );
                     }
                     elasticity(&e_path, e)?;
                 }
             }
-            Material::Elastic(e) => elasticity(&path, e)?,
+            Material::Elastic(e) => {
+                if e.wet_youngs_modulus.is_some() {
+                    return fail(
+                        field(&path, "wet_youngs_modulus"),
+                        "an impermeable elastic material holds no water; a wet modulus belongs \
+                         to a porous material's `elastic`",
+                    );
+                }
+                elasticity(&path, e)?
+            }
         }
     }
     for (i, block) in scene.fluid_blocks.iter().enumerate() {
@@ -468,6 +478,15 @@ fn elasticity(path: &str, e: &Elasticity) -> Check {
         Incl(MAX_HOURGLASS),
         "",
     )?;
+    if let Some(w) = e.wet_youngs_modulus {
+        range(
+            &field(path, "wet_youngs_modulus"),
+            w,
+            Excl(0.0),
+            Incl(MAX_YOUNGS_MODULUS),
+            "Pa",
+        )?;
+    }
     Ok(())
 }
 
