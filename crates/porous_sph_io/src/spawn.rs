@@ -97,6 +97,15 @@ pub enum SpawnError {
         /// The located error.
         error: Box<SceneError>,
     },
+    /// An elastic body's rest neighbourhoods cannot carry a deformation gradient at the
+    /// scene's spacing: a particle with fewer than
+    /// [`porous_sph_core::elastic::DEFAULT_MIN_REST_NEIGHBORS`] rest neighbours, or with
+    /// coplanar ones (a body one particle thick).
+    #[error("{error}")]
+    ThinElasticBody {
+        /// The located error.
+        error: Box<SceneError>,
+    },
 }
 
 impl SpawnError {
@@ -106,7 +115,8 @@ impl SpawnError {
             Self::Mesh { error, .. }
             | Self::EmptyShape { error, .. }
             | Self::TooLarge { error, .. }
-            | Self::TooMuchWork { error } => error,
+            | Self::TooMuchWork { error }
+            | Self::ThinElasticBody { error } => error,
         }
     }
 }
@@ -1029,11 +1039,29 @@ pub fn build_scene(scene: &Scene, dir: &Path) -> Result<SceneBuild, SpawnError> 
         .collect();
     let mut porous = Vec::new();
     let mut elastic = Vec::new();
+    let kernel = kernel_of(scene.solver.kernel);
+    let h = (scene.solver.smoothing_ratio * scene.spacing) as f32;
     for (k, b) in scene.bodies.iter().enumerate() {
         let points = sample(&b.shape, format!("bodies[{k}].shape"))?;
         if points.is_empty() {
             let path = format!("bodies[{k}].shape");
             return Err(empty(format!("body `{}`", b.name), path));
+        }
+        let elasticity = match scene.materials.get(&b.material) {
+            Some(Material::Elastic(e)) => Some(e),
+            Some(Material::Porous(p)) => p.elastic.as_ref(),
+            None => None,
+        };
+        if let Some(e) = elasticity {
+            let correction = core_elastic(e, ElasticMaterial::default().density).1;
+            check_rest_neighbourhoods(&points, dx, kernel, h, &periodic, correction).map_err(
+                |message| SpawnError::ThinElasticBody {
+                    error: Box::new(scene.origin.error(
+                        &format!("bodies[{k}].shape"),
+                        format!("elastic body `{}`: {message}", b.name),
+                    )),
+                },
+            )?;
         }
         if let Some(Material::Elastic(e)) = scene.materials.get(&b.material) {
             for p in &points {
@@ -1444,6 +1472,57 @@ impl SceneBuild {
         for s in &self.sinks {
             world.spawn(*s);
         }
+    }
+}
+
+/// Builds the rest state the elastic stage will build at the first substep (the same lattice
+/// volume dx³, kernel, smoothing length `h` (m), periodicity, gradient correction and minimum
+/// neighbour count) and
+/// says what is wrong with it, naming the particle's position: a body too thin for SPH
+/// elasticity at this spacing is refused at load instead of stopping the first substep.
+fn check_rest_neighbourhoods(
+    points: &[Vec3A],
+    dx: f32,
+    kernel: Kernel,
+    h: f32,
+    periodic: &Periodicity,
+    correction: GradientCorrection,
+) -> Result<(), String> {
+    use porous_sph_core::elastic::{build_rest_state_with, RestError, DEFAULT_MIN_REST_NEIGHBORS};
+    // Bodies are sampled on the scene's lattice: each particle stands for dx³.
+    let volume = vec![f64::from(dx).powi(3); points.len()];
+    let hs = vec![h; points.len()];
+    let at = |i: usize| {
+        let p = points[i];
+        format!("the particle at ({:.4}, {:.4}, {:.4}) m", p.x, p.y, p.z)
+    };
+    match build_rest_state_with(
+        points,
+        &volume,
+        &hs,
+        kernel,
+        periodic,
+        DEFAULT_MIN_REST_NEIGHBORS,
+        correction,
+    ) {
+        Ok(_) => Ok(()),
+        Err(RestError::TooFewNeighbors {
+            particle,
+            count,
+            min,
+        }) => Err(format!(
+            "{} has {count} rest neighbours within the kernel support {:.4} m, fewer than \
+             the {min} a deformation gradient needs: the body is too thin at this spacing; \
+             thicken it or refine `spacing`",
+            at(particle),
+            2.0 * h
+        )),
+        Err(RestError::SingularCorrection { particle, .. }) => Err(format!(
+            "{} has coplanar rest neighbours (a body one particle thick), so its \
+             deformation gradient is undetermined across it; thicken it or refine `spacing`",
+            at(particle)
+        )),
+        Err(e) => Err(e.to_string()),
     }
 }
 

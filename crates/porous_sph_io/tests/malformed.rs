@@ -140,6 +140,22 @@ const CASES: &[Case] = &[
         "an impermeable elastic material holds no water",
     ),
     case(
+        "elastic_sheet_one_particle_thick.ron",
+        14,
+        20,
+        "bodies[0].shape",
+        "elastic body `sheet`: the particle at (0.0050, 0.0050, 0.1050) m has coplanar rest \
+         neighbours (a body one particle thick)",
+    ),
+    case(
+        "elastic_rod_too_thin.ron",
+        14,
+        20,
+        "bodies[0].shape",
+        "elastic body `rod`: the particle at (0.0050, 0.0050, 0.1050) m has 2 rest neighbours \
+         within the kernel support 0.0240 m, fewer than the 6",
+    ),
+    case(
         "porosity_zero.ron",
         9,
         23,
