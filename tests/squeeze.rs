@@ -102,3 +102,97 @@ fn squeeze(mut w: World, duration: f64) {
         "no water expelled: {held:.4e} of {held0:.4e}"
     );
 }
+
+/// Dry (non-free) and held liquid of the poured sponge, its pore space (kg of water it fits,
+/// ρ_f Σ (V − V0 (1 − φ0)) with φ0 = 0.7), and the largest overfill S − 1 beyond what its own
+/// pore-water pressure allows (S − 1 − max(1e-6, P^w/K_w), per particle) and the lowest det F.
+fn poured_sponge(w: &mut World) -> (f64, f64, f64, f32) {
+    use std::collections::HashMap;
+    let k_w = porous_sph::core::porous::material::WATER_BULK_MODULUS;
+    let mut q = w.query::<(&Particle, &Saturation)>();
+    let saturation: HashMap<u64, f64> = q.iter(w).map(|(p, s)| (p.id(), f64::from(s.0))).collect();
+    let (mut pores, mut excess, mut det) = (0.0, f64::NEG_INFINITY, f32::INFINITY);
+    let mut q = w.query::<&ElasticRest>();
+    for er in q.iter(w) {
+        let Some(rest) = er.rest() else { continue };
+        for (r, (&id, v)) in er.ids().iter().zip(er.volumes()).enumerate() {
+            pores += 1000.0 * (v - rest.volume[r] * 0.3);
+            let allowed = (er.pore_water()[r] / k_w).max(1e-6);
+            if let Some(s) = saturation.get(&id) {
+                excess = excess.max(s - 1.0 - allowed);
+            }
+        }
+        det = er
+            .deformation()
+            .iter()
+            .map(|f| f.determinant())
+            .fold(det, f32::min);
+    }
+    let (held, _) = liquid(w);
+    (held, pores, excess, det)
+}
+
+/// T8 squeeze of the poured sponge (`t8_squeeze_poured_sponge.ron`): poured on for 0.3 s in a
+/// tank, squeezed to half its height from 0.45 s to 0.65 s, held to 0.75 s, released by
+/// 0.95 s, run to 1.3 s. Asserted at every 0.05 s: liquid (held + free − in + out) conserved
+/// to 1e-9 of the inflow, every det F > 0, every S ≤ 1 + max(1e-6, P^w/K_w); the water
+/// expelled by the squeeze (the most held in [0.45, 0.75] s minus what is held at 0.75 s)
+/// equals ρ max(0, held − pore space at 0.75 s) within 10 %; after the release the sponge
+/// re-absorbs at least a quarter of what it expelled. Measured (session 13): balance 1.5e-14,
+/// det F ≥ 0.625, expelled 0.0128 kg against 0.0127 kg, re-absorbed 0.0095 kg by 1.3 s, but
+/// the squeezed top layer overfills to S − 1 = 8.4e-2 at P^w = 41 kPa (the wall guard
+/// compresses it after the pore-water solve; docs/design.md §2.3), so the overfill bound fails.
+#[test]
+#[ignore = "about 5 minutes; fails on the overfill bound (S - 1 = 8.4e-2 at the plate, docs/design.md §2.3): run by name"]
+fn t8_poured_sponge_squeezed_and_released() {
+    let (_, _, mut w) = load_validation("t8_squeeze_poured_sponge");
+    let mut t = 0.0f64;
+    let (mut held_max, mut at_hold, mut worst_excess) = (0.0f64, None, f64::NEG_INFINITY);
+    while t < 1.3 - 1e-9 {
+        advance(&mut w, 0.05).expect("the squeeze runs");
+        t += 0.05;
+        let (held, pores, excess, det) = poured_sponge(&mut w);
+        let (h, free) = liquid(&mut w);
+        let ledger = w.resource::<SphLedger>();
+        let balance = h + free - ledger.inflow_mass + ledger.outflow_mass;
+        let inflow = ledger.inflow_mass;
+        println!(
+            "t8 squeeze t {t:.2}: held {held:.4} kg, pores {pores:.4} kg, overfill beyond \
+             P^w/K_w {excess:.2e}, min det F {det:.3}, balance {:.1e}",
+            balance / inflow.max(1e-12)
+        );
+        assert!(
+            balance.abs() < 1e-9 * inflow.max(1e-12),
+            "liquid balance {balance:.3e} kg"
+        );
+        assert!(det > 0.0, "an inverted particle at t = {t:.2} s");
+        worst_excess = worst_excess.max(excess);
+        if (0.45..0.75 + 1e-9).contains(&t) {
+            held_max = held_max.max(held);
+        }
+        if (t - 0.75).abs() < 1e-6 {
+            at_hold = Some((held, pores));
+        }
+    }
+    let (held_hold, pores_hold) = at_hold.expect("the hold was reached");
+    let (held_end, _) = liquid(&mut w);
+    let expelled = held_max - held_hold;
+    let expected = (held_max - pores_hold).max(0.0);
+    println!(
+        "t8 squeeze: expelled {expelled:.4} kg against {expected:.4} kg; re-absorbed \
+         {:.4} kg by 1.3 s; worst overfill beyond P^w/K_w {worst_excess:.2e}",
+        held_end - held_hold
+    );
+    assert!(
+        (expelled - expected).abs() <= 0.1 * expected,
+        "expelled {expelled:.4} kg against {expected:.4} kg"
+    );
+    assert!(
+        held_end - held_hold > 0.25 * expelled,
+        "no re-absorption: {held_hold:.4} -> {held_end:.4} kg"
+    );
+    assert!(
+        worst_excess <= 0.0,
+        "S overfilled by {worst_excess:.2e} beyond what P^w/K_w allows"
+    );
+}

@@ -1489,6 +1489,28 @@ fn check_rest_neighbourhoods(
     correction: GradientCorrection,
 ) -> Result<(), String> {
     use porous_sph_core::elastic::{build_rest_state_with, RestError, DEFAULT_MIN_REST_NEIGHBORS};
+    // Lattice samples fill at most one cell of dx³ each: more samples than the cells of their
+    // (periodically wrapped) bounds means the body overlaps itself, which it does when it is
+    // longer than the periodic box along an axis. Its rest neighbourhoods would then hold
+    // every image (a 1 m column in a 3 cm periodic box: 200 copies, 21 s to build).
+    let (lo, hi) = points.iter().fold(
+        (Vec3A::splat(f32::MAX), Vec3A::splat(f32::MIN)),
+        |(lo, hi), &p| {
+            let q = periodic.wrap(p);
+            (lo.min(q), hi.max(q))
+        },
+    );
+    let cells: f64 = (0..3)
+        .map(|a| (f64::from(hi[a] - lo[a]) / f64::from(dx)).round() + 1.0)
+        .product();
+    if points.len() as f64 > cells {
+        return Err(format!(
+            "its {} samples overlap one another (its bounds hold {cells} lattice cells): \
+             it is longer than the periodic box along an axis and wraps onto itself; keep it \
+             within one period",
+            points.len()
+        ));
+    }
     // Bodies are sampled on the scene's lattice: each particle stands for dx³.
     let volume = vec![f64::from(dx).powi(3); points.len()];
     let hs = vec![h; points.len()];

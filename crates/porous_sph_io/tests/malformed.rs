@@ -156,6 +156,14 @@ const CASES: &[Case] = &[
          within the kernel support 0.0240 m, fewer than the 6",
     ),
     case(
+        "elastic_body_wraps_onto_itself.ron",
+        14,
+        20,
+        "bodies[0].shape",
+        "elastic body `bar`: its 250 samples overlap one another (its bounds hold 125 lattice \
+         cells): it is longer than the periodic box along an axis",
+    ),
+    case(
         "porosity_zero.ron",
         9,
         23,
