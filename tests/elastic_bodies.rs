@@ -139,11 +139,16 @@ fn spinning_elastic_body_keeps_its_angular_momentum() {
 }
 
 /// An elastic cube released touching a wall floor (centres one spacing d0 apart), with
-/// Kelvin–Voigt damping: it comes to rest on the floor, sinking into it by less than 5 % of a
-/// spacing, and its centre of mass sits lower than at spawn by the contact overlap plus the
-/// self-weight compression, ρgH d0/(k E) + ρgH²/(3E) (k = `CONTACT_STIFFNESS`; uniaxial,
-/// laterally free), within 35 % (a 6-particle column resolves the linear strain profile only
-/// roughly).
+/// Kelvin–Voigt damping: it comes to rest on the floor without sinking into it (the
+/// velocity-level contact keeps every centre at d0 from the floor's: lowest particle above
+/// −1 % of a spacing), and its centre of mass sits lower than at spawn by the self-weight
+/// compression of the lattice column, within 25 %: the lowest layer stands on the floor and
+/// the weight of the k layers above gap k compresses it by k ρ g d0² / E, so the centre of
+/// mass drops by (ρ g d0² / E)/n Σ_layers Σ_gaps below (uniaxial, laterally free; the
+/// continuum ρ g H²/(3E) also counts the half cell under the lowest centres, which the floor
+/// holds rigid). Measured: 7.22e-5 m against 8.99e-5 m at n = 6 (−20 %), 2.42e-4 against
+/// 2.80e-4 at n = 10 (−13 %): friction at the floor holds the lowest layer's Poisson
+/// spreading.
 #[test]
 fn elastic_cube_comes_to_rest_on_a_wall() {
     let mut w = world_with(config(9.81));
@@ -169,19 +174,23 @@ fn elastic_cube_comes_to_rest_on_a_wall() {
     let mut q = w.query_filtered::<&Position, With<Elastic>>();
     let lowest = q.iter(&w).map(|p| p.0.z).fold(f32::MAX, f32::min);
     assert!(
-        lowest > -0.05 * DX,
+        lowest > -0.01 * DX,
         "lowest particle at z = {lowest:.4e} m (spawned at 0, one spacing above the floor)"
     );
     let sag = (mx0.z - mx.z) / m;
     let (rho, g, e) = (1000.0, 9.81, 1e5);
-    let h = n as f64 * f64::from(DX);
-    let k = f64::from(porous_sph::core::contact::CONTACT_STIFFNESS);
-    let expected = rho * g * h * f64::from(DX) / (k * e) + rho * g * h * h / (3.0 * e);
+    let unit = rho * g * f64::from(DX * DX) / e;
+    // Layer k (k = 0 lowest) drops by the compression of the gaps below it; gap i carries
+    // the n − 1 − i layers above it.
+    let chain: f64 = (0..n)
+        .map(|k| (0..k).map(|i| f64::from(n - 1 - i)).sum::<f64>())
+        .sum();
+    let expected = unit * chain / f64::from(n);
     println!(
         "rest: sag {sag:.4e} m vs {expected:.4e} m, lowest {lowest:.3e} m, speed {speed:.2e} m/s"
     );
     assert!(
-        ((sag - expected) / expected).abs() < 0.35,
+        ((sag - expected) / expected).abs() < 0.25,
         "sag {sag:.4e} m vs {expected:.4e} m"
     );
 }

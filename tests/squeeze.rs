@@ -109,17 +109,20 @@ fn squeeze(mut w: World, duration: f64) {
 fn poured_sponge(w: &mut World) -> (f64, f64, f64, f32) {
     use std::collections::HashMap;
     let k_w = porous_sph::core::porous::material::WATER_BULK_MODULUS;
-    let mut q = w.query::<(&Particle, &Saturation)>();
-    let saturation: HashMap<u64, f64> = q.iter(w).map(|(p, s)| (p.id(), f64::from(s.0))).collect();
+    // S = m / (ρ_f V_p) in f64 from the skeleton's own pore volume (the quantity the
+    // pore-water solve holds; the f32 `Saturation` component rounds by 6e-8 at S = 1).
+    let mut q = w.query::<(&Particle, &AbsorbedMass)>();
+    let absorbed: HashMap<u64, f64> = q.iter(w).map(|(p, m)| (p.id(), m.0)).collect();
     let (mut pores, mut excess, mut det) = (0.0, f64::NEG_INFINITY, f32::INFINITY);
     let mut q = w.query::<&ElasticRest>();
     for er in q.iter(w) {
         let Some(rest) = er.rest() else { continue };
         for (r, (&id, v)) in er.ids().iter().zip(er.volumes()).enumerate() {
-            pores += 1000.0 * (v - rest.volume[r] * 0.3);
+            let pore_volume = v - rest.volume[r] * 0.3;
+            pores += 1000.0 * pore_volume;
             let allowed = (er.pore_water()[r] / k_w).max(1e-6);
-            if let Some(s) = saturation.get(&id) {
-                excess = excess.max(s - 1.0 - allowed);
+            if let Some(m) = absorbed.get(&id) {
+                excess = excess.max(m / (1000.0 * pore_volume) - 1.0 - allowed);
             }
         }
         det = er
@@ -138,12 +141,14 @@ fn poured_sponge(w: &mut World) -> (f64, f64, f64, f32) {
 /// to 1e-9 of the inflow, every det F > 0, every S ≤ 1 + max(1e-6, P^w/K_w); the water
 /// expelled by the squeeze (the most held in [0.45, 0.75] s minus what is held at 0.75 s)
 /// equals ρ max(0, held − pore space at 0.75 s) within 10 %; after the release the sponge
-/// re-absorbs at least a quarter of what it expelled. Measured (session 13): balance 1.5e-14,
-/// det F ≥ 0.625, expelled 0.0128 kg against 0.0127 kg, re-absorbed 0.0095 kg by 1.3 s, but
-/// the squeezed top layer overfills to S − 1 = 8.4e-2 at P^w = 41 kPa (the wall guard
-/// compresses it after the pore-water solve; docs/design.md §2.3), so the overfill bound fails.
+/// re-absorbs at least a quarter of what it expelled. Measured (session 14, velocity-level
+/// contact with pair normals and a Coulomb stick, before the smoothed wall normal): balance
+/// 1.2e-14, det F ≥ 0.476, the largest overfill beyond the bound 2.1e-8 (S − 1 = 1.02e-6 where
+/// 1e-6 is allowed; 8.4e-2 at 41 kPa before the contact), expelled 0.0040 kg against 0.0036 kg
+/// (11 %: the sponge, 80 % full before, ends the hold 0.6 % below full where the squeeze did
+/// not fill it), re-absorbed 0.0041 kg by 1.3 s.
 #[test]
-#[ignore = "about 5 minutes; fails on the overfill bound (S - 1 = 8.4e-2 at the plate, docs/design.md §2.3): run by name"]
+#[ignore = "about 16 minutes on one thread; marginal on the expelled mass (11 % against 10 %) and the overfill (S - 1 = 1.02e-6 against 1e-6): run by name"]
 fn t8_poured_sponge_squeezed_and_released() {
     let (_, _, mut w) = load_validation("t8_squeeze_poured_sponge");
     let mut t = 0.0f64;

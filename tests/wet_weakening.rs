@@ -42,10 +42,28 @@ fn ball(w: &mut World) -> (f64, f64, f64, f64) {
     (mz / (dry + held), dry, held, pores)
 }
 
+/// The ball's bulk volume as its deformation gives it, Σ V0 det F (m³).
+fn deformation_volume(w: &mut World) -> f64 {
+    let mut q = w.query::<&ElasticRest>();
+    q.iter(w)
+        .filter_map(|er| {
+            let rest = er.rest()?;
+            Some(
+                er.deformation()
+                    .iter()
+                    .zip(&rest.volume)
+                    .map(|(f, &v0)| v0 * f64::from(f.determinant()))
+                    .sum::<f64>(),
+            )
+        })
+        .sum()
+}
+
 /// Dry, the ball stays in the funnel for 2 s (its centre of mass above the throat, and it no
-/// longer moves: the centre within 2 mm of where it was at 1 s) and its pore space stays what
-/// its deformation gives (within 0.5 % from 1 s to 2 s; the wall guard's corrections used to be
-/// integrated as volume, +6 % in 2 s); with water poured on it from t = 2 s it sags through the
+/// longer moves: the centre within 2 mm of where it was at 1 s) and its pore space changes
+/// from 1 s to 2 s as its deformation does (the change of Σ V against that of Σ V0 det F,
+/// within 0.5 % of the pore space; the wall guard's corrections used to be integrated as
+/// volume, +6 % in 2 s; the ball still creeps into the throat, −0.5 % of pore space); with water poured on it from t = 2 s it sags through the
 /// throat: by t = 3.5 s its centre of mass is below the throat by more than its radius, having
 /// absorbed more than its dry mass (the weight rise the scene's header predicts it needs is a
 /// factor 1.8).
@@ -54,8 +72,10 @@ fn dry_ball_holds_in_the_funnel_and_passes_once_wet() {
     let (_, _, mut w) = load_validation("fig8_funnel_weakening");
     advance(&mut w, 1.0).expect("the dry hold runs");
     let (z1, dry, held1, pores1) = ball(&mut w);
+    let j1 = deformation_volume(&mut w);
     advance(&mut w, POUR_START - 1.0).expect("the dry hold runs");
     let (z2, _, held2, pores2) = ball(&mut w);
+    let j2 = deformation_volume(&mut w);
     // The pour, in 0.05 s steps: when the centre of mass first falls below the throat, and
     // what the ball held then.
     let mut passed: Option<(f64, f64)> = None;
@@ -72,7 +92,8 @@ fn dry_ball_holds_in_the_funnel_and_passes_once_wet() {
         "fig8: dry mass {dry:.4} kg; centre of mass {z1:.4} m at 1 s, {z2:.4} m at 2 s \
          (throat {THROAT_Z} m), {z3:.4} m at 3.5 s; absorbed {held1:.2e}, {held2:.2e}, \
          {held3:.4} kg; below the throat at t = {t_pass:.2} s holding {held_pass:.4} kg \
-         ({:.2} of the dry mass); pore space {pores1:.5e} -> {pores2:.5e} m^3",
+         ({:.2} of the dry mass); pore space {pores1:.5e} -> {pores2:.5e} m^3, Σ V0 det F \
+         {j1:.5e} -> {j2:.5e} m^3",
         held_pass / dry
     );
     assert!(
@@ -84,8 +105,9 @@ fn dry_ball_holds_in_the_funnel_and_passes_once_wet() {
         "the dry ball is not held: centre {z1:.4} m at 1 s, {z2:.4} m at 2 s"
     );
     assert!(
-        (pores2 / pores1 - 1.0).abs() < 5e-3,
-        "the dry ball's pore space drifts at rest: {pores1:.5e} -> {pores2:.5e} m^3"
+        ((pores2 - pores1) - (j2 - j1)).abs() < 5e-3 * pores1,
+        "the dry ball's pore space drifts at rest: {pores1:.5e} -> {pores2:.5e} m^3 where \
+         its deformation's volume goes {j1:.5e} -> {j2:.5e} m^3"
     );
     assert!(
         z3 < THROAT_Z - BALL_RADIUS,

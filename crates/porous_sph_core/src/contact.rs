@@ -244,6 +244,181 @@ pub fn add_contact_accelerations(
     report
 }
 
+/// One free particle's contact constraint against the non-free solids (walls, kinematic
+/// plates) it touches this substep: the mean normal of its contacts, weighted by overlap
+/// (unit; zero when it touches none), and the body index of the partner it overlaps most
+/// ([`NO_BODY`] for loose wall particles).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ContactConstraint {
+    /// Unit contact normal, pointing from the partner to the particle (zero: no contact).
+    pub normal: Vec3A,
+    /// Body index of the partner that overlaps most.
+    pub body: u32,
+}
+
+impl Default for ContactConstraint {
+    fn default() -> Self {
+        Self {
+            normal: Vec3A::ZERO,
+            body: NO_BODY,
+        }
+    }
+}
+
+/// What [`project_contact_velocities`] did.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ProjectionReport {
+    /// Particles whose approach was removed.
+    pub projected: u64,
+    /// Impulse (N s) given to fixed and kinematic solids, per body index (as
+    /// [`ContactReport::impulses`]).
+    pub impulses: Vec<(u32, [f64; 3])>,
+    /// Constraint of every packed particle.
+    pub constraints: Vec<ContactConstraint>,
+}
+
+/// Radius of the wall-normal estimate of [`project_contact_velocities`], in contact
+/// distances (dimensionless): two spacings, so a particle on a flat lattice wall sees the
+/// wall particles around the one it touches.
+pub const NORMAL_RADIUS_RATIO: f32 = 2.0;
+
+/// One particle's velocity change (m/s), its constraint and the impulses it gives.
+type ParticleProjection = (Vec3A, ContactConstraint, Vec<(u32, Vec3A)>);
+
+/// Velocity-level contact of free solid particles (`modulus[i] > 0`) with the fixed and
+/// kinematic solids of other bodies (walls, plates) within d0: with the predicted velocity
+/// v* = v + Δt a, each contact whose relative velocity v* − v_j approaches (v_n < 0) loses that
+/// approach, and friction takes min(μ |Δv_n|, 2ζ ω Δt |v_t|) of the slip (ω = √(k_n/m), the
+/// spring's law of [`pair_force`] as a velocity change: Coulomb with a viscous stick), a
+/// velocity-level Signorini step taken pair by pair in the neighbour order. The change is added to
+/// `acc` as Δv/Δt and its opposite, times the particle's inertia (`inertia`, as in
+/// [`add_contact_accelerations`]), booked as the partner's impulse.
+///
+/// The spring of [`add_contact_accelerations`] alone holds a particle pressed by a plate only
+/// while the stress σ is below E (its overlap is ξ = σ d0 / E); a squeezed sponge reaches that
+/// from about 27 % strain and was then stopped by the wall guard, frictionless and after the
+/// pore-water solve, which agitated the surface (2–3 m/s) and overfilled its pores (measured).
+/// The spring stays (it pushes an overlap out); this step keeps the overlap from growing.
+pub fn project_contact_velocities(
+    p: &mut ParticleArrays,
+    nl: &NeighborList,
+    per: &Periodicity,
+    modulus: &[f32],
+    inertia: &[f64],
+    params: &ContactParams,
+    dt: f32,
+) -> ProjectionReport {
+    let (pos, vel, acc, phase, body, dynamics) =
+        (&p.pos, &p.vel, &p.acc, &p.phase, &p.body, &p.dynamics);
+    let mass = |i: usize| match inertia.get(i) {
+        Some(&m) if m > p.mass[i] => m,
+        _ => p.mass[i],
+    };
+    let d0 = params.distance;
+    let none = || (Vec3A::ZERO, ContactConstraint::default(), Vec::new());
+    let per_particle: Vec<ParticleProjection> = (0..p.len())
+        .into_par_iter()
+        .map(|i| {
+            if dynamics[i] != DynamicsKind::Free
+                || !phase[i].is_solid()
+                || modulus.get(i).is_none_or(|&e| e <= 0.0)
+                || nl.len() <= i
+            {
+                return none();
+            }
+            // The wall's normal at the particle, smoothed over the wall particles within
+            // NORMAL_RADIUS_RATIO d0 (weights (1 − r²/R²)²): a flat wall of particles has
+            // its true normal at every point, where the pair normals of a sliding particle
+            // tilt against its motion at every bump (a union of spheres of radius d0 at
+            // spacing dx is rough: bumps of 0.13 dx), which held a ball in a funnel that
+            // the spring lets through (measured).
+            let big_r2 = (NORMAL_RADIUS_RATIO * d0).powi(2);
+            let mut normal = Vec3A::ZERO;
+            let (mut partner, mut deepest) = (None, 0.0f32);
+            for &j in nl.of(i) {
+                let j = j as usize;
+                if !phase[j].is_solid() || dynamics[j] == DynamicsKind::Free {
+                    continue;
+                }
+                if body[j] == body[i] && body[i] != NO_BODY {
+                    continue;
+                }
+                let d = per.delta(pos[i], pos[j]);
+                let r2 = d.length_squared();
+                if r2 >= big_r2 || r2 <= 0.0 {
+                    continue;
+                }
+                let q = 1.0 - r2 / big_r2;
+                normal += d * (q * q / r2.sqrt());
+                let xi = d0 - r2.sqrt();
+                if xi > deepest {
+                    (partner, deepest) = (Some(j), xi);
+                }
+            }
+            let Some(j) = partner else {
+                return none();
+            };
+            let d = per.delta(pos[i], pos[j]);
+            let n = match normal.try_normalize() {
+                Some(n) if n.dot(d) > 0.0 => n,
+                _ => d.normalize_or_zero(),
+            };
+            let constraint = ContactConstraint {
+                normal: n,
+                body: body[j],
+            };
+            let start = vel[i] + acc[i] * dt;
+            let v_rel = start - vel[j];
+            let vn = v_rel.dot(n);
+            if vn >= 0.0 {
+                return (Vec3A::ZERO, constraint, Vec::new());
+            }
+            let dv_n = -vn * n;
+            let vt = v_rel - n * vn;
+            let vt_len = vt.length();
+            // Friction as the spring's (Bell et al. 2005): min(μ F_n, k_d |v_t|), here per
+            // substep as a velocity change with F_n Δt / m = |Δv_n|; the viscous bound
+            // k_d |v_t| Δt / m = 2ζ ω Δt |v_t| (ω = √(k_n/m)) lets a pushed body creep
+            // instead of sticking, as it does on the spring.
+            let e = if modulus[j] > 0.0 {
+                modulus[i].min(modulus[j])
+            } else {
+                modulus[i]
+            };
+            let m_i = mass(i) as f32;
+            let k_n = CONTACT_STIFFNESS * e * d0;
+            let viscous = 2.0 * params.damping_ratio * (k_n / m_i).sqrt() * dt;
+            let dv_t = if vt_len > 0.0 {
+                -vt * (params.friction * -vn).min(viscous.min(1.0) * vt_len) / vt_len
+            } else {
+                Vec3A::ZERO
+            };
+            let dv = dv_n + dv_t;
+            let given = vec![(body[j], -dv * m_i)];
+            (dv, constraint, given)
+        })
+        .collect();
+    let mut report = ProjectionReport {
+        constraints: Vec::with_capacity(p.len()),
+        ..Default::default()
+    };
+    for (i, (dv, constraint, given)) in per_particle.into_iter().enumerate() {
+        if !given.is_empty() {
+            p.acc[i] += dv / dt;
+            report.projected += 1;
+        }
+        report.constraints.push(constraint);
+        for (b, imp) in given {
+            let imp = [f64::from(imp.x), f64::from(imp.y), f64::from(imp.z)];
+            match report.impulses.iter_mut().find(|(k, _)| *k == b) {
+                Some((_, s)) => (0..3).for_each(|k| s[k] += imp[k]),
+                None => report.impulses.push((b, imp)),
+            }
+        }
+    }
+    report
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -431,6 +606,78 @@ mod tests {
             (wet - force / (24.0 * m)).abs() < 1e-5 * force / (24.0 * m),
             "wet: {wet}"
         );
+    }
+
+    /// Velocity-level contact: a particle 1 mm into a fixed wall particle, predicted to approach
+    /// it while slipping at 1 m/s, leaves with no approach and its slip reduced by
+    /// min(μ |Δv_n|, 2ζ ω Δt |v_t|): by μ·0.1 m/s approaching at 0.1 m/s (Coulomb), by
+    /// 2ζ ω Δt = 0.1 of the slip approaching at 1 m/s (the viscous bound); the impulse booked on the wall is the opposite of
+    /// the particle's momentum change (to 1e-6), the constraint normal points out of the wall,
+    /// and a separating particle is left alone.
+    #[test]
+    fn projection_removes_the_approach_with_bounded_friction() {
+        let dx = 0.01;
+        let (m, dt) = (1e-3f64, 1e-4f32);
+        let run = |v: Vec3A| {
+            let mut p = ParticleArrays::default();
+            p.push(
+                0,
+                Phase::Boundary,
+                7,
+                Vec3A::ZERO,
+                Vec3A::ZERO,
+                1.0,
+                1.2 * dx,
+            );
+            let x = Vec3A::new(0.0, 0.0, 0.009);
+            p.push(1, Phase::Elastic, 0, x, v, m, 1.2 * dx);
+            p.dynamics[1] = DynamicsKind::Free;
+            let nl =
+                crate::neighbors::brute_force(&p.pos, &p.h, SUPPORT_RATIO, &Periodicity::none());
+            let report = project_contact_velocities(
+                &mut p,
+                &nl,
+                &Periodicity::none(),
+                &[0.0, 1e5],
+                &[],
+                &params(),
+                dt,
+            );
+            (p.vel[1] + p.acc[1] * dt, report)
+        };
+        // Viscous bound 2ζ ω Δt |v_t| with ω = √(E d0 / m) = 1000 /s: 0.1 of the slip.
+        let viscous = 2.0 * DEFAULT_CONTACT_DAMPING_RATIO * (1e5 * dx / m as f32).sqrt() * dt;
+        let mu = DEFAULT_FRICTION;
+        // Approaching slowly, the Coulomb bound μ |Δv_n| = 0.05 m/s holds.
+        let (v, _) = run(Vec3A::new(1.0, 0.0, -0.1));
+        assert!(v.z.abs() < 1e-6, "normal velocity after: {v}");
+        assert!(
+            (v.x - (1.0 - mu * 0.1)).abs() < 1e-5,
+            "Coulomb slip after: {v}"
+        );
+        // Approaching fast, the viscous bound 0.1 m/s (below μ |Δv_n| = 0.5 m/s).
+        let (v, report) = run(Vec3A::new(1.0, 0.0, -1.0));
+        assert!(v.z.abs() < 1e-5, "normal velocity after: {v}");
+        assert!(
+            (v.x - (1.0 - viscous)).abs() < 1e-5,
+            "viscous slip after: {v}"
+        );
+        assert_eq!(report.projected, 1);
+        assert_eq!(report.constraints[1].normal, Vec3A::Z);
+        assert_eq!(report.constraints[1].body, 7);
+        let (b, imp) = report.impulses[0];
+        assert_eq!(b, 7);
+        let dp = [(v.x - 1.0) as f64 * m, 0.0, (v.z + 1.0) as f64 * m];
+        for k in 0..3 {
+            assert!(
+                (imp[k] + dp[k]).abs() < 1e-6 * m,
+                "impulse {imp:?} against {dp:?}"
+            );
+        }
+        let away = Vec3A::new(0.3, 0.0, 0.5);
+        let (v, report) = run(away);
+        assert_eq!((v, report.projected), (away, 0));
+        assert!(report.impulses.is_empty());
     }
 
     /// Separating fast: the dashpot may not pull (no adhesion).

@@ -14,7 +14,10 @@ use crate::porous_stage::{PorousFlow, PorousSettings};
 use crate::resources::{SphConfig, SphError, SphFault, SphLedger, SphState, SphStats, StepLimits};
 use bevy_ecs::prelude::*;
 use glam::Vec3A;
-use porous_sph_core::contact::{add_contact_accelerations, ContactParams, SelfContact};
+use porous_sph_core::contact::{
+    add_contact_accelerations, project_contact_velocities, ContactConstraint, ContactParams,
+    SelfContact,
+};
 use porous_sph_core::elastic::{
     build_rest_state_with, elastic_forces, ElasticError, ElasticMaterial, ElasticScratch,
     GradientCorrection, RestState, DEFAULT_MIN_REST_NEIGHBORS,
@@ -475,6 +478,34 @@ pub fn elastic_body_forces(
     stats.last.forces += t0.elapsed();
 }
 
+/// Writes the contact modulus (Pa) and inertia (kg) of every free particle of one body into
+/// the packed arrays and returns whether it has one: the contact spring softens with the
+/// skeleton (E(S), [LAD08] §7) and a soaked particle's inertia is its dry plus absorbed mass
+/// (Eq 11).
+fn add_contact_moduli(
+    eb: &ElasticBody,
+    er: &ElasticRest,
+    porous: Option<&PorousFlow>,
+    state: &SphState,
+    modulus: &mut [f32],
+    inertia: &mut [f64],
+) -> bool {
+    let mut any = false;
+    let wet = eb.material.wet_youngs_modulus.is_some();
+    for &k in &er.slots {
+        if state.particles.dynamics[k as usize] == DynamicsKind::Free {
+            let factor = wet
+                .then(|| saturation_of(porous, &state.particles, k))
+                .flatten()
+                .map_or(1.0, |s| eb.material.wet_modulus_factor(s));
+            modulus[k as usize] = (eb.material.youngs_modulus * factor) as f32;
+            inertia[k as usize] = crate::pore_water_stage::inertia(porous, state, k);
+            any = true;
+        }
+    }
+    any
+}
+
 /// `ForceSystems::NonPressure`, after the elastic forces: contacts of free elastic particles
 /// with the solid particles of other bodies and walls; the impulse given to fixed and
 /// kinematic bodies is booked in [`SphLedger`].
@@ -510,17 +541,14 @@ pub fn body_contacts(
                 rest_index[k as usize] = r as u32;
             }
         }
-        for &k in &er.slots {
-            if state.particles.dynamics[k as usize] == DynamicsKind::Free {
-                // The contact spring softens with the skeleton (E(S), [LAD08] §7).
-                let factor = saturation_of(porous.as_deref(), &state.particles, k)
-                    .map_or(1.0, |s| eb.material.wet_modulus_factor(s));
-                modulus[k as usize] = (eb.material.youngs_modulus * factor) as f32;
-                inertia[k as usize] =
-                    crate::pore_water_stage::inertia(porous.as_deref(), &state, k);
-                any = true;
-            }
-        }
+        any |= add_contact_moduli(
+            eb,
+            er,
+            porous.as_deref(),
+            &state,
+            &mut modulus,
+            &mut inertia,
+        );
     }
     let s = &mut *state;
     if !any {
@@ -552,6 +580,84 @@ pub fn body_contacts(
             body,
             imp,
         );
+    }
+    stats.last.forces += t0.elapsed();
+}
+
+/// The contact constraints of this substep's free body particles against walls and kinematic
+/// plates ([`project_contact_velocities`]), indexed by packed slot; the pore-water solve keeps
+/// its force off their normals. Empty when no particle touches one.
+#[derive(Resource, Debug, Clone, Default)]
+pub struct ContactConstraints {
+    /// Constraint of every packed slot (its normal zero where there is none).
+    pub by_slot: Vec<ContactConstraint>,
+    /// Particles whose approach was removed in the last substep.
+    pub projected: u64,
+}
+
+/// `ForceSystems::Contact`, after every force but the pore water's: the velocity-level
+/// contact of free elastic particles with walls and kinematic bodies
+/// ([`project_contact_velocities`]); the impulse given is booked in [`SphLedger`], and the
+/// constraints are kept for the pore-water solve in [`ContactConstraints`].
+pub fn contact_constraints(
+    bodies: Query<(&ElasticBody, &ElasticRest)>,
+    (config, settings): (Res<SphConfig>, Res<ContactSettings>),
+    porous: Option<Res<PorousFlow>>,
+    mut state: ResMut<SphState>,
+    mut constraints: ResMut<ContactConstraints>,
+    mut stats: ResMut<SphStats>,
+    mut ledger: ResMut<SphLedger>,
+) {
+    let t0 = Instant::now();
+    let n = state.particles.len();
+    let mut modulus = vec![0.0f32; n];
+    let mut inertia = vec![0.0f64; n];
+    let mut any = false;
+    for (eb, er) in &bodies {
+        if er.slots.len() != er.ids.len() || er.slots_build != state.list_builds {
+            continue;
+        }
+        any |= add_contact_moduli(
+            eb,
+            er,
+            porous.as_deref(),
+            &state,
+            &mut modulus,
+            &mut inertia,
+        );
+    }
+    constraints.by_slot.clear();
+    constraints.projected = 0;
+    if !any {
+        return;
+    }
+    let s = &mut *state;
+    let params = ContactParams {
+        distance: config.spacing,
+        friction: settings.friction,
+        damping_ratio: settings.damping_ratio,
+    };
+    let report = project_contact_velocities(
+        &mut s.particles,
+        &s.neighbors,
+        &config.periodic,
+        &modulus,
+        &inertia,
+        &params,
+        s.dt,
+    );
+    let ledger = &mut *ledger;
+    for (body, imp) in report.impulses {
+        crate::resources::book_impulse(
+            &mut ledger.contact_impulse_by_body,
+            &mut ledger.contact_impulse_walls,
+            body,
+            imp,
+        );
+    }
+    constraints.projected = report.projected;
+    if report.constraints.iter().any(|c| c.normal != Vec3A::ZERO) {
+        constraints.by_slot = report.constraints;
     }
     stats.last.forces += t0.elapsed();
 }
@@ -613,6 +719,9 @@ pub(crate) fn add_elastic_systems(s: &mut Schedule) {
             .after(fluid_pressure_forces)
             .in_set(ForceSystems::Pressure)
             .run_if(any_elastic_body),
+        contact_constraints
+            .in_set(ForceSystems::Contact)
+            .run_if(any_elastic_body),
         crate::pore_water_stage::skeleton_pore_space
             .in_set(StageSystems::SkeletonPores)
             .run_if(any_elastic_body),
@@ -629,5 +738,6 @@ pub(crate) fn add_elastic_systems(s: &mut Schedule) {
 /// Resources of the elastic plugin.
 pub(crate) fn init_elastic_resources(world: &mut World) {
     world.init_resource::<ContactSettings>();
+    world.init_resource::<ContactConstraints>();
     world.init_resource::<crate::pore_water_stage::PoreWater>();
 }

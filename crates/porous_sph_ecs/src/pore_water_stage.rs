@@ -312,6 +312,7 @@ pub fn pore_water_solve(
     ps: Option<Res<PorousSettings>>,
     pf: Option<ResMut<PorousFlow>>,
     mut pw: ResMut<PoreWater>,
+    contacts: Option<Res<crate::elastic_stage::ContactConstraints>>,
     mut state: ResMut<SphState>,
     mut ledger: ResMut<SphLedger>,
     mut stats: ResMut<SphStats>,
@@ -329,8 +330,10 @@ pub fn pore_water_solve(
         pos: Vec<Vec3A>,
         inv_inertia: Vec<f64>,
         predicted: Vec<Vec3A>,
+        normals: Vec<Vec3A>,
         biot: f64,
     }
+    let by_slot = contacts.as_deref().map_or(&[][..], |c| &c.by_slot[..]);
     let mut items: Vec<(Mut<ElasticRest>, Input)> = Vec::new();
     for (_, _, er) in &mut bodies {
         if er.rest().is_none() || er.slots().len() != er.ids().len() {
@@ -368,6 +371,15 @@ pub fn pore_water_solve(
             })
             .collect();
         let pos = er.slots().iter().map(|&k| p.pos[k as usize]).collect();
+        // Pressed particles: the plate takes the pore force along their contact normal.
+        let normals = if by_slot.is_empty() {
+            Vec::new()
+        } else {
+            er.slots()
+                .iter()
+                .map(|&k| by_slot.get(k as usize).map_or(Vec3A::ZERO, |c| c.normal))
+                .collect()
+        };
         items.push((
             er,
             Input {
@@ -375,6 +387,7 @@ pub fn pore_water_solve(
                 pos,
                 inv_inertia,
                 predicted,
+                normals,
                 biot,
             },
         ));
@@ -422,6 +435,7 @@ pub fn pore_water_solve(
                 normalisation: er.volume_normalisation,
                 inv_inertia: &input.inv_inertia,
                 predicted_velocity: &input.predicted,
+                constraint_normal: &input.normals,
                 context_index: &input.zones,
                 biot: input.biot,
             })
@@ -443,6 +457,21 @@ pub fn pore_water_solve(
         let acc = &step.acceleration[b];
         for (r, &k) in er.slots().to_vec().iter().enumerate() {
             state.particles.acc[k as usize] += acc[r];
+        }
+        // What the contact constraints took goes to the pressing body (momentum ledger).
+        for (r, a) in step.constrained_acceleration[b].iter().enumerate() {
+            if *a == Vec3A::ZERO || input.inv_inertia[r] <= 0.0 {
+                continue;
+            }
+            let k = er.slots()[r] as usize;
+            let imp = *a * (dt / input.inv_inertia[r]) as f32;
+            let l = &mut *ledger;
+            crate::resources::book_impulse(
+                &mut l.contact_impulse_by_body,
+                &mut l.contact_impulse_walls,
+                by_slot[k].body,
+                [f64::from(imp.x), f64::from(imp.y), f64::from(imp.z)],
+            );
         }
         for (v, dv) in er.volume.iter_mut().zip(&step.volume_change[b]) {
             *v += dv;

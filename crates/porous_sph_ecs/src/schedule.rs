@@ -145,6 +145,9 @@ pub enum ForceSystems {
     User,
     /// The pressure force, from the equation of state or the incompressible solve.
     Pressure,
+    /// Velocity-level contact of free solids with walls and kinematic bodies, from all the
+    /// forces before it (their approach is removed; Coulomb friction).
+    Contact,
     /// The pore-water pressure of saturated deforming skeletons, solved implicitly from all
     /// the forces before it (elastic).
     PoreWater,
@@ -205,6 +208,7 @@ pub fn build_schedule(ambiguity: LogLevel) -> Schedule {
             ForceSystems::NonPressure,
             ForceSystems::User,
             ForceSystems::Pressure,
+            ForceSystems::Contact,
             ForceSystems::PoreWater,
         )
             .chain()

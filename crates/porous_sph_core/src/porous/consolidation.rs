@@ -121,6 +121,11 @@ pub struct Skeleton<'a> {
     pub inv_inertia: &'a [f64],
     /// Predicted velocity v + Δt a* (m/s) from every force but the pore water's.
     pub predicted_velocity: &'a [Vec3A],
+    /// Unit normal of each particle's contact with a wall or kinematic plate
+    /// ([`crate::contact::ContactConstraint`]; zero: none; empty: no contacts). The pore
+    /// water's force may not move a pressed particle along it: the plate takes that
+    /// component, so the volume change the solve predicts is the one the contact allows.
+    pub constraint_normal: &'a [Vec3A],
     /// Porous-context index of each particle (`u32::MAX`: not in the context).
     pub context_index: &'a [u32],
     /// Biot coefficient η of the body (dimensionless).
@@ -136,6 +141,10 @@ pub struct PoreWaterStep {
     /// Acceleration (m/s²) the pore water gives each skeleton particle, per skeleton in rest
     /// order.
     pub acceleration: Vec<Vec<Vec3A>>,
+    /// The part of the pore water's acceleration (m/s²) the contact constraints took from
+    /// each pressed particle (along its normal; the partner body receives it times the
+    /// particle's inertia), per skeleton in rest order (empty where it took nothing).
+    pub constrained_acceleration: Vec<Vec<Vec3A>>,
     /// Bulk volume change ΔV = Δt Σ_a ∂V_r/∂x_a · v'_a (m³) of every skeleton particle over
     /// the step, with the velocities after the pore water's force; per skeleton in rest
     /// order.
@@ -314,6 +323,19 @@ impl<'a> Body<'a> {
         }
         s
     }
+}
+
+/// Removes from `a` (the pore water's acceleration of one particle) its component along the
+/// contact normal `n` (zero: none) and returns what it removed.
+#[inline]
+fn constrain(a: &mut DVec3, n: Vec3A) -> DVec3 {
+    if n == Vec3A::ZERO {
+        return DVec3::ZERO;
+    }
+    let n = dv(n);
+    let removed = n * a.dot(n);
+    *a -= removed;
+    removed
 }
 
 /// One coupled particle's place.
@@ -521,8 +543,15 @@ pub fn solve_pore_water(
             for (body, a) in bodies.iter().zip(acc.iter_mut()) {
                 body.force(x, &mut e, &mut g);
                 let inv = body.sk.inv_inertia;
+                let normals = body.sk.constraint_normal;
                 a.clear();
-                a.extend(g.iter().zip(inv).map(|(&f, &im)| f * im));
+                a.extend(g.iter().zip(inv).enumerate().map(|(r, (&f, &im))| {
+                    let mut acc = f * im;
+                    if let Some(&n) = normals.get(r) {
+                        constrain(&mut acc, n);
+                    }
+                    acc
+                }));
             }
             let (acc, unknowns, pairs, unk_of_ctx) = (&acc, &unknowns, &pairs, &unk_of_ctx);
             y.par_iter_mut()
@@ -589,14 +618,24 @@ pub fn solve_pore_water(
     for (b, body) in bodies.iter().enumerate() {
         let inv = body.sk.inv_inertia;
         let mut vel: Vec<DVec3> = body.sk.predicted_velocity.iter().map(|&v| dv(v)).collect();
+        let mut taken = Vec::new();
         if m > 0 {
             body.force(&clamped, &mut Vec::new(), &mut force);
+            let normals = body.sk.constraint_normal;
             for (a, (f, &im)) in force.iter().zip(inv).enumerate() {
-                let acc = *f * im;
+                let mut acc = *f * im;
+                if let Some(&n) = normals.get(a) {
+                    let removed = constrain(&mut acc, n);
+                    if removed != DVec3::ZERO {
+                        taken.resize(body.sk.rest.len(), Vec3A::ZERO);
+                        taken[a] = Vec3A::new(removed.x as f32, removed.y as f32, removed.z as f32);
+                    }
+                }
                 out.acceleration[b][a] = Vec3A::new(acc.x as f32, acc.y as f32, acc.z as f32);
                 vel[a] += acc * dt;
             }
         }
+        out.constrained_acceleration.push(taken);
         out.volume_change.push(
             (0..body.sk.rest.len())
                 .map(|r| dt * body.volume_rate(&vel, r))
