@@ -6,6 +6,7 @@ mod consolidation;
 mod determinism;
 mod elastic_bodies;
 mod fluid_cases;
+mod gripper;
 mod porous_cases;
 mod porous_columns;
 mod schedule;

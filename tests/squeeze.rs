@@ -10,7 +10,7 @@ use porous_sph::prelude::*;
 const FLOOR_SPACING: f32 = 0.005;
 
 /// Liquid held by the porous particles (absorbed plus waiting at a seepage face) and free (kg).
-fn liquid(w: &mut World) -> (f64, f64) {
+pub(crate) fn liquid(w: &mut World) -> (f64, f64) {
     let mut q = w.query::<(&AbsorbedMass, &Porous)>();
     let held = q.iter(w).map(|(m, c)| m.0 + c.seep_pending).sum();
     let mut q = w.query_filtered::<&Mass, With<Fluid>>();

@@ -94,6 +94,17 @@ pub fn pair_force(params: &ContactParams, d: Vec3A, v_ij: Vec3A, k_n: f32, m_bar
     n * fn_mag + ft
 }
 
+/// Young's modulus (Pa) a contact between particles i and j is stiff by: the softer of the
+/// two, or i's where j has none (a wall).
+#[inline]
+fn pair_modulus(modulus: &[f32], i: usize, j: usize) -> f32 {
+    if modulus[j] > 0.0 {
+        modulus[i].min(modulus[j])
+    } else {
+        modulus[i]
+    }
+}
+
 /// What [`add_contact_accelerations`] did.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct ContactReport {
@@ -198,11 +209,7 @@ pub fn add_contact_accelerations(
                     continue;
                 }
                 let free_j = dynamics[j] == DynamicsKind::Free;
-                let e = if modulus[j] > 0.0 {
-                    modulus[i].min(modulus[j])
-                } else {
-                    modulus[i]
-                };
+                let e = pair_modulus(modulus, i, j);
                 let m_bar = if free_j {
                     let (mi, mj) = (mass(i) as f32, mass(j) as f32);
                     mi * mj / (mi + mj)
@@ -315,6 +322,7 @@ pub fn project_contact_velocities(
         _ => p.mass[i],
     };
     let d0 = params.distance;
+    let big_r2 = (NORMAL_RADIUS_RATIO * d0).powi(2);
     let none = || (Vec3A::ZERO, ContactConstraint::default(), Vec::new());
     let per_particle: Vec<ParticleProjection> = (0..p.len())
         .into_par_iter()
@@ -326,15 +334,18 @@ pub fn project_contact_velocities(
             {
                 return none();
             }
-            // The wall's normal at the particle, smoothed over the wall particles within
-            // NORMAL_RADIUS_RATIO d0 (weights (1 − r²/R²)²): a flat wall of particles has
-            // its true normal at every point, where the pair normals of a sliding particle
-            // tilt against its motion at every bump (a union of spheres of radius d0 at
-            // spacing dx is rough: bumps of 0.13 dx), which held a ball in a funnel that
-            // the spring lets through (measured).
-            let big_r2 = (NORMAL_RADIUS_RATIO * d0).powi(2);
-            let mut normal = Vec3A::ZERO;
-            let (mut partner, mut deepest) = (None, 0.0f32);
+            // Each touching body's surface normal at the particle, smoothed over that
+            // body's particles within NORMAL_RADIUS_RATIO d0 (weights (1 − r²/R²)²): a flat
+            // lattice wall has its true normal at every point, where the pair normals of a
+            // sliding particle tilt against its motion at every bump (the union of spheres
+            // of radius d0 at spacing dx has bumps of 0.13 dx), which held the Fig. 8 ball
+            // in a funnel the spring lets through (measured). Per body, so a particle in the
+            // corner of a floor and a jaw meets each with its own normal (one normal over
+            // both tilted and lifted a squeezed bar off the floor, measured); the normal at
+            // the touched particle instead (from its own neighbours) points the wrong way on
+            // a curved shell of one or two layers and held the ball again (measured).
+            // (body, normal sum, deepest overlap, its particle)
+            let mut touching: Vec<(u32, Vec3A, f32, usize)> = Vec::new();
             for &j in nl.of(i) {
                 let j = j as usize;
                 if !phase[j].is_solid() || dynamics[j] == DynamicsKind::Free {
@@ -348,54 +359,67 @@ pub fn project_contact_velocities(
                 if r2 >= big_r2 || r2 <= 0.0 {
                     continue;
                 }
+                let r = r2.sqrt();
                 let q = 1.0 - r2 / big_r2;
-                normal += d * (q * q / r2.sqrt());
-                let xi = d0 - r2.sqrt();
-                if xi > deepest {
-                    (partner, deepest) = (Some(j), xi);
+                let xi = d0 - r;
+                let k = match touching.iter().position(|t| t.0 == body[j]) {
+                    Some(k) => k,
+                    None => {
+                        touching.push((body[j], Vec3A::ZERO, 0.0, usize::MAX));
+                        touching.len() - 1
+                    }
+                };
+                let t = &mut touching[k];
+                t.1 += d * (q * q / r);
+                if xi > t.2 {
+                    (t.2, t.3) = (xi, j);
                 }
             }
-            let Some(j) = partner else {
-                return none();
-            };
-            let d = per.delta(pos[i], pos[j]);
-            let n = match normal.try_normalize() {
-                Some(n) if n.dot(d) > 0.0 => n,
-                _ => d.normalize_or_zero(),
-            };
-            let constraint = ContactConstraint {
-                normal: n,
-                body: body[j],
-            };
             let start = vel[i] + acc[i] * dt;
-            let v_rel = start - vel[j];
-            let vn = v_rel.dot(n);
-            if vn >= 0.0 {
-                return (Vec3A::ZERO, constraint, Vec::new());
-            }
-            let dv_n = -vn * n;
-            let vt = v_rel - n * vn;
-            let vt_len = vt.length();
-            // Friction as the spring's (Bell et al. 2005): min(μ F_n, k_d |v_t|), here per
-            // substep as a velocity change with F_n Δt / m = |Δv_n|; the viscous bound
-            // k_d |v_t| Δt / m = 2ζ ω Δt |v_t| (ω = √(k_n/m)) lets a pushed body creep
-            // instead of sticking, as it does on the spring.
-            let e = if modulus[j] > 0.0 {
-                modulus[i].min(modulus[j])
-            } else {
-                modulus[i]
-            };
+            let mut v = start;
             let m_i = mass(i) as f32;
-            let k_n = CONTACT_STIFFNESS * e * d0;
-            let viscous = 2.0 * params.damping_ratio * (k_n / m_i).sqrt() * dt;
-            let dv_t = if vt_len > 0.0 {
-                -vt * (params.friction * -vn).min(viscous.min(1.0) * vt_len) / vt_len
-            } else {
-                Vec3A::ZERO
+            let (mut normal, mut deepest, mut partner) = (Vec3A::ZERO, 0.0f32, NO_BODY);
+            let mut given = Vec::new();
+            for &(b, sum, xi, j) in &touching {
+                if xi <= 0.0 {
+                    continue;
+                }
+                let d = per.delta(pos[i], pos[j]);
+                let n = match sum.try_normalize() {
+                    Some(n) if n.dot(d) > 0.0 => n,
+                    _ => d.normalize_or_zero(),
+                };
+                if xi > deepest {
+                    (normal, deepest, partner) = (n, xi, b);
+                }
+                let v_rel = v - vel[j];
+                let vn = v_rel.dot(n);
+                if vn >= 0.0 {
+                    continue;
+                }
+                let dv_n = -vn * n;
+                let vt = v_rel - n * vn;
+                let vt_len = vt.length();
+                // Friction as the spring's (Bell et al. 2005): min(μ F_n, k_d |v_t|), here
+                // per substep as a velocity change with F_n Δt / m = |Δv_n|; the viscous
+                // bound k_d |v_t| Δt / m = 2ζ ω Δt |v_t| (ω = √(k_n/m)) lets a pushed body
+                // creep instead of sticking, as it does on the spring.
+                let k_n = CONTACT_STIFFNESS * pair_modulus(modulus, i, j) * d0;
+                let viscous = 2.0 * params.damping_ratio * (k_n / m_i).sqrt() * dt;
+                let dv_t = if vt_len > 0.0 {
+                    -vt * (params.friction * -vn).min(viscous.min(1.0) * vt_len) / vt_len
+                } else {
+                    Vec3A::ZERO
+                };
+                let dv = dv_n + dv_t;
+                v += dv;
+                given.push((b, -dv * m_i));
+            }
+            let constraint = ContactConstraint {
+                normal,
+                body: partner,
             };
-            let dv = dv_n + dv_t;
-            let given = vec![(body[j], -dv * m_i)];
-            (dv, constraint, given)
+            (v - start, constraint, given)
         })
         .collect();
     let mut report = ProjectionReport {
@@ -678,6 +702,55 @@ mod tests {
         let (v, report) = run(away);
         assert_eq!((v, report.projected), (away, 0));
         assert!(report.impulses.is_empty());
+    }
+
+    /// A lattice wall is flat to the projection: a particle touching a two-layer wall beside
+    /// the top of the particle it touches and sliding towards that top at 1 m/s, approaching
+    /// at 0.1 m/s, without friction, loses its approach and keeps its slip to 1 % (the
+    /// smoothed normal over a 5 × 5 patch tilts by 2e-3), where the pair normal (tilted by
+    /// 18°) would have taken 0.13 m/s of slip and thrown it up at 0.29 m/s.
+    #[test]
+    fn projection_sees_a_lattice_wall_flat() {
+        let dx = 0.01f32;
+        let mut p = ParticleArrays::default();
+        let mut id = 0;
+        for layer in 0..2 {
+            for a in -2..=2 {
+                for b in -2..=2 {
+                    let x = Vec3A::new(a as f32, b as f32, -(layer as f32)) * dx;
+                    p.push(id, Phase::Boundary, 7, x, Vec3A::ZERO, 1.0, 1.2 * dx);
+                    id += 1;
+                }
+            }
+        }
+        let v = Vec3A::new(1.0, 0.0, -0.1);
+        let x = Vec3A::new(-0.3 * dx, 0.0, 0.9 * dx);
+        p.push(id, Phase::Elastic, 0, x, v, 1e-3, 1.2 * dx);
+        let i = p.len() - 1;
+        p.dynamics[i] = DynamicsKind::Free;
+        let nl = crate::neighbors::brute_force(&p.pos, &p.h, SUPPORT_RATIO, &Periodicity::none());
+        let mut modulus = vec![0.0; p.len()];
+        modulus[i] = 1e5;
+        let params = ContactParams {
+            friction: 0.0,
+            ..params()
+        };
+        let dt = 1e-4;
+        let report = project_contact_velocities(
+            &mut p,
+            &nl,
+            &Periodicity::none(),
+            &modulus,
+            &[],
+            &params,
+            dt,
+        );
+        let after = p.vel[i] + p.acc[i] * dt;
+        assert!(
+            (after - Vec3A::new(1.0, 0.0, 0.0)).length() < 1e-2,
+            "after: {after}"
+        );
+        assert!((report.constraints[i].normal - Vec3A::Z).length() < 1e-2);
     }
 
     /// Separating fast: the dashpot may not pull (no adhesion).

@@ -169,6 +169,17 @@ pub struct ContactSettings {
     pub damping_ratio: f32,
 }
 
+impl ContactSettings {
+    /// The contact parameters for a particle spacing `spacing` (m), the contact distance.
+    pub fn params(&self, spacing: f32) -> ContactParams {
+        ContactParams {
+            distance: spacing,
+            friction: self.friction,
+            damping_ratio: self.damping_ratio,
+        }
+    }
+}
+
 impl Default for ContactSettings {
     fn default() -> Self {
         let p = ContactParams::for_spacing(1.0);
@@ -554,11 +565,7 @@ pub fn body_contacts(
     if !any {
         return;
     }
-    let params = ContactParams {
-        distance: config.spacing,
-        friction: settings.friction,
-        damping_ratio: settings.damping_ratio,
-    };
+    let params = settings.params(config.spacing);
     let report = add_contact_accelerations(
         &mut s.particles,
         &s.neighbors,
@@ -572,15 +579,7 @@ pub fn body_contacts(
             rest: &rests,
         }),
     );
-    let ledger = &mut *ledger;
-    for (body, imp) in report.impulses {
-        crate::resources::book_impulse(
-            &mut ledger.contact_impulse_by_body,
-            &mut ledger.contact_impulse_walls,
-            body,
-            imp,
-        );
-    }
+    book_contact_impulses(&mut ledger, report.impulses);
     stats.last.forces += t0.elapsed();
 }
 
@@ -593,6 +592,18 @@ pub struct ContactConstraints {
     pub by_slot: Vec<ContactConstraint>,
     /// Particles whose approach was removed in the last substep.
     pub projected: u64,
+}
+
+/// Books the impulse (N s) given to each fixed or kinematic body by the contacts.
+fn book_contact_impulses(ledger: &mut SphLedger, impulses: Vec<(u32, [f64; 3])>) {
+    for (body, imp) in impulses {
+        crate::resources::book_impulse(
+            &mut ledger.contact_impulse_by_body,
+            &mut ledger.contact_impulse_walls,
+            body,
+            imp,
+        );
+    }
 }
 
 /// `ForceSystems::Contact`, after every force but the pore water's: the velocity-level
@@ -632,11 +643,7 @@ pub fn contact_constraints(
         return;
     }
     let s = &mut *state;
-    let params = ContactParams {
-        distance: config.spacing,
-        friction: settings.friction,
-        damping_ratio: settings.damping_ratio,
-    };
+    let params = settings.params(config.spacing);
     let report = project_contact_velocities(
         &mut s.particles,
         &s.neighbors,
@@ -646,15 +653,7 @@ pub fn contact_constraints(
         &params,
         s.dt,
     );
-    let ledger = &mut *ledger;
-    for (body, imp) in report.impulses {
-        crate::resources::book_impulse(
-            &mut ledger.contact_impulse_by_body,
-            &mut ledger.contact_impulse_walls,
-            body,
-            imp,
-        );
-    }
+    book_contact_impulses(&mut ledger, report.impulses);
     constraints.projected = report.projected;
     if report.constraints.iter().any(|c| c.normal != Vec3A::ZERO) {
         constraints.by_slot = report.constraints;
