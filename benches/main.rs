@@ -141,7 +141,7 @@ fn scene_world_in(folder: &str, name: &str, t: f64) -> World {
     let build = porous_sph::io::spawn::build_scene(&scene, &dir).unwrap_or_else(|e| panic!("{e}"));
     let mut w = World::new();
     install(&mut w);
-    build.spawn_into(&mut w);
+    build.spawn_into(&mut w).unwrap_or_else(|e| panic!("{e}"));
     advance(&mut w, t).expect("warm-up");
     w
 }

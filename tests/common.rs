@@ -95,7 +95,7 @@ pub fn load_validation_edited(
     let build = porous_sph::io::spawn::build_scene(&scene, &dir).unwrap_or_else(|e| panic!("{e}"));
     let mut w = World::new();
     install(&mut w);
-    build.spawn_into(&mut w);
+    build.spawn_into(&mut w).unwrap_or_else(|e| panic!("{e}"));
     (scene, build, w)
 }
 

@@ -160,7 +160,7 @@ fn run_scene(
     let build = porous_sph::io::spawn::build_scene(scene, dir).unwrap_or_else(|e| panic!("{e}"));
     let mut w = World::new();
     install(&mut w);
-    build.spawn_into(&mut w);
+    build.spawn_into(&mut w).unwrap_or_else(|e| panic!("{e}"));
     tweak(&mut w);
     w.insert_resource(Watch {
         rules,

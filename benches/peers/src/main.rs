@@ -474,7 +474,7 @@ impl PorousSph {
     fn new(g: &Geometry, solver: PressureSolver, cfl: f32, max_dt: f32) -> Self {
         let mut world = World::new();
         install(&mut world);
-        g.build.spawn_into(&mut world);
+        g.build.spawn_into(&mut world).expect("the bench geometry spawns");
         let mut config = world.resource_mut::<SphConfig>();
         config.fluid.pressure_solver = solver;
         config.timestep.cfl = cfl;

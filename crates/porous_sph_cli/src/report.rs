@@ -47,7 +47,7 @@ fn world_of(scene: &Scene, dir: &Path) -> Result<World> {
     let build = build_scene(scene, dir)?;
     let mut w = World::new();
     install(&mut w);
-    build.spawn_into(&mut w);
+    build.spawn_into(&mut w)?;
     Ok(w)
 }
 

@@ -226,11 +226,14 @@ pub fn load(opts: &RunOptions) -> Result<(Scene, PathBuf)> {
 }
 
 /// A world with the plugin installed and the scene spawned.
-pub fn world_for(build: &SceneBuild) -> World {
+///
+/// # Errors
+/// A body the world refuses ([`SceneBuild::spawn_into`]).
+pub fn world_for(build: &SceneBuild) -> Result<World> {
     let mut world = World::new();
     install(&mut world);
-    build.spawn_into(&mut world);
-    world
+    build.spawn_into(&mut world)?;
+    Ok(world)
 }
 
 /// The fixed camera box of a scene's previews: the box spanned by its boundary particles and
@@ -586,7 +589,7 @@ fn simulate(
         surface,
         render,
     )?;
-    let mut world = world_for(build);
+    let mut world = world_for(build)?;
     let manifest = Manifest {
         version: env!("CARGO_PKG_VERSION").to_owned(),
         command_line: std::env::args().collect(),

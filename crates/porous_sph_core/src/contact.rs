@@ -35,6 +35,7 @@ use crate::phase::DynamicsKind;
 use crate::state::{ParticleArrays, NO_BODY};
 use glam::Vec3A;
 use rayon::prelude::*;
+use smallvec::SmallVec;
 
 /// k_n / (E d0) (dimensionless): the contact spring of one particle is that of a cube of side
 /// d0 of the softer material.
@@ -145,8 +146,12 @@ impl SelfContact<'_> {
     }
 }
 
+/// The impulses one particle gives to other bodies: rarely more than two, kept inline so the
+/// per-particle pass allocates nothing.
+type Given = SmallVec<[(u32, Vec3A); 2]>;
+
 /// One particle's contact acceleration, pair count and the forces it gives non-free bodies.
-type ParticleContacts = (Vec3A, u32, Vec<(u32, Vec3A)>);
+type ParticleContacts = (Vec3A, u32, Given);
 
 /// Adds the contact acceleration to every free solid particle with a Young's modulus
 /// (`modulus[i] > 0`, Pa) from the solid particles of other bodies (and walls) within d0.
@@ -187,11 +192,11 @@ pub fn add_contact_accelerations(
                 || modulus[i] <= 0.0
                 || nl.len() <= i
             {
-                return (Vec3A::ZERO, 0, Vec::new());
+                return (Vec3A::ZERO, 0, Given::new());
             }
             let mut f = Vec3A::ZERO;
             let mut count = 0;
-            let mut given = Vec::new();
+            let mut given = Given::new();
             for &j in nl.of(i) {
                 let j = j as usize;
                 if !phase[j].is_solid() {
@@ -290,7 +295,7 @@ pub struct ProjectionReport {
 pub const NORMAL_RADIUS_RATIO: f32 = 2.0;
 
 /// One particle's velocity change (m/s), its constraint and the impulses it gives.
-type ParticleProjection = (Vec3A, ContactConstraint, Vec<(u32, Vec3A)>);
+type ParticleProjection = (Vec3A, ContactConstraint, Given);
 
 /// Velocity-level contact of free solid particles (`modulus[i] > 0`) with the fixed and
 /// kinematic solids of other bodies (walls, plates) within d0: with the predicted velocity
@@ -323,7 +328,7 @@ pub fn project_contact_velocities(
     };
     let d0 = params.distance;
     let big_r2 = (NORMAL_RADIUS_RATIO * d0).powi(2);
-    let none = || (Vec3A::ZERO, ContactConstraint::default(), Vec::new());
+    let none = || (Vec3A::ZERO, ContactConstraint::default(), Given::new());
     let per_particle: Vec<ParticleProjection> = (0..p.len())
         .into_par_iter()
         .map(|i| {
@@ -345,7 +350,7 @@ pub fn project_contact_velocities(
             // the touched particle instead (from its own neighbours) points the wrong way on
             // a curved shell of one or two layers and held the ball again (measured).
             // (body, normal sum, deepest overlap, its particle)
-            let mut touching: Vec<(u32, Vec3A, f32, usize)> = Vec::new();
+            let mut touching: SmallVec<[(u32, Vec3A, f32, usize); 4]> = SmallVec::new();
             for &j in nl.of(i) {
                 let j = j as usize;
                 if !phase[j].is_solid() || dynamics[j] == DynamicsKind::Free {
@@ -379,7 +384,7 @@ pub fn project_contact_velocities(
             let mut v = start;
             let m_i = mass(i) as f32;
             let (mut normal, mut deepest, mut partner) = (Vec3A::ZERO, 0.0f32, NO_BODY);
-            let mut given = Vec::new();
+            let mut given = Given::new();
             for &(b, sum, xi, j) in &touching {
                 if xi <= 0.0 {
                     continue;

@@ -489,32 +489,47 @@ pub fn elastic_body_forces(
     stats.last.forces += t0.elapsed();
 }
 
-/// Writes the contact modulus (Pa) and inertia (kg) of every free particle of one body into
-/// the packed arrays and returns whether it has one: the contact spring softens with the
-/// skeleton (E(S), [LAD08] §7) and a soaked particle's inertia is its dry plus absorbed mass
-/// (Eq 11).
-fn add_contact_moduli(
-    eb: &ElasticBody,
-    er: &ElasticRest,
+/// The packed contact modulus (Pa) and inertia (kg) of every free elastic particle: the
+/// contact spring softens with the skeleton (E(S), [LAD08] §7) and a soaked particle's inertia
+/// is its dry plus absorbed mass (Eq 11). Bodies whose slots are stale (a neighbour-list
+/// rebuild since) are left out; `None` when no free particle remains.
+struct ContactMaterial {
+    modulus: Vec<f32>,
+    inertia: Vec<f64>,
+}
+
+/// Whether a body's packed slots are those of the current neighbour lists.
+fn slots_current(er: &ElasticRest, state: &SphState) -> bool {
+    er.slots.len() == er.ids.len() && er.slots_build == state.list_builds
+}
+
+fn contact_material<'a>(
+    bodies: impl IntoIterator<Item = (&'a ElasticBody, &'a ElasticRest)>,
     porous: Option<&PorousFlow>,
     state: &SphState,
-    modulus: &mut [f32],
-    inertia: &mut [f64],
-) -> bool {
+) -> Option<ContactMaterial> {
+    let n = state.particles.len();
+    let mut modulus = vec![0.0f32; n];
+    let mut inertia = vec![0.0f64; n];
     let mut any = false;
-    let wet = eb.material.wet_youngs_modulus.is_some();
-    for &k in &er.slots {
-        if state.particles.dynamics[k as usize] == DynamicsKind::Free {
-            let factor = wet
-                .then(|| saturation_of(porous, &state.particles, k))
-                .flatten()
-                .map_or(1.0, |s| eb.material.wet_modulus_factor(s));
-            modulus[k as usize] = (eb.material.youngs_modulus * factor) as f32;
-            inertia[k as usize] = crate::pore_water_stage::inertia(porous, state, k);
-            any = true;
+    for (eb, er) in bodies {
+        if !slots_current(er, state) {
+            continue;
+        }
+        let wet = eb.material.wet_youngs_modulus.is_some();
+        for &k in &er.slots {
+            if state.particles.dynamics[k as usize] == DynamicsKind::Free {
+                let factor = wet
+                    .then(|| saturation_of(porous, &state.particles, k))
+                    .flatten()
+                    .map_or(1.0, |s| eb.material.wet_modulus_factor(s));
+                modulus[k as usize] = (eb.material.youngs_modulus * factor) as f32;
+                inertia[k as usize] = crate::pore_water_stage::inertia(porous, state, k);
+                any = true;
+            }
         }
     }
-    any
+    any.then_some(ContactMaterial { modulus, inertia })
 }
 
 /// `ForceSystems::NonPressure`, after the elastic forces: contacts of free elastic particles
@@ -530,16 +545,18 @@ pub fn body_contacts(
     mut ledger: ResMut<SphLedger>,
 ) {
     let t0 = Instant::now();
-    let n = state.particles.len();
-    let mut modulus = vec![0.0f32; n];
-    // Eq 11: a soaked skeleton particle's inertia is its dry plus absorbed mass.
-    let mut inertia = vec![0.0f64; n];
-    let mut any = false;
+    let Some(material) = contact_material(
+        bodies.iter().map(|(_, eb, er)| (eb, er)),
+        porous.as_deref(),
+        &state,
+    ) else {
+        return;
+    };
     // Self-contact: each body's rest state, and every slot's rest index in it.
-    let mut rest_index = vec![u32::MAX; n];
+    let mut rest_index = vec![u32::MAX; state.particles.len()];
     let mut rests: Vec<Option<&porous_sph_core::elastic::RestState>> = Vec::new();
-    for (body, eb, er) in &bodies {
-        if er.slots.len() != er.ids.len() || er.slots_build != state.list_builds {
+    for (body, _, er) in &bodies {
+        if !slots_current(er, &state) {
             continue;
         }
         if let Some(rest) = er.rest() {
@@ -552,26 +569,15 @@ pub fn body_contacts(
                 rest_index[k as usize] = r as u32;
             }
         }
-        any |= add_contact_moduli(
-            eb,
-            er,
-            porous.as_deref(),
-            &state,
-            &mut modulus,
-            &mut inertia,
-        );
     }
     let s = &mut *state;
-    if !any {
-        return;
-    }
     let params = settings.params(config.spacing);
     let report = add_contact_accelerations(
         &mut s.particles,
         &s.neighbors,
         &config.periodic,
-        &modulus,
-        &inertia,
+        &material.modulus,
+        &material.inertia,
         &params,
         s.dt,
         Some(&SelfContact {
@@ -594,8 +600,11 @@ pub struct ContactConstraints {
     pub projected: u64,
 }
 
-/// Books the impulse (N s) given to each fixed or kinematic body by the contacts.
-fn book_contact_impulses(ledger: &mut SphLedger, impulses: Vec<(u32, [f64; 3])>) {
+/// Books the impulse (N s) given to each fixed or kinematic body (by index) by the contacts.
+pub(crate) fn book_contact_impulses(
+    ledger: &mut SphLedger,
+    impulses: impl IntoIterator<Item = (u32, [f64; 3])>,
+) {
     for (body, imp) in impulses {
         crate::resources::book_impulse(
             &mut ledger.contact_impulse_by_body,
@@ -620,36 +629,19 @@ pub fn contact_constraints(
     mut ledger: ResMut<SphLedger>,
 ) {
     let t0 = Instant::now();
-    let n = state.particles.len();
-    let mut modulus = vec![0.0f32; n];
-    let mut inertia = vec![0.0f64; n];
-    let mut any = false;
-    for (eb, er) in &bodies {
-        if er.slots.len() != er.ids.len() || er.slots_build != state.list_builds {
-            continue;
-        }
-        any |= add_contact_moduli(
-            eb,
-            er,
-            porous.as_deref(),
-            &state,
-            &mut modulus,
-            &mut inertia,
-        );
-    }
     constraints.by_slot.clear();
     constraints.projected = 0;
-    if !any {
+    let Some(material) = contact_material(&bodies, porous.as_deref(), &state) else {
         return;
-    }
+    };
     let s = &mut *state;
     let params = settings.params(config.spacing);
     let report = project_contact_velocities(
         &mut s.particles,
         &s.neighbors,
         &config.periodic,
-        &modulus,
-        &inertia,
+        &material.modulus,
+        &material.inertia,
         &params,
         s.dt,
     );

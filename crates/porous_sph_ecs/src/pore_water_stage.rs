@@ -455,24 +455,20 @@ pub fn pore_water_solve(
     let st = &mut pf.state;
     for (b, (er, input)) in items.iter_mut().enumerate() {
         let acc = &step.acceleration[b];
-        for (r, &k) in er.slots().to_vec().iter().enumerate() {
+        for (r, &k) in er.slots().iter().enumerate() {
             state.particles.acc[k as usize] += acc[r];
         }
         // What the contact constraints took goes to the pressing body (momentum ledger).
-        for (r, a) in step.constrained_acceleration[b].iter().enumerate() {
-            if *a == Vec3A::ZERO || input.inv_inertia[r] <= 0.0 {
-                continue;
-            }
-            let k = er.slots()[r] as usize;
-            let imp = *a * (dt / input.inv_inertia[r]) as f32;
-            let l = &mut *ledger;
-            crate::resources::book_impulse(
-                &mut l.contact_impulse_by_body,
-                &mut l.contact_impulse_walls,
-                by_slot[k].body,
-                [f64::from(imp.x), f64::from(imp.y), f64::from(imp.z)],
-            );
-        }
+        let taken = step.constrained_acceleration[b]
+            .iter()
+            .enumerate()
+            .filter(|&(r, a)| *a != Vec3A::ZERO && input.inv_inertia[r] > 0.0)
+            .map(|(r, a)| {
+                let imp = *a * (dt / input.inv_inertia[r]) as f32;
+                let body = by_slot[er.slots()[r] as usize].body;
+                (body, [f64::from(imp.x), f64::from(imp.y), f64::from(imp.z)])
+            });
+        crate::elastic_stage::book_contact_impulses(&mut ledger, taken);
         for (v, dv) in er.volume.iter_mut().zip(&step.volume_change[b]) {
             *v += dv;
         }

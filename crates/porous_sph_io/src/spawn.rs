@@ -14,7 +14,7 @@ use porous_sph_ecs::components::{Emitter, Motion, Sink};
 use porous_sph_ecs::elastic_stage::ElasticBody;
 use porous_sph_ecs::porous_stage::PorousSettings;
 use porous_sph_ecs::resources::{NeighborSearch, SphConfig};
-use porous_sph_ecs::spawn::{spawn_fluid, BodyBuilder};
+use porous_sph_ecs::spawn::{spawn_fluid, BodyBuilder, BodyError};
 use std::path::{Path, PathBuf};
 
 /// Ratio of the automatic sound speed to the largest expected speed (weakly compressible
@@ -1382,7 +1382,12 @@ impl SceneBuild {
 
     /// Spawns everything into a world that has the plugin installed (replaces its config and
     /// the porous settings).
-    pub fn spawn_into(&self, world: &mut World) {
+    ///
+    /// # Errors
+    /// [`BodyError`] when a body is refused by [`BodyBuilder::spawn`]: a scene that passed
+    /// validation cannot reach it (its materials are registered here and its values range
+    /// checked), a hand-made `SceneBuild` can. Bodies spawned before the refused one stay.
+    pub fn spawn_into(&self, world: &mut World) -> Result<(), BodyError> {
         *world.resource_mut::<SphConfig>() = self.config.clone();
         if !self.porous.is_empty() {
             let mut pf = world.resource_mut::<PorousSettings>();
@@ -1412,8 +1417,7 @@ impl SceneBuild {
             if let Some(m) = m {
                 b = b.motion(m.clone());
             }
-            b.spawn(world)
-                .expect("a boundary body has no material to miss");
+            b.spawn(world)?;
         }
         for b in &self.porous {
             let mut builder = BodyBuilder::new(b.name.clone(), Phase::Porous, &b.points)
@@ -1438,9 +1442,7 @@ impl SceneBuild {
             if !b.clamped.is_empty() {
                 builder = builder.clamped(&b.clamped);
             }
-            let body = builder
-                .spawn(world)
-                .expect("the scene's materials are registered above and validated");
+            let body = builder.spawn(world)?;
             if let Some((min, max, traction, ramp)) = b.load {
                 world
                     .entity_mut(body)
@@ -1457,9 +1459,7 @@ impl SceneBuild {
             if !b.clamped.is_empty() {
                 builder = builder.clamped(&b.clamped);
             }
-            let body = builder
-                .spawn(world)
-                .expect("the scene's elastic materials are validated");
+            let body = builder.spawn(world)?;
             if let Some((min, max, traction, ramp)) = b.load {
                 world
                     .entity_mut(body)
@@ -1472,6 +1472,7 @@ impl SceneBuild {
         for s in &self.sinks {
             world.spawn(*s);
         }
+        Ok(())
     }
 }
 
@@ -1592,6 +1593,9 @@ pub enum LoadError {
     /// Sampling or checking what the scene asks for.
     #[error("{0}")]
     Spawn(#[from] SpawnError),
+    /// A body refused when spawned (see [`SceneBuild::spawn_into`]).
+    #[error("{0}")]
+    Body(#[from] BodyError),
 }
 
 /// What [`load_scene_into`] spawned.
@@ -1634,6 +1638,6 @@ pub fn spawn_scene_into(
     if let Some(avail) = avail {
         build.check_memory(scene.duration, avail)?;
     }
-    build.spawn_into(world);
+    build.spawn_into(world)?;
     Ok(LoadedScene { scene, build })
 }

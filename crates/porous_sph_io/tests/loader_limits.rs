@@ -205,3 +205,23 @@ fn scenes_that_create_particles_have_a_domain_or_a_warning() {
         ]
     );
 }
+
+/// A hand-made `SceneBuild` whose porous body names a material it does not register is refused
+/// by `spawn_into` with the body and the index, not a panic.
+#[test]
+fn spawn_into_refuses_an_unregistered_material() {
+    let path = scenes().join("sponge_pour.ron");
+    let scene = load_scene(&path).expect("valid scene");
+    let mut build = build_scene(&scene, &scenes()).expect("builds");
+    assert!(!build.porous.is_empty(), "the scene has a porous body");
+    let registered = build.porous_materials.len();
+    build.porous[0].material = registered as u16 + 3;
+    let mut world = bevy_ecs::world::World::new();
+    porous_sph_ecs::install(&mut world);
+    let e = build.spawn_into(&mut world).expect_err("refused");
+    let text = e.to_string();
+    assert!(
+        text.contains("is not registered") && text.contains(&(registered + 3).to_string()),
+        "{text}"
+    );
+}
