@@ -631,7 +631,7 @@ pub fn contact_constraints(
     let t0 = Instant::now();
     constraints.by_slot.clear();
     constraints.projected = 0;
-    let Some(material) = contact_material(&bodies, porous.as_deref(), &state) else {
+    let Some(material) = contact_material(bodies, porous.as_deref(), &state) else {
         return;
     };
     let s = &mut *state;
