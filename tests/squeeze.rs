@@ -146,9 +146,12 @@ fn poured_sponge(w: &mut World) -> (f64, f64, f64, f32) {
 /// 1.2e-14, det F ≥ 0.476, the largest overfill beyond the bound 2.1e-8 (S − 1 = 1.02e-6 where
 /// 1e-6 is allowed; 8.4e-2 at 41 kPa before the contact), expelled 0.0040 kg against 0.0036 kg
 /// (11 %: the sponge, 80 % full before, ends the hold 0.6 % below full where the squeeze did
-/// not fill it), re-absorbed 0.0041 kg by 1.3 s.
+/// not fill it), re-absorbed 0.0041 kg by 1.3 s. With the shipped per-body smoothed normal
+/// (session 15): balance 1.3e-14, expelled 0.0039 kg, re-absorbed 0.0035 kg, but the worst
+/// overfill S − 1 = 1.03e-3 (0.65 s), det F ≥ 0.306, and the pore space grows under the held
+/// plate (0.0697 → 0.0739 kg for 0.0673 kg held), so the reference at 0.75 s is 0 kg: fails.
 #[test]
-#[ignore = "about 16 minutes on one thread; marginal on the expelled mass (11 % against 10 %) and the overfill (S - 1 = 1.02e-6 against 1e-6): run by name"]
+#[ignore = "about 17 minutes on one thread; fails with the smoothed contact normal (overfill S - 1 = 1.03e-3, expelled 0.0039 kg against a hold-time reference of 0 kg): run by name"]
 fn t8_poured_sponge_squeezed_and_released() {
     let (_, _, mut w) = load_validation("t8_squeeze_poured_sponge");
     let mut t = 0.0f64;
