@@ -491,8 +491,7 @@ pub fn elastic_body_forces(
 
 /// The packed contact modulus (Pa) and inertia (kg) of every free elastic particle: the
 /// contact spring softens with the skeleton (E(S), [LAD08] §7) and a soaked particle's inertia
-/// is its dry plus absorbed mass (Eq 11). Bodies whose slots are stale (a neighbour-list
-/// rebuild since) are left out; `None` when no free particle remains.
+/// is its dry plus absorbed mass (Eq 11).
 struct ContactMaterial {
     modulus: Vec<f32>,
     inertia: Vec<f64>,
@@ -503,6 +502,8 @@ fn slots_current(er: &ElasticRest, state: &SphState) -> bool {
     er.slots.len() == er.ids.len() && er.slots_build == state.list_builds
 }
 
+/// The [`ContactMaterial`] of `bodies`; bodies whose slots are stale (a neighbour-list rebuild
+/// since) are left out, `None` when no free particle remains.
 fn contact_material<'a>(
     bodies: impl IntoIterator<Item = (&'a ElasticBody, &'a ElasticRest)>,
     porous: Option<&PorousFlow>,
