@@ -1,6 +1,6 @@
 //! The loader never panics, aborts or hangs: deterministic mutants of every scene under
 //! `assets/scenes/` go through `porous_sph_io::check::check_source` (parse, validate,
-//! estimate, build, neighbour grid) under `FUZZ_BUDGET`; none may panic, take over 1 s, or be
+//! estimate, build, neighbour grid) under `FUZZ_BUDGET`; none may panic, take over 3 s, or be
 //! rejected without a location in its text. Bounded: at least 2000 mutants, at most
 //! 10 000 or 40 s. The long run is `porous-sph fuzz --minutes 10` (docs/loader.md).
 
@@ -9,8 +9,11 @@ use std::time::{Duration, Instant};
 
 use porous_sph_io::fuzz::{fuzz, seeds_under, FUZZ_BUDGET};
 
-/// A mutant slower than this fails.
-const SLOW: Duration = Duration::from_secs(1);
+/// A mutant slower than this fails. The slowest legitimate mutant (3571: the elastic T8 pour
+/// with its sponge stretched to 3.05 m, about 61 000 particles whose rest neighbourhoods the
+/// loader builds to refuse a thin body) takes 1.05–1.11 s on the CI machine (measured), so
+/// a 1 s bound failed about every other run; 3 s still catches a hang.
+const SLOW: Duration = Duration::from_secs(3);
 /// Mutants checked at least.
 const MIN_MUTANTS: u64 = 2000;
 /// Mutants checked at most.
