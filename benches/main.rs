@@ -101,6 +101,28 @@ fn passes(c: &mut Criterion) {
     g.bench_function("forces/97336", |b| {
         b.iter(|| forces::fluid_accelerations(&mut p, &nl, kernel, &per, &fp))
     });
+    // The pipeline's Verlet list (skin 0.2 h, the default `verlet_skin_ratio`) and the
+    // support list cut from it once a substep: what the cut costs and what it saves.
+    let skin = 0.2 * h[0];
+    let (vgrid, vperm) = CellGrid::build(&pos, SUPPORT_RATIO * h[0] + skin, &per);
+    let vp: Vec<Vec3A> = vperm.iter().map(|&k| pos[k as usize]).collect();
+    let verlet = vgrid.verlet_list(&vp, &h, SUPPORT_RATIO, skin, &per, None);
+    let mut q = ParticleArrays::default();
+    for (i, x) in vp.iter().enumerate() {
+        q.push(i as u64, Phase::Fluid, NO_BODY, *x, Vec3A::ZERO, m, h[0]);
+    }
+    let mut cut = porous_sph::core::NeighborList::default();
+    verlet.retain_within_into(&vp, &h, SUPPORT_RATIO, &per, |_| true, &mut cut);
+    density::fluid_density(&mut q, &verlet, kernel, &per, 1000.0);
+    g.bench_function("density_on_verlet_list/97336", |b| {
+        b.iter(|| density::fluid_density(&mut q, &verlet, kernel, &per, 1000.0))
+    });
+    g.bench_function("support_cut/97336", |b| {
+        b.iter(|| verlet.retain_within_into(&vp, &h, SUPPORT_RATIO, &per, |_| true, &mut cut))
+    });
+    g.bench_function("density_on_support_cut/97336", |b| {
+        b.iter(|| density::fluid_density(&mut q, &cut, kernel, &per, 1000.0))
+    });
     g.finish();
 }
 

@@ -66,6 +66,86 @@ impl NeighborList {
         Self { offsets, indices }
     }
 
+    /// Writes into `out` the pairs of this list that lie inside the kernel support at `pos`:
+    /// |x_i − x_j|² < (support_ratio · max(h_i, h_j) · (1 + [`SUPPORT_ROUNDING_MARGIN`]))²,
+    /// in the same order. A Verlet list ([`CellGrid::verlet_list`]) keeps the pairs of its
+    /// skin so it can be reused while particles move; every pair beyond the support adds an
+    /// exact zero to a kernel sum, so the passes of a substep that neither move particles
+    /// nor look past the support give the same bits on this list, at the cost of one distance
+    /// per pair once a substep (measured: the density pass of a still tank with a 0.2 h skin
+    /// costs 1.9× as much on the Verlet list as on this one, docs/design.md §2). The margin
+    /// keeps every pair whose kernel could be non-zero after the rounding of r/h. Only the
+    /// rows with `cut(i)` are written; the others are left empty (the passes that read them
+    /// keep the Verlet list: a copy would cost about as much as the cut). `out`'s buffers are
+    /// reused; the result does not depend on the thread count.
+    pub fn retain_within_into(
+        &self,
+        pos: &[Vec3A],
+        h: &[f32],
+        support_ratio: f32,
+        periodic: &Periodicity,
+        cut: impl Fn(usize) -> bool + Sync,
+        out: &mut NeighborList,
+    ) {
+        let n = self.len();
+        let scale = support_ratio * (1.0 + SUPPORT_ROUNDING_MARGIN);
+        // Each chunk filters into its own segment of `out.indices`, as long as the chunk's
+        // cut rows in this list; the serial pass below closes the segments up. The buffer
+        // keeps its contents between calls (every kept entry is written before it is read),
+        // so only its growth is zeroed.
+        let chunks = n.div_ceil(CHUNK);
+        let rows = |c: usize| c * CHUNK..((c + 1) * CHUNK).min(n);
+        let seg_len: Vec<usize> = (0..chunks)
+            .map(|c| rows(c).filter(|&i| cut(i)).map(|i| self.of(i).len()).sum())
+            .collect();
+        out.indices.resize(seg_len.iter().sum(), 0);
+        out.offsets.clear();
+        out.offsets.resize(n + 1, 0);
+        let mut segments = Vec::with_capacity(chunks);
+        let mut rest = &mut out.indices[..];
+        for &len in &seg_len {
+            let (seg, tail) = rest.split_at_mut(len);
+            segments.push(seg);
+            rest = tail;
+        }
+        let kept: Vec<usize> = segments
+            .into_par_iter()
+            .zip(out.offsets[1..].par_chunks_mut(CHUNK))
+            .enumerate()
+            .map(|(c, (seg, counts))| {
+                let mut k = 0usize;
+                for (a, count) in counts.iter_mut().enumerate() {
+                    let i = c * CHUNK + a;
+                    if !cut(i) {
+                        *count = 0;
+                        continue;
+                    }
+                    let (pi, hi) = (pos[i], h[i]);
+                    let before = k;
+                    for &j in self.of(i) {
+                        let s = scale * hi.max(h[j as usize]);
+                        let keep = periodic.delta(pi, pos[j as usize]).length_squared() < s * s;
+                        // Branch-free filter: write always, advance only for a kept pair.
+                        seg[k] = j;
+                        k += usize::from(keep);
+                    }
+                    *count = (k - before) as u32;
+                }
+                k
+            })
+            .collect();
+        let (mut start, mut write) = (0usize, 0usize);
+        for (&k, &len) in kept.iter().zip(&seg_len) {
+            out.indices.copy_within(start..start + k, write);
+            start += len;
+            write += k;
+        }
+        out.indices.truncate(write);
+        for i in 0..n {
+            out.offsets[i + 1] += out.offsets[i];
+        }
+    }
+
     /// The same list with each particle's neighbours sorted by index (for comparisons).
     pub fn sorted(&self) -> Self {
         let mut out = self.clone();
@@ -82,6 +162,11 @@ fn within(d: Vec3A, hi: f32, hj: f32, support_ratio: f32) -> bool {
     let s = support_ratio * hi.max(hj);
     d.length_squared() < s * s
 }
+
+/// Relative widening of the support in [`NeighborList::retain_within_into`] (dimensionless): a
+/// pair is kept up to (1 + margin) support radii, so that no pair whose kernel is non-zero
+/// after f32 rounding of r/h (a few ulp, ~1e-7) is dropped.
+pub const SUPPORT_ROUNDING_MARGIN: f32 = 1e-5;
 
 /// Uniform grid of cubic-ish cells, particles sorted by cell.
 #[derive(Debug, Clone, Default)]
@@ -599,6 +684,66 @@ mod tests {
             "cells grew to {}",
             grid.cell_size()
         );
+    }
+
+    /// The support list cut from a Verlet list after the particles moved (by less than half
+    /// the skin) holds exactly the pairs of a fresh list without skin at the new positions
+    /// (the rows not cut: empty),
+    /// in the Verlet list's order, across a periodic seam, with mixed h, for any number of
+    /// threads (the chunks' segments are closed up in order).
+    #[test]
+    fn support_list_cut_from_a_moved_verlet_list_equals_a_fresh_list() {
+        let n = 3000;
+        let mut pos = cloud(n, 17, 1.0);
+        let mut r = SplitMix64::new(5);
+        let h: Vec<f32> = (0..n).map(|_| 0.06 + 0.02 * r.next_f32()).collect();
+        let per = Periodicity::new([true, false, false], Vec3A::ZERO, Vec3A::ONE);
+        let skin = 0.02;
+        let (grid, perm) = CellGrid::build(&pos, 0.16 + skin, &per);
+        pos = perm.iter().map(|&k| pos[k as usize]).collect();
+        let h: Vec<f32> = perm.iter().map(|&k| h[k as usize]).collect();
+        let verlet = grid.verlet_list(&pos, &h, 2.0, skin, &per, None);
+        let moved: Vec<Vec3A> = pos
+            .iter()
+            .map(|&p| {
+                let d = Vec3A::new(r.next_f32(), r.next_f32(), r.next_f32()) - 0.5;
+                per.wrap(p + d * (0.9 * skin / 3f32.sqrt()))
+            })
+            .collect();
+        let mut cut = NeighborList::default();
+        verlet.retain_within_into(&moved, &h, 2.0, &per, |i| i % 7 != 3, &mut cut);
+        assert!(
+            cut.pair_count() < verlet.pair_count(),
+            "the skin must hold pairs"
+        );
+        assert!(cut.pair_count() > 10 * n, "test needs real neighbourhoods");
+        let fresh = brute_force(&moved, &h, 2.0 * (1.0 + SUPPORT_ROUNDING_MARGIN), &per);
+        let (cut_sorted, fresh) = (cut.sorted(), fresh.sorted());
+        for i in 0..n {
+            if i % 7 == 3 {
+                assert!(cut.of(i).is_empty(), "uncut row {i}");
+            } else {
+                assert_eq!(cut_sorted.of(i), fresh.of(i), "pairs of particle {i}");
+            }
+        }
+        for i in (0..n).filter(|i| i % 7 != 3) {
+            let kept: Vec<u32> = verlet
+                .of(i)
+                .iter()
+                .copied()
+                .filter(|j| cut.of(i).contains(j))
+                .collect();
+            assert_eq!(cut.of(i), kept.as_slice(), "order of particle {i}");
+        }
+        let single = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .expect("one-thread pool");
+        let mut cut1 = NeighborList::default();
+        single.install(|| {
+            verlet.retain_within_into(&moved, &h, 2.0, &per, |i| i % 7 != 3, &mut cut1)
+        });
+        assert_eq!(cut1, cut);
     }
 
     #[test]

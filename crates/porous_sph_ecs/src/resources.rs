@@ -161,8 +161,18 @@ pub struct SphState {
     pub particles: ParticleArrays,
     /// Entity of each slot.
     pub entities: Vec<Entity>,
-    /// CSR neighbour list of this substep (valid after `Neighbors`).
+    /// CSR neighbour list of this substep (valid after `Neighbors`): a Verlet list, the
+    /// pairs within the kernel support plus a skin (`SphConfig::verlet_skin_ratio`), kept
+    /// valid while particles move, so the passes after the drift (shifting, wall guard) and
+    /// contacts read it.
     pub neighbors: NeighborList,
+    /// The fluid particles' pairs of `neighbors` inside the kernel support at this
+    /// substep's positions (valid from `Neighbors` until the drift; other particles' rows are
+    /// empty): the list the fluid's density, forces and incompressible solve run over,
+    /// bit-identical to running them on `neighbors` (the skin's pairs add exact zeros) and
+    /// faster (docs/design.md §2). Passes over solid rows (volumes, wall extrapolation,
+    /// reactions) read `neighbors`.
+    pub support_neighbors: NeighborList,
     /// Grid of this substep.
     pub(crate) grid: CellGrid,
     /// Slot of each particle id (`u32::MAX` if absent), valid after `Gather`.

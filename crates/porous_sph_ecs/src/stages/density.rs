@@ -38,7 +38,7 @@ pub fn compute_density(
     }
     fluid_density(
         &mut s.particles,
-        &s.neighbors,
+        &s.support_neighbors,
         config.kernel,
         &config.periodic,
         config.fluid.rest_density,

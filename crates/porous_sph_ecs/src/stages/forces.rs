@@ -54,7 +54,7 @@ pub fn fluid_non_pressure_forces(
     let fp = fluid_params(&config);
     add_pair_accelerations(
         &mut s.particles,
-        &s.neighbors,
+        &s.support_neighbors,
         config.kernel,
         &config.periodic,
         &fp,
@@ -86,7 +86,7 @@ pub fn fluid_pressure_forces(
             };
             add_pair_accelerations(
                 &mut s.particles,
-                &s.neighbors,
+                &s.support_neighbors,
                 config.kernel,
                 &config.periodic,
                 &fp,
@@ -117,7 +117,7 @@ pub fn fluid_pressure_forces(
             };
             let solve = solve_pressure(
                 &mut s.particles,
-                &s.neighbors,
+                &s.support_neighbors,
                 config.kernel,
                 &config.periodic,
                 &fp,

@@ -16,10 +16,27 @@ pub fn find_neighbors(
 ) {
     let t0 = Instant::now();
     let state = &mut *state;
-    if !state.rebuild && config.neighbor_search == NeighborSearch::Grid {
-        stats.last.neighbors = t0.elapsed();
-        return;
+    if state.rebuild || config.neighbor_search != NeighborSearch::Grid {
+        build_list(&config, state, &mut stats);
     }
+    // The fluid's kernel passes run on its pairs inside the support now (the skin's pairs
+    // would add exact zeros at the cost of a distance and a kernel call each). The passes
+    // over solid rows (volumes, wall extrapolation, reactions) keep the Verlet list.
+    let p = &state.particles;
+    let phase = &p.phase;
+    state.neighbors.retain_within_into(
+        &p.pos,
+        &p.h,
+        SUPPORT_RATIO,
+        &config.periodic,
+        |i| phase[i] == Phase::Fluid,
+        &mut state.support_neighbors,
+    );
+    stats.last.neighbors = t0.elapsed();
+}
+
+/// A fresh `SphState::neighbors` with the configured search.
+fn build_list(config: &SphConfig, state: &mut SphState, stats: &mut SphStats) {
     state.list_builds += 1;
     let skin = config.verlet_skin_ratio * config.nominal_h();
     let p = &state.particles;
@@ -65,5 +82,4 @@ pub fn find_neighbors(
         }
     };
     stats.pairs = state.neighbors.pair_count() as u64;
-    stats.last.neighbors = t0.elapsed();
 }
