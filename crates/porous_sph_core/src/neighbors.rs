@@ -72,8 +72,9 @@ impl NeighborList {
     /// skin so it can be reused while particles move; every pair beyond the support adds an
     /// exact zero to a kernel sum, so the passes of a substep that neither move particles
     /// nor look past the support give the same bits on this list, at the cost of one distance
-    /// per pair once a substep (measured: the density pass of a still tank with a 0.2 h skin
-    /// costs 1.9× as much on the Verlet list as on this one, docs/design.md §2). The margin
+    /// per pair once a substep (measured, criterion `passes/*/97336` on one thread: the
+    /// density pass costs 147 ms on a Verlet list with a 0.2 h skin, 56 ms on this one, the
+    /// cut 66 ms; docs/design.md §2.0). The margin
     /// keeps every pair whose kernel could be non-zero after the rounding of r/h. Only the
     /// rows with `cut(i)` are written; the others are left empty (the passes that read them
     /// keep the Verlet list: a copy would cost about as much as the cut). `out`'s buffers are
@@ -123,8 +124,8 @@ impl NeighborList {
                     let (pi, hi) = (pos[i], h[i]);
                     let before = k;
                     for &j in self.of(i) {
-                        let s = scale * hi.max(h[j as usize]);
-                        let keep = periodic.delta(pi, pos[j as usize]).length_squared() < s * s;
+                        let d = periodic.delta(pi, pos[j as usize]);
+                        let keep = within(d, hi, h[j as usize], scale);
                         // Branch-free filter: write always, advance only for a kept pair.
                         seg[k] = j;
                         k += usize::from(keep);
