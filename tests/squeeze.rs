@@ -150,8 +150,13 @@ fn poured_sponge(w: &mut World) -> (f64, f64, f64, f32) {
 /// (session 15): balance 1.3e-14, expelled 0.0039 kg, re-absorbed 0.0035 kg, but the worst
 /// overfill S − 1 = 1.03e-3 (0.65 s), det F ≥ 0.306, and the pore space grows under the held
 /// plate (0.0697 → 0.0739 kg for 0.0673 kg held), so the reference at 0.75 s is 0 kg: fails.
+/// Session 17 (current-configuration volume rate, hourglass α = 1; 21 minutes on one
+/// thread): balance 1.3e-14, det F ≥ 0.381, the worst overfill beyond the bound 6.1e-8 (at
+/// the solve's 1e-7 tolerance; 1.03e-3 before), re-absorbed 0.0064 kg, but expelled
+/// 0.0069 kg against 0.0014 kg: the pore space meets the held water at the end of the squeeze
+/// (0.0625 against 0.0628 kg at 0.65 s) and then grows by 12 % under the held plate.
 #[test]
-#[ignore = "about 17 minutes on one thread; fails with the smoothed contact normal (overfill S - 1 = 1.03e-3, expelled 0.0039 kg against a hold-time reference of 0 kg): run by name"]
+#[ignore = "about 21 minutes on one thread; fails: the sponge spreads under the held plate (pore space +12 %), expelled 0.0069 kg against a hold-time reference of 0.0014 kg: run by name"]
 fn t8_poured_sponge_squeezed_and_released() {
     let (_, _, mut w) = load_validation("t8_squeeze_poured_sponge");
     let mut t = 0.0f64;

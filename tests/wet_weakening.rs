@@ -119,14 +119,25 @@ fn dry_ball_holds_in_the_funnel_and_passes_once_wet() {
     );
 }
 
-/// The absorbed weight alone (Eq 11): the same ball soaked beforehand (saturation 1, no pour,
-/// 2.75 times the dry weight) passes the throat within 1.5 s, where the dry ball is held
-/// (above). Under the pour the water pooled above the ball pushes too (an impermeable ball
-/// under the same pour passes about 0.3 s after the absorbing one, measured); this case has
-/// no free water at all.
+/// The absorbed weight alone (Eq 11): at E = 3000 Pa the ball is held in the funnel dry and
+/// passes the throat soaked beforehand (saturation 1, no pour, 2.75 times the dry weight),
+/// each run for 1.5 s. Under the pour the water pooled above the ball pushes too (an
+/// impermeable ball under the same pour passes about 0.3 s after the absorbing one,
+/// measured); this case has no free water at all. Measured (session 17, current-
+/// configuration volume rate, hourglass α = 1): dry, held at 2500 Pa (centre 6.43 cm after
+/// 2 s); soaked, through at 2500 Pa (−6.0 cm at 0.5 s) and 3000 Pa (−8.0 cm at 0.75 s) and
+/// held at 4000 Pa (5.17 cm from 1.5 s to 2.75 s while it drains, 0.1960 → 0.1827 kg), so
+/// the soaked threshold lies between 3000 and 4000 Pa. With α = 0.05 and the rest-frame rate
+/// the soaked ball passed at 4000 Pa within 1.5 s: the zero-energy modes and the rate's
+/// over-counted compression softened it.
 #[test]
 fn soaked_ball_passes_the_throat_by_its_weight() {
-    let (z0, z, dry, held) = soaked_ball(4000.0, None);
+    let (z0, z_dry, _, _) = ball_in_funnel(SOAKED_CASE_MODULUS, None, false, 1.5);
+    let (_, z, dry, held) = ball_in_funnel(SOAKED_CASE_MODULUS, None, true, 1.5);
+    assert!(
+        z_dry > THROAT_Z,
+        "the dry ball is not held: centre {z0:.4} -> {z_dry:.4} m"
+    );
     assert!(held > 1.5 * dry, "the ball is soaked: {held:.4} kg");
     assert!(
         z < THROAT_Z - BALL_RADIUS,
@@ -134,14 +145,18 @@ fn soaked_ball_passes_the_throat_by_its_weight() {
     );
 }
 
+/// Young's modulus (Pa) of [`soaked_ball_passes_the_throat_by_its_weight`]: between the
+/// measured dry and soaked thresholds (its doc).
+const SOAKED_CASE_MODULUS: f64 = 3000.0;
+
 /// The wet modulus ([LAD08] §7's weakening by a saturation-dependent Young's modulus): a
 /// soaked ball of E = 9000 Pa, which its wet weight alone does not push through the throat
-/// (the soaked threshold is E ≈ 6000 Pa, scene header), is held for 1.5 s; with
+/// (the soaked threshold is between 3000 and 4000 Pa, above), is held for 1.5 s; with
 /// `wet_youngs_modulus: 3000` (E(S = 1) = 3000 Pa, below that threshold) it passes.
 #[test]
 fn wet_modulus_weakens_a_soaked_ball_through_the_throat() {
-    let (z0, z_stiff, _, _) = soaked_ball(9000.0, None);
-    let (_, z_weak, _, _) = soaked_ball(9000.0, Some(3000.0));
+    let (z0, z_stiff, _, _) = ball_in_funnel(9000.0, None, true, 1.5);
+    let (_, z_weak, _, _) = ball_in_funnel(9000.0, Some(3000.0), true, 1.5);
     assert!(
         z_stiff > THROAT_Z && (z_stiff - z0).abs() < 0.02,
         "the stiff soaked ball is not held: centre {z0:.4} -> {z_stiff:.4} m"
@@ -152,31 +167,33 @@ fn wet_modulus_weakens_a_soaked_ball_through_the_throat() {
     );
 }
 
-/// The fig. 8 ball soaked (saturation 1) and without the pour, of Young's modulus `e` (Pa) and
-/// wet modulus `wet`, after 1.5 s: (centre of mass at the start and at the end (m), dry mass
-/// and held liquid (kg) at the start).
-fn soaked_ball(e: f64, wet: Option<f64>) -> (f64, f64, f64, f64) {
+/// The fig. 8 ball without the pour, soaked (saturation 1) or dry, of Young's modulus `e`
+/// (Pa) and wet modulus `wet`, after `duration` (s): (centre of mass at the start and at the
+/// end (m), dry mass and held liquid (kg) at the start).
+fn ball_in_funnel(e: f64, wet: Option<f64>, soaked: bool, duration: f64) -> (f64, f64, f64, f64) {
     let elastic = match wet {
         Some(w) => format!("youngs_modulus: {e}, wet_youngs_modulus: {w},"),
         None => format!("youngs_modulus: {e},"),
     };
+    let saturation = if soaked {
+        r#"material: "foam", saturation: 1)"#
+    } else {
+        r#"material: "foam")"#
+    };
     let (_, _, mut w) = load_validation_edited(
         "fig8_funnel_weakening",
         &[
-            (
-                r#"material: "foam")"#,
-                r#"material: "foam", saturation: 1)"#,
-            ),
+            (r#"material: "foam")"#, saturation),
             ("start: 2.0, stop: 3.0", "start: 3.4, stop: 3.5"),
             ("youngs_modulus: 4000,", &elastic),
         ],
     );
     let (z0, dry, held0, _) = ball(&mut w);
-    advance(&mut w, 1.5).expect("the soaked ball runs");
+    advance(&mut w, duration).expect("the ball runs");
     let (z, _, held, _) = ball(&mut w);
     println!(
-        "fig8 soaked, E = {e} Pa, wet {wet:?}: dry mass {dry:.4} kg holding {held0:.4} kg; \
-         centre of mass {z0:.4} m -> {z:.4} m after 1.5 s, holding {held:.4} kg"
+        "fig8 soaked {soaked}, E = {e} Pa, wet {wet:?}: dry mass {dry:.4} kg holding {held0:.4} kg; \
+         centre of mass {z0:.4} m -> {z:.4} m after {duration} s, holding {held:.4} kg"
     );
     (z0, z, dry, held0)
 }

@@ -185,7 +185,7 @@ fn t5_plate_fine_rung() {
 #[test]
 #[ignore = "report; run with cargo test --release -p porous_sph_core --test elastic_plate -- --ignored --nocapture"]
 fn t5_plate_hourglass_sensitivity() {
-    for alpha in [0.0, 0.05, 0.5] {
+    for alpha in [0.0, 0.05, 0.5, 1.0] {
         run_plate(4, alpha, 2.5, GradientCorrection::Quadratic);
     }
 }

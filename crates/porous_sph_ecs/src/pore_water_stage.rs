@@ -297,7 +297,14 @@ pub fn skeleton_guard_volumes(mut bodies: Query<&mut ElasticRest>, state: Res<Sp
             .iter()
             .map(|&k| state.particles.pos[k as usize])
             .collect();
-        add_displacement_volume(rest, &pos, er.volume_normalisation, &shifts, &mut er.volume);
+        add_displacement_volume(
+            rest,
+            &pos,
+            &er.scratch.deformation,
+            er.volume_normalisation,
+            &shifts,
+            &mut er.volume,
+        );
     }
 }
 
@@ -433,6 +440,8 @@ pub fn pore_water_solve(
                 rest: er.rest().expect("checked above"),
                 pos: &input.pos,
                 normalisation: er.volume_normalisation,
+                volume: &er.volume,
+                deformation: er.deformation(),
                 inv_inertia: &input.inv_inertia,
                 predicted_velocity: &input.predicted,
                 constraint_normal: &input.normals,

@@ -28,12 +28,19 @@ pub const DEFAULT_DENSITY: f64 = 1000.0;
 pub const DENSITY_RANGE: (f64, f64) = (1.0, 1.0e5);
 /// Default Kelvin–Voigt viscosity η (Pa·s): no physical damping.
 pub const DEFAULT_DAMPING: f64 = 0.0;
-/// Default hourglass-control coefficient α of Ganzenmüller 2015 (dimensionless). Small: it
-/// pushes the checkerboard zero-energy mode back (tests/elastic_hourglass.rs) while leaving
-/// smooth deformations alone — on the 4-across T5 plate α = 0, 0.05, 0.5 give periods
-/// 0.2760, 0.2759, 0.2755 s (tests/elastic_plate.rs, `t5_plate_hourglass_sensitivity`).
-/// It costs about half the force pass (benches/elastic.rs).
-pub const DEFAULT_HOURGLASS: f64 = 0.05;
+/// Default hourglass-control coefficient α of Ganzenmüller 2015 (dimensionless), of order one
+/// as in his tests. It pushes the checkerboard zero-energy mode back
+/// (tests/elastic_hourglass.rs) and leaves smooth deformations alone: on the 4-across T5
+/// plate α = 0, 0.05, 0.5, 1 give periods 0.2760, 0.2759, 0.2755, 0.2750 s
+/// (tests/elastic_plate.rs, `t5_plate_hourglass_sensitivity`), and the cantilever's bending
+/// compliance is 1.0637 at 0.05 and 1.0633 at 1 (`cantilever_bulk_bends_as_the_discrete_beam`).
+/// Under large compression a small α does not hold the modes: in the saturated sponge
+/// squeezed to half height (hard case 3) α = 0.05 let skeleton particles reach 7.7 m/s
+/// against the plate's 0.2 m/s, with det F down to 0.45 and the pore space growing by 14 %
+/// in the 20 ms hold; α = 0.2 delayed it (2.1 m/s at the end), α = 0.5 and 1 held it (at most
+/// 0.5 and 0.4 m/s, det F ≥ 0.61 and 0.635, the pore space consolidating through the hold;
+/// measured in session 17). Any α > 0 costs about half the force pass (benches/elastic.rs).
+pub const DEFAULT_HOURGLASS: f64 = 1.0;
 /// Largest accepted hourglass coefficient (dimensionless); Ganzenmüller reports α ≲ 1–10.
 pub const MAX_HOURGLASS: f64 = 100.0;
 

@@ -15,10 +15,13 @@
 //! times the volume lost at φ0 = 0.7). The bulk volume V of each particle follows the SPH
 //! continuity equation in pair-antisymmetric form
 //!
-//! dV_k/dt = Σ_j b_kj · (v_j − v_k),  b_kj = V0_k V0_j w_kj (x_j − x_k)/λ,
+//! dV_k/dt = Σ_j b_kj · (v_j − v_k),  b_kj = V_k V_j w_kj Ḡ_kjᵀ (x_j − x_k),
 //!
-//! w_kj = −W′(r_kj)/r_kj over the body's rest neighbours, λ = ⅓ Σ_j V0_j r_j² w_j of a bulk
-//! particle at rest (so dV/dt = V0 ∇·v exactly for a linear field in the bulk of the lattice).
+//! w_kj = −W′(r_kj)/r_kj over the body's rest neighbours at the current positions, Ḡ_kj the
+//! pair mean of the per-particle correction of [`volume_rate_corrections`], which makes the
+//! rate V_k ∇·v of the current configuration for a linear velocity field in the bulk at any
+//! deformation, and reduces at rest to I/λ, λ = ⅓ Σ_j V0_j r_j² w_j of a bulk particle
+//! (b_kj = V0_k V0_j w_kj (x_j − x_k)/λ).
 //! Pairs give and take the same volume, so a region's volume changes by what crosses its
 //! boundary: the load a drained face takes from the pore water is the water pressure times the
 //! face's area. (The Bonet–Lok-corrected J of the elastic force is not conservative at a free
@@ -66,7 +69,7 @@ use super::emission::SeepageFace;
 use super::state::{PorousContext, PorousState};
 use crate::elastic::RestState;
 use crate::krylov;
-use glam::{DVec3, Vec3A};
+use glam::{DMat3, DVec3, Mat3A, Vec3A};
 use rayon::prelude::*;
 
 /// Smallest saturation at which a skeleton particle's pore water is solved with its body's
@@ -117,6 +120,13 @@ pub struct Skeleton<'a> {
     pub pos: &'a [Vec3A],
     /// λ of [`volume_rate_normalisation`].
     pub normalisation: f64,
+    /// Bulk volume V of each particle at the substep (m³): the integrated volume whose rate
+    /// the solve predicts ([`volume_rate_corrections`]).
+    pub volume: &'a [f64],
+    /// Deformation gradient F of each particle at the substep (the elastic force pass's;
+    /// empty: rotations taken as the identity), for the rotation of the rest moment in
+    /// [`volume_rate_corrections`].
+    pub deformation: &'a [Mat3A],
     /// 1/(dry + absorbed mass) (1/kg) of free particles, 0 for fixed and kinematic ones.
     pub inv_inertia: &'a [f64],
     /// Predicted velocity v + Δt a* (m/s) from every force but the pore water's.
@@ -187,6 +197,95 @@ pub fn volume_rate_normalisation(rest: &RestState) -> f64 {
         .fold(0.0, f64::max)
 }
 
+/// Smallest accepted det M / (tr M / 3)³ of a particle's current volume moment M in
+/// [`volume_rate_corrections`] (dimensionless): below it (a neighbourhood flattened to a plane
+/// or a line) M is not inverted and the scalar correction tr M0 / tr M is used instead.
+const MIN_MOMENT_CONDITION: f64 = 1e-3;
+
+/// The correction G_k (dimensionless 3×3) of every particle's volume rate at the positions
+/// `pos` (m), bulk volumes `volume` (m³) and deformation gradients `deformation` (rest
+/// order; empty: no rotation).
+///
+/// The rate dV_k/dt = Σ_j b_kj·(v_j − v_k) with b_kj = V_k V_j w_kj Ḡ_kjᵀ x_kj,
+/// Ḡ_kj = ½(G_k + G_j), is the SPH divergence V_k ∇·v of the current configuration when
+/// G_k = M_k⁻¹ Q_k, M_k = Σ_j V_j w_kj x_kj ⊗ x_kj (current positions and volumes, over the
+/// rest neighbours) and Q_k = R_k M0_k R_kᵀ / λ (M0_k the same sum at rest with V0, R_k the
+/// polar rotation of F_k): for a linear velocity v = D x the bulk rate is
+/// V_k tr(M_k⁻¹ Q_k D M_k) = V_k tr D (Q = I in the bulk), whatever the deformation, and at
+/// rest G = I/λ gives b_kj = V0_k V0_j w_kj x_kj/λ (surface particles included). Pairs stay
+/// antisymmetric (b_jk = −b_kj), so the volume a region gains is what crosses its boundary.
+/// The rest-frame coefficients alone (V0, λ) measure ∇_X·v's pairs at current distances: at
+/// 30 % uniaxial compression they overstate the rate by 2.0×, at 50 % by 2.8×, at a 30 %
+/// stretch they understate it by 0.57× (lattice at h = 1.2 dx; docs/design.md §2.3), and the
+/// integrated V of a squeezed sponge left det F (V/V0 = 1.34 at det F = 0.55, measured).
+pub fn volume_rate_corrections(
+    rest: &RestState,
+    pos: &[Vec3A],
+    volume: &[f64],
+    deformation: &[Mat3A],
+    lambda: f64,
+) -> Vec<DMat3> {
+    let per = &rest.periodic;
+    (0..rest.len())
+        .into_par_iter()
+        .with_min_len(ROWS_PER_TASK)
+        .map(|r| {
+            let (mut m, mut m0) = (DMat3::ZERO, DMat3::ZERO);
+            for k in rest.range(r) {
+                let j = rest.neighbors[k] as usize;
+                let x0 = dv(rest.rest_offset[k]);
+                let len0 = x0.length();
+                if len0 > 0.0 {
+                    let dw = rest.kernel.dw_dr_sym(len0 as f32, rest.h[r], rest.h[j]) as f64;
+                    m0 += outer(x0, x0) * (-dw / len0 * rest.volume[j]);
+                }
+                let x = dv(per.delta(pos[j], pos[r]));
+                let len = x.length();
+                if len > 0.0 {
+                    let dw = rest.kernel.dw_dr_sym(len as f32, rest.h[r], rest.h[j]) as f64;
+                    m += outer(x, x) * (-dw / len * volume[j].max(0.0));
+                }
+            }
+            let rot = deformation.get(r).map_or(DMat3::IDENTITY, |f| {
+                crate::elastic::polar::polar_rotation(glam::Mat3::from(*f).as_dmat3())
+            });
+            let q = rot * m0 * rot.transpose() * (1.0 / lambda);
+            let tr = m.x_axis.x + m.y_axis.y + m.z_axis.z;
+            if tr.is_nan() || tr <= 0.0 {
+                return DMat3::ZERO;
+            }
+            let det = m.determinant();
+            if det.is_finite() && det > MIN_MOMENT_CONDITION * (tr / 3.0).powi(3) {
+                m.inverse() * q
+            } else {
+                let tr0 = m0.x_axis.x + m0.y_axis.y + m0.z_axis.z;
+                DMat3::IDENTITY * (tr0 / (tr * lambda))
+            }
+        })
+        .collect()
+}
+
+/// b_rj = ∂V_r/∂x_j (m²) of rest pair `k` = (r, j) ([`volume_rate_corrections`]).
+#[inline]
+fn rate_coefficient(
+    rest: &RestState,
+    pos: &[Vec3A],
+    volume: &[f64],
+    g: &[DMat3],
+    r: usize,
+    k: usize,
+) -> DVec3 {
+    let j = rest.neighbors[k] as usize;
+    let d = dv(rest.periodic.delta(pos[j], pos[r]));
+    let len = d.length();
+    if len <= 0.0 {
+        return DVec3::ZERO;
+    }
+    let dw = rest.kernel.dw_dr_sym(len as f32, rest.h[r], rest.h[j]) as f64;
+    let gm = (g[r] + g[j]) * 0.5;
+    gm.transpose() * d * (-dw / len * volume[r].max(0.0) * volume[j].max(0.0))
+}
+
 /// Adds to the bulk volumes `volume` (m³, rest order) of a skeleton the change its volume rate
 /// gives for displacements its velocities did not make: `shifts` holds `(rest index, δ)` (m),
 /// e.g. the wall guard's corrections of particles it stopped at a wall.
@@ -196,30 +295,31 @@ pub fn volume_rate_normalisation(rest: &RestState) -> f64 {
 /// a wall by the guard while its velocity pushed into it integrated a volume change it never
 /// had, every substep (measured: a dry ball at rest in a funnel gained 6 % pore volume in
 /// 2 s at a constant det F). Each pair (a, j) of a shifted particle a changes V_a and V_j by
-/// b_aj·(0 − δ_a), as the rate does for a velocity; b at the positions `pos` (rest order).
+/// b_aj·(0 − δ_a), as the rate does for a velocity; b at the positions `pos` and the
+/// deformation gradients `deformation` (rest order).
 pub fn add_displacement_volume(
     rest: &RestState,
     pos: &[Vec3A],
+    deformation: &[Mat3A],
     lambda: f64,
     shifts: &[(usize, Vec3A)],
     volume: &mut [f64],
 ) {
-    let per = &rest.periodic;
+    let g = volume_rate_corrections(rest, pos, volume, deformation, lambda);
+    let before = volume.to_vec();
     for &(a, delta) in shifts {
         let da = dv(delta);
         for k in rest.range(a) {
             let j = rest.neighbors[k] as usize;
-            let d = per.delta(pos[j], pos[a]);
-            let len = d.length();
-            if len > 0.0 {
-                let dw = rest.kernel.dw_dr_sym(len, rest.h[a], rest.h[j]) as f64;
-                let b = dv(d) * (-dw / f64::from(len) * rest.volume[a] * rest.volume[j] / lambda);
-                let change = -b.dot(da);
-                volume[a] += change;
-                volume[j] += change;
-            }
+            let change = -rate_coefficient(rest, pos, &before, &g, a, k).dot(da);
+            volume[a] += change;
+            volume[j] += change;
         }
     }
+}
+
+fn outer(a: DVec3, b: DVec3) -> DMat3 {
+    DMat3::from_cols(a * b.x, a * b.y, a * b.z)
 }
 
 /// Rows per parallel task of the operator passes (each row holds ~60 pairs).
@@ -239,24 +339,15 @@ struct Body<'a> {
 impl<'a> Body<'a> {
     fn new(sk: Skeleton<'a>) -> Self {
         let rest = sk.rest;
-        let per = &rest.periodic;
         let n = rest.len();
-        let lambda = sk.normalisation;
+        let g = volume_rate_corrections(rest, sk.pos, sk.volume, sk.deformation, sk.normalisation);
+        let g = &g;
         let pair: Vec<DVec3> = (0..n)
             .into_par_iter()
             .with_min_len(ROWS_PER_TASK)
             .flat_map_iter(|r| {
-                rest.range(r).map(move |k| {
-                    let j = rest.neighbors[k] as usize;
-                    let d = per.delta(sk.pos[j], sk.pos[r]);
-                    let len = d.length();
-                    if len > 0.0 {
-                        let dw = rest.kernel.dw_dr_sym(len, rest.h[r], rest.h[j]) as f64;
-                        dv(d) * (-dw / f64::from(len) * rest.volume[r] * rest.volume[j] / lambda)
-                    } else {
-                        DVec3::ZERO
-                    }
-                })
+                rest.range(r)
+                    .map(move |k| rate_coefficient(rest, sk.pos, sk.volume, g, r, k))
             })
             .collect();
         let own = (0..n)

@@ -353,8 +353,8 @@ pub struct Elasticity {
     /// Constitutive law. Default `Corotated`.
     #[serde(default)]
     pub model: ElasticLaw,
-    /// Hourglass-control coefficient (Ganzenmüller 2015, dimensionless). Default 0.05; in
-    /// [0, 100].
+    /// Hourglass-control coefficient (Ganzenmüller 2015, dimensionless). Default 1
+    /// (`DEFAULT_HOURGLASS`); in [0, 100].
     #[serde(default = "default_hourglass")]
     pub hourglass: f64,
     /// Reconstruction of the deformation gradient. Default `Linear` (Bonet–Lok).
