@@ -42,12 +42,22 @@ fn bending_stiffness(mat: &ElasticMaterial) -> f64 {
     mat.youngs_modulus / (1.0 - mat.poisson_ratio.powi(2)) * H.powi(3) / 12.0
 }
 
-/// The static tip drop (m) of the beam at `ny` particles across under gravity `g` (m/s²),
-/// by dynamic relaxation for `duration` (s). The tip is the beam's end x = L, half a spacing
-/// beyond the last column's centre, found by extending the line through the centres of the
-/// last two columns (the last centre alone under-reads the drop by θ dx/2: 0.8 % of a small
-/// deflection at 8 across).
-fn tip_drop(ny: usize, grad: GradientCorrection, g: f64, duration: f64) -> f64 {
+/// The relaxed beam: its tip drop and its deflection profile.
+struct Beam {
+    /// Spacing (m).
+    dx: f64,
+    /// Tip drop at x = L (m), half a spacing beyond the last column's centre, found by
+    /// extending the line through the centres of the last two columns (the last centre alone
+    /// under-reads the drop by θ dx/2: 0.8 % of a small deflection at 8 across).
+    tip: f64,
+    /// (rest x of the column (m), mean downward displacement of its particles (m)) of every
+    /// free column.
+    profile: Vec<(f64, f64)>,
+}
+
+/// The static beam at `ny` particles across under gravity `g` (m/s²), by dynamic relaxation
+/// for `duration` (s).
+fn relax(ny: usize, grad: GradientCorrection, g: f64, duration: f64) -> Beam {
     let mat = material();
     let dx = (H / ny as f64) as f32;
     let nx = ((L + CLAMP) / dx as f64).round() as usize;
@@ -84,29 +94,135 @@ fn tip_drop(ny: usize, grad: GradientCorrection, g: f64, duration: f64) -> f64 {
     };
     let (last, before) = (column(nx - 1), column(nx - 2));
     let tip = last + (last - before).normalize() * (0.5 * dx as f64);
+    let profile = (0..nx)
+        .filter(|&c| pos[c].x > 0.0)
+        .map(|c| {
+            let rest_y = (0..ny).map(|j| pos[j * nx + c].y as f64).sum::<f64>() / ny as f64;
+            (pos[c].x as f64, rest_y - column(c).y)
+        })
+        .collect();
     println!(
         "  ny = {ny}, g = {g:.4} m/s²: KE at the end {:.1e} J",
         s.kinetic_energy()
     );
-    -tip.y
+    Beam {
+        dx: dx as f64,
+        tip: -tip.y,
+        profile,
+    }
 }
 
-/// Small deflection: the tip drop at `ny` across against Euler–Bernoulli, printed with the
-/// Timoshenko shear term; returns (drop, Euler–Bernoulli).
-fn sag(ny: usize, grad: GradientCorrection) -> (f64, f64) {
+/// Timoshenko's deflection (m) at x of a cantilever of length `len` clamped at x = 0 under
+/// q (N/m), with bending stiffness `ei` (N m) and shear stiffness `kga` (N):
+/// q x² (6 len² − 4 len x + x²)/(24 EI) + q (len x − x²/2)/(κ G A).
+fn timoshenko(x: f64, len: f64, q: f64, ei: f64, kga: f64) -> f64 {
+    q * x * x * (6.0 * len * len - 4.0 * len * x + x * x) / (24.0 * ei)
+        + q * (len * x - 0.5 * x * x) / kga
+}
+
+/// What the deflection profile says about the discrete beam: fitted to Timoshenko's beam
+/// (small deflection) with its bending compliance scaled by `softness` and its clamp moved
+/// `clamp_offset` (m) behind the face x = 0 (the beam then `L + offset` long).
+struct ProfileFit {
+    /// Fitted bending compliance over 1/(E' I) (dimensionless).
+    softness: f64,
+    /// Fitted distance of the effective clamp behind the clamp face (m).
+    clamp_offset: f64,
+    /// Root-mean-square residual of the fit over the largest deflection (dimensionless).
+    residual: f64,
+}
+
+/// Least-squares fit of [`ProfileFit`] to a beam's profile: for each offset on a grid of
+/// dx/1000 up to 3 dx, the softness that fits best (linear least squares), and the offset of
+/// the smallest residual.
+fn fit_profile(beam: &Beam, q: f64, ei: f64, kga: f64) -> ProfileFit {
+    let max = beam.profile.iter().map(|p| p.1).fold(0.0, f64::max);
+    let mut best: Option<ProfileFit> = None;
+    for step in 0..=3000 {
+        let x0 = beam.dx * step as f64 / 1000.0;
+        let len = L + x0;
+        // w = s·bending + shear: s minimising Σ (s b + t − w)².
+        let (mut bb, mut bw) = (0.0, 0.0);
+        for &(x, w) in &beam.profile {
+            let b = timoshenko(x + x0, len, q, ei, f64::INFINITY);
+            let t = timoshenko(x + x0, len, q, f64::INFINITY, kga);
+            bb += b * b;
+            bw += b * (w - t);
+        }
+        let s = bw / bb;
+        let rss: f64 = beam
+            .profile
+            .iter()
+            .map(|&(x, w)| {
+                let b = timoshenko(x + x0, len, q, ei, f64::INFINITY);
+                let t = timoshenko(x + x0, len, q, f64::INFINITY, kga);
+                (s * b + t - w).powi(2)
+            })
+            .sum();
+        let residual = (rss / beam.profile.len() as f64).sqrt() / max;
+        if best.as_ref().is_none_or(|b| residual < b.residual) {
+            best = Some(ProfileFit {
+                softness: s,
+                clamp_offset: x0,
+                residual,
+            });
+        }
+    }
+    best.expect("a fit")
+}
+
+/// Small deflection at `ny` across: the tip drop against Euler–Bernoulli (printed with the
+/// Timoshenko shear term) and the profile fit; returns (drop, Euler–Bernoulli, fit).
+fn sag(ny: usize, grad: GradientCorrection) -> (f64, f64, ProfileFit) {
     let mat = material();
     let q = mat.density * G * H;
-    let delta_eb = q * L.powi(4) / (8.0 * bending_stiffness(&mat));
-    let delta_shear = q * L * L / (2.0 * 5.0 / 6.0 * mat.shear_modulus() * H);
-    let defl = tip_drop(ny, grad, G, 0.6);
+    let ei = bending_stiffness(&mat);
+    let kga = 5.0 / 6.0 * mat.shear_modulus() * H;
+    let delta_eb = q * L.powi(4) / (8.0 * ei);
+    let delta_t = timoshenko(L, L, q, ei, kga);
+    let beam = relax(ny, grad, G, 0.6);
+    let defl = beam.tip;
+    let fit = fit_profile(&beam, q, ei, kga);
+    let midpoint = 1.0 / (1.0 - (beam.dx / H).powi(2));
     println!(
         "cantilever {grad:?} ny = {ny}: tip deflection {defl:.5e} m vs Euler-Bernoulli {delta_eb:.5e} m ({:+.2} %), \
-         with shear {:.5e} m ({:+.2} %)",
+         with shear {delta_t:.5e} m ({:+.2} %); profile fit: bending compliance {:.4} of 1/(E'I) \
+         (one-point quadrature of the section, 1/(1 - dx²/H²) = {midpoint:.4}), clamp {:.3} dx behind \
+         its face, residual {:.1e}",
         100.0 * (defl / delta_eb - 1.0),
-        delta_eb + delta_shear,
-        100.0 * (defl / (delta_eb + delta_shear) - 1.0),
+        100.0 * (defl / delta_t - 1.0),
+        fit.softness,
+        fit.clamp_offset / beam.dx,
+        fit.residual,
     );
-    (defl, delta_eb)
+    (defl, delta_eb, fit)
+}
+
+/// CI rung (4 across, about 20 s in release): the bulk of the beam bends as Timoshenko's
+/// beam with the section's moment of inertia summed over the particle rows (the one-point
+/// quadrature of ∫ y² dA: I (1 − dx²/H²)), and the deflection's excess over it is a clamp
+/// that acts a fraction of a spacing behind its face. Measured (session 17, α = 1):
+/// compliance 1.0633 against 1.0667, clamp 0.810 dx behind the face, residual 1.8e-4; at 8
+/// across 1.0148 against 1.0159, 0.720 dx, 2.8e-5 (`cantilever_sag_report`). Bounds:
+/// compliance within 1 % of the quadrature's, residual below 2e-3 of the largest deflection
+/// (the shape is the beam's), the clamp within one
+/// spacing behind the face. Each fails if the elastic force bent the beam wrongly.
+#[test]
+fn cantilever_bulk_bends_as_the_discrete_beam() {
+    let (_, _, fit) = sag(4, GradientCorrection::Quadratic);
+    let dx = H / 4.0;
+    let midpoint = 1.0 / (1.0 - (dx / H).powi(2));
+    assert!(
+        (fit.softness / midpoint - 1.0).abs() < 0.01,
+        "bending compliance {} vs {midpoint}",
+        fit.softness
+    );
+    assert!(fit.residual < 2e-3, "profile residual {}", fit.residual);
+    assert!(
+        fit.clamp_offset > 0.0 && fit.clamp_offset < dx,
+        "clamp offset {} dx",
+        fit.clamp_offset / dx
+    );
 }
 
 /// Report rung: 4 and 8 across with the quadratic gradient, tip at x = L. Sanity bound: 10 %
@@ -115,15 +231,18 @@ fn sag(ny: usize, grad: GradientCorrection) -> (f64, f64) {
 #[ignore = "report, minutes; run with cargo test --release -p porous_sph_core --test elastic_cantilever -- --ignored --nocapture"]
 fn cantilever_sag_report() {
     sag(4, GradientCorrection::Quadratic);
-    let (d, r) = sag(8, GradientCorrection::Quadratic);
+    let (d, r, _) = sag(8, GradientCorrection::Quadratic);
     assert!((d / r - 1.0).abs() < 0.10, "deflection {d} vs {r}");
 }
 
-/// Finer rung of the small deflection: 16 across (about 20 minutes on one thread).
+/// Finer rung of the small deflection: 16 across (about 30 minutes on one thread; 8 across
+/// takes 3.3). Expected to fail its 3 %: the profile fit of the coarser rungs (a clamp about
+/// 0.7 dx behind its face, the section's dx²/H²) predicts about +3.3 % against
+/// Euler–Bernoulli.
 #[test]
-#[ignore = "finer rung, about 20 minutes; run with cargo test --release -p porous_sph_core --test elastic_cantilever -- --ignored --nocapture sag_finer"]
+#[ignore = "finer rung, about 30 minutes, expected to fail (clamp offset, docs/validation.md); run with cargo test --release -p porous_sph_core --test elastic_cantilever -- --ignored --nocapture sag_finer"]
 fn cantilever_sag_finer_rung() {
-    let (d, r) = sag(16, GradientCorrection::Quadratic);
+    let (d, r, _) = sag(16, GradientCorrection::Quadratic);
     assert!((d / r - 1.0).abs() < 0.03, "deflection {d} vs {r}");
 }
 
@@ -140,7 +259,7 @@ fn heavy_elastica_report() {
         let g = w * bending_stiffness(&mat) / (mat.density * H * L.powi(3));
         let mut last = 0.0;
         for ny in [4, 8] {
-            let drop = tip_drop(ny, GradientCorrection::Quadratic, g, 0.6) / L;
+            let drop = relax(ny, GradientCorrection::Quadratic, g, 0.6).tip / L;
             println!(
                 "elastica W = {w}: ny = {ny} tip drop / L = {drop:.4} vs {reference} ({:+.2} %)",
                 100.0 * (drop / reference - 1.0)
