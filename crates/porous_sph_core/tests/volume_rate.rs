@@ -7,8 +7,9 @@
 //! Reference: for an affine deformation x = F X with volumes V = V0 det F and a linear
 //! displacement δ = ε D x, the exact change of a particle's volume is ε V tr D. Tolerance 1e-3
 //! of it at the lattice's centre particle (f32 positions, f64 sums). The rest-frame rate
-//! (V0 and λ of the rest state at the current distances, before this correction) was 2.8× too
-//! large at 50 % uniaxial compression and 0.57× at a 30 % stretch (same lattice).
+//! (V0 and λ of the rest state at the current distances, before session 17) gave, on these
+//! cases in order: 1.000, 2.908, 1.978, 0.583, 1.508, 0.988, 1.468 (measured): the test fails
+//! on it.
 
 mod elastic_common;
 

@@ -214,10 +214,11 @@ const MIN_MOMENT_CONDITION: f64 = 1e-3;
 /// V_k tr(M_k⁻¹ Q_k D M_k) = V_k tr D (Q = I in the bulk), whatever the deformation, and at
 /// rest G = I/λ gives b_kj = V0_k V0_j w_kj x_kj/λ (surface particles included). Pairs stay
 /// antisymmetric (b_jk = −b_kj), so the volume a region gains is what crosses its boundary.
-/// The rest-frame coefficients alone (V0, λ) measure ∇_X·v's pairs at current distances: at
-/// 30 % uniaxial compression they overstate the rate by 2.0×, at 50 % by 2.8×, at a 30 %
-/// stretch they understate it by 0.57× (lattice at h = 1.2 dx; docs/design.md §2.3), and the
-/// integrated V of a squeezed sponge left det F (V/V0 = 1.34 at det F = 0.55, measured).
+/// The rest-frame coefficients alone (V0 and λ with the kernel at the current distances, the
+/// form used until session 17) overstate the rate 2.9× at 50 % uniaxial compression (the
+/// lattice and velocity gradient of tests/volume_rate.rs, measured), and the integrated V of
+/// a squeezed sponge left its det F (V/V0 = 1.34 at det F = 0.55, measured; docs/design.md
+/// §2.3).
 pub fn volume_rate_corrections(
     rest: &RestState,
     pos: &[Vec3A],
