@@ -152,9 +152,11 @@ fn reference_period_matches_literature() {
 }
 
 /// CI rung: 4 particles across the thickness, quadratic gradient, 1.75 reference periods
-/// (three zero crossings). Measured: period 0.2760 s (+8.6 %), no measurable amplitude loss.
-/// Bounds: period within 10 % of 0.2541 s (the 5 % acceptance is met from 8 across, see
-/// the fine rung; the resolution study gives +8.6 %, +5.1 %, +3.6 % at 4, 6, 8 across),
+/// (three zero crossings). Measured (hourglass α = 1, session 17): period 0.2750 s (+8.2 %;
+/// 0.2760 s at α = 0.05), no measurable amplitude loss. Bounds: period within 10 % of
+/// 0.2541 s (the 5 % acceptance is met from 8 across, see the fine rung: 0.2629 s, +3.5 %, loss
+/// −0.04 % a period at α = 1; the resolution study at α = 0.05 gave +8.6 %, +5.1 %, +3.6 % at
+/// 4, 6, 8 across),
 /// amplitude loss < 5 % per period, first amplitude within 10 % of v_tip/ω (0.0230 m).
 #[test]
 fn t5_plate_ci_rung() {
