@@ -132,8 +132,8 @@ fn dry_ball_holds_in_the_funnel_and_passes_once_wet() {
 /// over-counted compression softened it.
 #[test]
 fn soaked_ball_passes_the_throat_by_its_weight() {
-    let (z0, z_dry, _, _) = ball_in_funnel(SOAKED_CASE_MODULUS, None, false, 1.5);
-    let (_, z, dry, held) = ball_in_funnel(SOAKED_CASE_MODULUS, None, true, 1.5);
+    let (z0, z_dry, _, _) = ball_in_funnel(SOAKED_CASE_MODULUS, None, false);
+    let (_, z, dry, held) = ball_in_funnel(SOAKED_CASE_MODULUS, None, true);
     assert!(
         z_dry > THROAT_Z,
         "the dry ball is not held: centre {z0:.4} -> {z_dry:.4} m"
@@ -155,8 +155,8 @@ const SOAKED_CASE_MODULUS: f64 = 3000.0;
 /// `wet_youngs_modulus: 3000` (E(S = 1) = 3000 Pa, below that threshold) it passes.
 #[test]
 fn wet_modulus_weakens_a_soaked_ball_through_the_throat() {
-    let (z0, z_stiff, _, _) = ball_in_funnel(9000.0, None, true, 1.5);
-    let (_, z_weak, _, _) = ball_in_funnel(9000.0, Some(3000.0), true, 1.5);
+    let (z0, z_stiff, _, _) = ball_in_funnel(9000.0, None, true);
+    let (_, z_weak, _, _) = ball_in_funnel(9000.0, Some(3000.0), true);
     assert!(
         z_stiff > THROAT_Z && (z_stiff - z0).abs() < 0.02,
         "the stiff soaked ball is not held: centre {z0:.4} -> {z_stiff:.4} m"
@@ -168,9 +168,9 @@ fn wet_modulus_weakens_a_soaked_ball_through_the_throat() {
 }
 
 /// The fig. 8 ball without the pour, soaked (saturation 1) or dry, of Young's modulus `e`
-/// (Pa) and wet modulus `wet`, after `duration` (s): (centre of mass at the start and at the
-/// end (m), dry mass and held liquid (kg) at the start).
-fn ball_in_funnel(e: f64, wet: Option<f64>, soaked: bool, duration: f64) -> (f64, f64, f64, f64) {
+/// (Pa) and wet modulus `wet`, after 1.5 s: (centre of mass at the start and at the end (m),
+/// dry mass and held liquid (kg) at the start).
+fn ball_in_funnel(e: f64, wet: Option<f64>, soaked: bool) -> (f64, f64, f64, f64) {
     let elastic = match wet {
         Some(w) => format!("youngs_modulus: {e}, wet_youngs_modulus: {w},"),
         None => format!("youngs_modulus: {e},"),
@@ -189,11 +189,11 @@ fn ball_in_funnel(e: f64, wet: Option<f64>, soaked: bool, duration: f64) -> (f64
         ],
     );
     let (z0, dry, held0, _) = ball(&mut w);
-    advance(&mut w, duration).expect("the ball runs");
+    advance(&mut w, 1.5).expect("the ball runs");
     let (z, _, held, _) = ball(&mut w);
     println!(
         "fig8 soaked {soaked}, E = {e} Pa, wet {wet:?}: dry mass {dry:.4} kg holding {held0:.4} kg; \
-         centre of mass {z0:.4} m -> {z:.4} m after {duration} s, holding {held:.4} kg"
+         centre of mass {z0:.4} m -> {z:.4} m after 1.5 s, holding {held:.4} kg"
     );
     (z0, z, dry, held0)
 }

@@ -67,6 +67,7 @@
 
 use super::emission::SeepageFace;
 use super::state::{PorousContext, PorousState};
+use crate::elastic::rest::outer;
 use crate::elastic::RestState;
 use crate::krylov;
 use glam::{DMat3, DVec3, Mat3A, Vec3A};
@@ -317,10 +318,6 @@ pub fn add_displacement_volume(
             volume[j] += change;
         }
     }
-}
-
-fn outer(a: DVec3, b: DVec3) -> DMat3 {
-    DMat3::from_cols(a * b.x, a * b.y, a * b.z)
 }
 
 /// Rows per parallel task of the operator passes (each row holds ~60 pairs).
