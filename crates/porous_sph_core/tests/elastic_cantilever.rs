@@ -9,12 +9,14 @@
 //! q L² / (2 κ G H) (κ = 5/6), +1.3 % here. Static state by dynamic relaxation: the stepper's
 //! mass-proportional drag at twice the first bending frequency (critical for that mode), as
 //! Kelvin–Voigt damping strong enough to damp the first mode would need Δt ~ ρ dx²/η, about
-//! 1e-7 s at this resolution.
+//! 1e-7 s at this resolution. The clamp (x < 0) is imposed at its face by ghost particles
+//! that mirror the beam's displacement (`elastic::clamp`).
 
 mod elastic_common;
 
 use elastic_common::{lattice, rest_of_with, H_OVER_DX};
 use glam::DVec3;
+use porous_sph_core::elastic::clamp::ClampMirror;
 use porous_sph_core::elastic::stepper::{Constraint, Stepper};
 use porous_sph_core::elastic::{ElasticMaterial, ElasticModel, GradientCorrection};
 use porous_sph_core::{Periodicity, Vec3A};
@@ -73,11 +75,13 @@ fn relax(ny: usize, grad: GradientCorrection, g: f64, duration: f64) -> Beam {
     );
     let rest = rest_of_with(&pos, dx, &per, grad);
     let mut s = Stepper::new(&rest, &pos, mat.density);
-    for (i, p) in pos.iter().enumerate() {
-        if p.x < 0.0 {
+    let clamped: Vec<bool> = pos.iter().map(|p| p.x < 0.0).collect();
+    for (i, &c) in clamped.iter().enumerate() {
+        if c {
             s.constraint[i] = Constraint::Fixed;
         }
     }
+    s.mirror = Some(ClampMirror::build(&rest, &pos, &clamped));
     s.gravity = DVec3::new(0.0, -g, 0.0);
     // Drag critical for the first bending mode (k L = 1.875).
     let k = 1.875 / L;
@@ -133,12 +137,12 @@ struct ProfileFit {
 }
 
 /// Least-squares fit of [`ProfileFit`] to a beam's profile: for each offset on a grid of
-/// dx/1000 up to 3 dx, the softness that fits best (linear least squares), and the offset of
+/// dx/1000 from −dx (a clamp in front of its face) to 3 dx, the softness that fits best (linear least squares), and the offset of
 /// the smallest residual.
 fn fit_profile(beam: &Beam, q: f64, ei: f64, kga: f64) -> ProfileFit {
     let max = beam.profile.iter().map(|p| p.1).fold(0.0, f64::max);
     let mut best: Option<ProfileFit> = None;
-    for step in 0..=3000 {
+    for step in -1000..=3000 {
         let x0 = beam.dx * step as f64 / 1000.0;
         let len = L + x0;
         // w = s·bending + shear: s minimising Σ (s b + t − w)².
@@ -198,15 +202,16 @@ fn sag(ny: usize, grad: GradientCorrection) -> (f64, f64, ProfileFit) {
     (defl, delta_eb, fit)
 }
 
-/// CI rung (4 across, about 20 s in release): the bulk of the beam bends as Timoshenko's
+/// CI rung (4 across, about 30 s in release): the bulk of the beam bends as Timoshenko's
 /// beam with the section's moment of inertia summed over the particle rows (the one-point
-/// quadrature of ∫ y² dA: I (1 − dx²/H²)), and the deflection's excess over it is a clamp
-/// that acts a fraction of a spacing behind its face. Measured (session 17, α = 1):
-/// compliance 1.0633 against 1.0667, clamp 0.810 dx behind the face, residual 1.8e-4; at 8
-/// across 1.0148 against 1.0159, 0.720 dx, 2.8e-5 (`cantilever_sag_report`). Bounds:
+/// quadrature of ∫ y² dA: I (1 − dx²/H²)), and the clamp acts at its face (its particles are
+/// ghosts that mirror the beam's displacement, `elastic::clamp`). Measured (session 18):
+/// compliance 1.0626 against 1.0667, clamp 0.022 dx behind the face, residual 2.0e-4; at 8
+/// across 1.0098 against 1.0159 (`cantilever_sag_report`). With the clamp particles held at
+/// rest instead (session 17) the clamp acted 0.810 and 0.720 dx behind the face. Bounds:
 /// compliance within 1 % of the quadrature's, residual below 2e-3 of the largest deflection
-/// (the shape is the beam's), the clamp within one
-/// spacing behind the face. Each fails if the elastic force bent the beam wrongly.
+/// (the shape is the beam's), the clamp within 0.1 dx of its face. Each fails if the elastic
+/// force bent the beam wrongly or the clamp let the root turn.
 #[test]
 fn cantilever_bulk_bends_as_the_discrete_beam() {
     let (_, _, fit) = sag(4, GradientCorrection::Quadratic);
@@ -219,28 +224,29 @@ fn cantilever_bulk_bends_as_the_discrete_beam() {
     );
     assert!(fit.residual < 2e-3, "profile residual {}", fit.residual);
     assert!(
-        fit.clamp_offset > 0.0 && fit.clamp_offset < dx,
+        fit.clamp_offset.abs() < 0.1 * dx,
         "clamp offset {} dx",
         fit.clamp_offset / dx
     );
 }
 
-/// Report rung: 4 and 8 across with the quadratic gradient, tip at x = L. Sanity bound: 10 %
-/// at 8 across (measured figures in docs/validation.md).
+/// Report rung (issue 12 acceptance): 4 and 8 across with the quadratic gradient, tip at
+/// x = L; 8 across within 3 % of Euler–Bernoulli's q L⁴/(8 E′I). Measured (session 18, face
+/// clamp): +7.79 % and +2.36 % (the section quadrature dx²/H² and Timoshenko's shear,
+/// +1.3 %; 3.7 minutes on one thread).
 #[test]
 #[ignore = "report, minutes; run with cargo test --release -p porous_sph_core --test elastic_cantilever -- --ignored --nocapture"]
 fn cantilever_sag_report() {
     sag(4, GradientCorrection::Quadratic);
     let (d, r, _) = sag(8, GradientCorrection::Quadratic);
-    assert!((d / r - 1.0).abs() < 0.10, "deflection {d} vs {r}");
+    assert!((d / r - 1.0).abs() < 0.03, "deflection {d} vs {r}");
 }
 
 /// Finer rung of the small deflection: 16 across (about 30 minutes on one thread; 8 across
-/// takes 3.3). Expected to fail its 3 %: the profile fit of the coarser rungs (a clamp about
-/// 0.7 dx behind its face, the section's dx²/H²) predicts about +3.3 % against
-/// Euler–Bernoulli.
+/// takes 3.3), within 3 %. Expected about +1.7 % (the section quadrature's 0.4 % and the
+/// shear's 1.3 %).
 #[test]
-#[ignore = "finer rung, about 30 minutes, expected to fail (clamp offset, docs/validation.md); run with cargo test --release -p porous_sph_core --test elastic_cantilever -- --ignored --nocapture sag_finer"]
+#[ignore = "finer rung, about 30 minutes; run with cargo test --release -p porous_sph_core --test elastic_cantilever -- --ignored --nocapture sag_finer"]
 fn cantilever_sag_finer_rung() {
     let (d, r, _) = sag(16, GradientCorrection::Quadratic);
     assert!((d / r - 1.0).abs() < 0.03, "deflection {d} vs {r}");

@@ -6,7 +6,8 @@
 //!
 //! Set-up (checked against [GMS01] as reproduced in SPHinXsys' oscillating-beam case):
 //! plate length L = 0.2 m beyond the clamp, thickness H = 0.02 m, clamped over 0.06 m
-//! (particles at x < 0 held fixed), E = 2e6 Pa, ν = 0.3975, ρ = 1000 kg/m³. Initial
+//! (particles at x < 0 fixed, as ghosts that impose the clamp at its face x = 0,
+//! `elastic::clamp`), E = 2e6 Pa, ν = 0.3975, ρ = 1000 kg/m³. Initial
 //! velocity v_y(x) = V_f c0 f(x)/f(L) with c0 = sqrt(K/ρ) = 57.0 m/s (K the bulk modulus),
 //! V_f = 0.01 (dimensionless: [GMS01] scales V_f by c0, so the tip starts at 0.57 m/s, not
 //! 0.01 m/s), f(x) = M (cos kx − cosh kx) − N (sin kx − sinh kx), M = sin kL + sinh kL,
@@ -17,6 +18,7 @@
 mod elastic_common;
 
 use elastic_common::{lattice, rest_of_with, H_OVER_DX};
+use porous_sph_core::elastic::clamp::ClampMirror;
 use porous_sph_core::elastic::stepper::{Constraint, Stepper};
 use porous_sph_core::elastic::{ElasticMaterial, ElasticModel, GradientCorrection};
 use porous_sph_core::{Periodicity, Vec3A};
@@ -81,14 +83,15 @@ fn run_plate(ny: usize, alpha: f64, periods: f64, grad: GradientCorrection) -> R
         (m * (kx.cos() - kx.cosh()) - n * (kx.sin() - kx.sinh())) / q
     };
     let tip: Vec<usize> = (0..pos.len()).filter(|&i| i % nx == nx - 1).collect();
+    let clamped: Vec<bool> = pos.iter().map(|p| p.x < 0.0).collect();
     for (i, p) in pos.iter().enumerate() {
-        let x = p.x as f64;
-        if x < 0.0 {
+        if clamped[i] {
             s.constraint[i] = Constraint::Fixed;
         } else {
-            s.vel[i].y = VF * c0 * shape(x);
+            s.vel[i].y = VF * c0 * shape(p.x as f64);
         }
     }
+    s.mirror = Some(ClampMirror::build(&rest, &pos, &clamped));
     let tip_y = |s: &Stepper| tip.iter().map(|&i| s.pos[i].y).sum::<f64>() / tip.len() as f64;
     let y0 = tip_y(&s);
     let dt = mat.max_time_step((H_OVER_DX * dx) as f64);
@@ -152,11 +155,9 @@ fn reference_period_matches_literature() {
 }
 
 /// CI rung: 4 particles across the thickness, quadratic gradient, 1.75 reference periods
-/// (three zero crossings). Measured (hourglass α = 1, session 17): period 0.2750 s (+8.2 %;
-/// 0.2760 s at α = 0.05), no measurable amplitude loss. Bounds: period within 10 % of
-/// 0.2541 s (the 5 % acceptance is met from 8 across, see the fine rung: 0.2629 s, +3.5 %, loss
-/// −0.04 % a period at α = 1; the resolution study at α = 0.05 gave +8.6 %, +5.1 %, +3.6 % at
-/// 4, 6, 8 across),
+/// (three zero crossings), the clamp imposed at its face (`elastic::clamp`). Measured
+/// (session 18): period 0.2645 s (+4.09 %), loss 0.03 % a period; with the clamp particles
+/// held at rest (session 17) 0.2750 s (+8.2 %). Bounds: period within 5 % of 0.2541 s,
 /// amplitude loss < 5 % per period, first amplitude within 10 % of v_tip/ω (0.0230 m).
 #[test]
 fn t5_plate_ci_rung() {
@@ -166,11 +167,12 @@ fn t5_plate_ci_rung() {
         1.75,
         GradientCorrection::Quadratic,
     );
-    check(&r, 0.10);
+    check(&r, 0.05);
 }
 
 /// Fine rung (issue 12 acceptance): 8 particles across, 2.5 periods: period within 5 %,
-/// loss < 5 % per period. Several minutes in release on a shared 2-core machine.
+/// loss < 5 % per period. Measured (session 18): 0.2577 s (+1.42 %), loss −0.03 % a period,
+/// 3.8 minutes on one thread (held clamp, session 17: 0.2629 s, +3.5 %).
 #[test]
 #[ignore = "minutes; run with cargo test --release -p porous_sph_core --test elastic_plate -- --ignored"]
 fn t5_plate_fine_rung() {

@@ -23,6 +23,7 @@
 //! reverse coefficients V0_j c_ja precomputed at rest. Both passes are rayon maps over particles, each summing its own
 //! neighbours in a fixed order: the result does not depend on the thread count.
 
+use super::clamp::ClampMirror;
 use super::deformation::{deformation_gradient, deformation_gradient_and_rate};
 use super::hourglass;
 use super::material::{ElasticMaterial, ElasticModel};
@@ -111,6 +112,10 @@ pub struct ElasticScratch {
     /// modulus). Empty: 1 everywhere. Scales the constitutive stress (not the Kelvin–Voigt
     /// viscosity or the pore term) and, pair-averaged, the hourglass force.
     pub modulus_scale: Vec<f32>,
+    /// Particles held rigid by a clamp ([`ClampMirror`]): their stress is not part of the
+    /// body's energy (set to zero after F is computed) and no hourglass pair joins two of
+    /// them. Empty: none. Set by [`clamped_elastic_forces`].
+    pub rigid: Vec<bool>,
 }
 
 fn check_len(what: &'static str, expected: usize, got: usize) -> Result<(), ElasticError> {
@@ -184,10 +189,14 @@ pub fn compute_stresses(
     if !scratch.modulus_scale.is_empty() {
         check_len("modulus scales", n, scratch.modulus_scale.len())?;
     }
+    if !scratch.rigid.is_empty() {
+        check_len("rigid flags", n, scratch.rigid.len())?;
+    }
     scratch.deformation.resize(n, Mat3A::IDENTITY);
     scratch.stress.resize(n, Mat3A::ZERO);
     let pore = std::mem::take(&mut scratch.pore_term);
     let scales = std::mem::take(&mut scratch.modulus_scale);
+    let rigid = std::mem::take(&mut scratch.rigid);
     let lame = Lame {
         mu: mat.shear_modulus(),
         lambda: mat.lame_lambda(),
@@ -206,6 +215,10 @@ pub fn compute_stresses(
                 (deformation_gradient(rest, pos, i), None)
             };
             *f_out = f;
+            if rigid.get(i).copied().unwrap_or(false) {
+                *b_out = Mat3A::ZERO;
+                return None;
+            }
             let f64m = glam::Mat3::from(f).as_dmat3();
             if !f64m.is_finite() {
                 *b_out = Mat3A::ZERO;
@@ -235,6 +248,7 @@ pub fn compute_stresses(
         .min_by_key(ElasticError::particle);
     scratch.pore_term = pore;
     scratch.modulus_scale = scales;
+    scratch.rigid = rigid;
     match err {
         Some(e) => Err(e),
         None => Ok(()),
@@ -262,10 +276,11 @@ pub fn assemble_forces(
         let mut hgf = Vec3A::ZERO;
         let mut reverse = Vec3A::ZERO;
         let scale_of = |i: usize| scratch.modulus_scale.get(i).copied().unwrap_or(1.0);
+        let rigid = |i: usize| scratch.rigid.get(i).copied().unwrap_or(false);
         for k in rest.range(a) {
             let j = rest.neighbors[k] as usize;
             reverse += ps[j] * rest.reverse_coeff[k];
-            if hg > 0.0 {
+            if hg > 0.0 && !(rigid(a) && rigid(j)) {
                 // The pair's mean E(S)/E keeps the pair force antisymmetric.
                 let hg = hg * 0.5 * (scale_of(a) + scale_of(j));
                 let xaj = per.delta(pos[j], xa);
@@ -281,6 +296,30 @@ pub fn assemble_forces(
         }
         *out = (elastic + hgf) * rest.volume[a] as f32 - reverse;
     });
+    Ok(())
+}
+
+/// [`elastic_forces`] of a body with a clamp that imposes its face ([`ClampMirror`]): the
+/// clamp's ghosts are placed in `pos` and `vel` (overwritten there), the clamped particles'
+/// stresses leave the energy (a clamp is rigid: E = Σ over free particles of V0 Ψ(F), F of the
+/// particles near the face read through the ghosts), and each ghost's force, −∂E/∂x_g, goes
+/// to the free particles it reflects (x_g = X_g − Σ_s w_s (x_s − X_s), so
+/// ∂E/∂x_s gains −w_s ∂E/∂x_g). The forces stay those of an energy: the stepping is as
+/// stable as without a clamp. The clamped particles' own forces are the clamp's reaction.
+pub fn clamped_elastic_forces(
+    rest: &RestState,
+    mat: &ElasticMaterial,
+    clamp: &ClampMirror,
+    pos: &mut [Vec3A],
+    vel: &mut [Vec3A],
+    scratch: &mut ElasticScratch,
+    forces: &mut [Vec3A],
+) -> Result<(), ElasticError> {
+    check_len("positions", rest.len(), pos.len())?;
+    clamp.apply(&rest.periodic, pos, vel);
+    clamp.rigid_flags(&mut scratch.rigid);
+    elastic_forces(rest, mat, pos, vel, scratch, forces)?;
+    clamp.transfer(forces);
     Ok(())
 }
 

@@ -6,6 +6,7 @@
 //! - [`material`]: parameters with units, defaults, ranges, `validate()`, Lamé constants,
 //!   P-wave speed and Δt bound;
 //! - [`rest`]: rest neighbourhoods (CSR), rest offsets and volumes, correction matrices;
+//! - [`clamp`]: clamped particles as ghosts that impose the clamp's face;
 //! - [`deformation`]: F_i and Ḟ_i;
 //! - [`polar`]: robust rotation extraction (polar decomposition via symmetric eigen / SVD);
 //! - [`stress`]: P(F) of each model and the Kelvin–Voigt stress;
@@ -21,6 +22,7 @@
 //! [BW08] Bonet & Wood 2008, "Nonlinear continuum mechanics for finite element analysis";
 //! [GMS01] Gray, Monaghan & Swift 2001, "SPH elastic dynamics", CMAME 190 (the T5 plate).
 
+pub mod clamp;
 pub mod deformation;
 pub mod forces;
 pub mod hourglass;

@@ -248,7 +248,11 @@ pub fn volumes_from_kernel_sum(
 
 /// Per original particle, its neighbours (sorted by index) within 2 max(h_i, h_j), and the
 /// wrapped positions.
-fn rest_neighbors(pos: &[Vec3A], h: &[f32], periodic: &Periodicity) -> (Vec<Vec<u32>>, Vec<Vec3A>) {
+pub(super) fn rest_neighbors(
+    pos: &[Vec3A],
+    h: &[f32],
+    periodic: &Periodicity,
+) -> (Vec<Vec<u32>>, Vec<Vec3A>) {
     let wrapped: Vec<Vec3A> = pos.iter().map(|&p| periodic.wrap(p)).collect();
     let h_max = h.iter().copied().fold(0.0f32, f32::max);
     let (grid, perm) = CellGrid::build(&wrapped, SUPPORT_RATIO * h_max, periodic);

@@ -4,7 +4,8 @@
 //! f32 force pass each step. Symplectic Euler conserves linear and angular momentum exactly
 //! for forces with zero sum and zero torque, and energy to O(Δt) without drift.
 
-use super::forces::{elastic_forces, ElasticError, ElasticScratch};
+use super::clamp::ClampMirror;
+use super::forces::{clamped_elastic_forces, elastic_forces, ElasticError, ElasticScratch};
 use super::material::ElasticMaterial;
 use super::rest::RestState;
 use glam::{DVec3, Vec3A};
@@ -35,6 +36,9 @@ pub struct Stepper {
     pub gravity: DVec3,
     /// Velocity drag rate (1/s) for dynamic relaxation: v ← v / (1 + drag Δt). 0 = none.
     pub drag: f64,
+    /// Ghost displacements of the fixed particles that impose a clamp's face (see
+    /// [`ClampMirror`]); `None`: fixed particles stay at their positions.
+    pub mirror: Option<ClampMirror>,
     /// Elastic forces of the last step (N).
     pub forces: Vec<Vec3A>,
     /// Scratch of the force pass.
@@ -56,6 +60,7 @@ impl Stepper {
             constraint: vec![Constraint::Free; n],
             gravity: DVec3::ZERO,
             drag: 0.0,
+            mirror: None,
             forces: vec![Vec3A::ZERO; n],
             scratch: ElasticScratch::default(),
             time: 0.0,
@@ -76,6 +81,17 @@ impl Stepper {
             .extend(self.pos.iter().map(|p| per.wrap(p.as_vec3a())));
         self.vel32.clear();
         self.vel32.extend(self.vel.iter().map(|v| v.as_vec3a()));
+        if let Some(m) = &self.mirror {
+            return clamped_elastic_forces(
+                rest,
+                mat,
+                m,
+                &mut self.pos32,
+                &mut self.vel32,
+                &mut self.scratch,
+                &mut self.forces,
+            );
+        }
         elastic_forces(
             rest,
             mat,
