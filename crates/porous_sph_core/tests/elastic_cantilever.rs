@@ -255,13 +255,14 @@ fn cantilever_sag_finer_rung() {
 /// Heavy elastica: the large-deflection static tip drop of a cantilever under its own weight,
 /// W = q L³/(E' I) (q = ρ g H): δ/L = 0.1235 at W = 1 and 0.6406 at W = 8 (issue 12's
 /// reference values for the inextensible elastica; the linear theory's W/8 gives 0.125 and 1).
-/// Printed at 4 and 8 across; asserted at 8 across within 10 % (the acceptance's 3 % and 5 %
-/// need the finer rung, as the small deflection does; measured figures in docs/validation.md).
+/// Printed at 4 and 8 across; asserted at 8 across within the acceptance's 3 % (W = 1) and
+/// 5 % (W = 8). Measured (session 18, face clamp): W = 1 +7.63 % and +2.34 % at 4 and 8
+/// across, W = 8 +4.65 % and +2.24 % (6.6 minutes on one thread; docs/validation.md).
 #[test]
 #[ignore = "report, minutes; run with cargo test --release -p porous_sph_core --test elastic_cantilever -- --ignored --nocapture elastica"]
 fn heavy_elastica_report() {
     let mat = material();
-    for (w, reference) in [(1.0, 0.1235), (8.0, 0.6406)] {
+    for (w, reference, tolerance) in [(1.0, 0.1235, 0.03), (8.0, 0.6406, 0.05)] {
         let g = w * bending_stiffness(&mat) / (mat.density * H * L.powi(3));
         let mut last = 0.0;
         for ny in [4, 8] {
@@ -273,7 +274,7 @@ fn heavy_elastica_report() {
             last = drop;
         }
         assert!(
-            (last / reference - 1.0).abs() < 0.10,
+            (last / reference - 1.0).abs() < tolerance,
             "W = {w}: {last} vs {reference}"
         );
     }

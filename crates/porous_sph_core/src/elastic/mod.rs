@@ -33,7 +33,9 @@ pub mod rest;
 pub mod stepper;
 pub mod stress;
 
-pub use forces::{elastic_energy, elastic_forces, ElasticError, ElasticScratch};
+pub use forces::{
+    clamped_elastic_forces, elastic_energy, elastic_forces, ElasticError, ElasticScratch,
+};
 pub use material::{ElasticMaterial, ElasticModel, MaterialError, ELASTIC_CFL};
 pub use rest::{
     build_rest_state, build_rest_state_with, volumes_from_kernel_sum, volumes_from_mass,
