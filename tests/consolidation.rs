@@ -1,17 +1,16 @@
 //! T11, Terzaghi's one-dimensional consolidation (issue 12; docs/validation.md): the implicit
 //! pore-water solve of a deforming saturated skeleton against the analytic series.
 //!
-//! A saturated porous elastic column H = 0.1 m tall (N lattice layers, z ∈ [0, H]), periodic
-//! in x and y, stands on a rigid impermeable base (its bottom layer clamped); on top of it, in
-//! the same body, one more layer is the drained face: fixed saturation at P^w = 0, with 1000×
-//! the column's permeability (as the Darcy column's reservoirs: the pairs across the face then
-//! take the harmonic mean 2K of the column side, which puts the drained boundary on the face
-//! z = H). That layer carries the load q = 1 kPa, ramped in 5 ms; no gravity. E = 1e5 Pa,
+//! A saturated porous elastic column H = 0.1 m tall, periodic in x and y, at dx = H/(N + ½):
+//! a clamped base layer centred at −dx/2 (rigid, the clamp imposed at its face z = 0;
+//! permeability 1e-20 m², so the base is impermeable at that face), N coupled layers at
+//! dx/2 … H − dx, and the drained face at z = H (fixed saturation at P^w = 0, the column's
+//! permeability), which carries the load q = 1 kPa, ramped in 5 ms; no gravity. E = 1e5 Pa,
 //! ν = 0.25 (E_oed = 1.2e5 Pa), K = 1e-10 m², μ = 1e-3 Pa·s, φ0 = 0.7, dry density 600 kg/m³,
 //! η = 1, k_p = 0: c_v = K E_oed/μ = 0.012 m²/s, T_v = c_v t/H². Degree of consolidation (the
-//! compression between the bottom and the drained layers' centres, H apart, over
-//! q H/E_oed = 0.833 mm) U = 1 − Σ 2/M² exp(−M² T_v), M = (2m + 1)π/2; pore pressure
-//! u/q = Σ (2/M) sin(M z'/H) exp(−M² T_v), z' = H − z the depth below the drained face.
+//! drained layer's settlement over q H/E_oed = 0.833 mm) U = 1 − Σ 2/M² exp(−M² T_v),
+//! M = (2m + 1)π/2; pore pressure u/q = Σ (2/M) sin(M z'/H) exp(−M² T_v), z' = H − z the
+//! depth below the drained face, read at the lowest coupled layer.
 
 use crate::common::*;
 use bevy_ecs::prelude::*;
@@ -23,11 +22,11 @@ use porous_sph::core::Periodicity;
 use porous_sph::prelude::*;
 use std::collections::HashMap;
 
-/// Permeability of the drained layer over the column's (dimensionless): free water, whose
-/// pairs with the column take the harmonic mean 2K.
-const DRAINED_PERMEABILITY_RATIO: f64 = 1000.0;
+/// Permeability of the clamped base layer (m²), the smallest a scene accepts: its pairs with
+/// the column take the harmonic mean 2e-20 m², so the base is impermeable at its face.
+const BASE_PERMEABILITY: f64 = 1e-20;
 
-/// Column height H (m): base face to the drained face.
+/// Column height H (m): the clamp's face to the drained layer's centre.
 const HEIGHT: f64 = 0.1;
 /// Load q (Pa).
 const LOAD: f64 = 1e3;
@@ -66,7 +65,7 @@ struct Sample {
 /// Runs the column with `layers` coupled layers below the drained one, `across` particles
 /// periodic in x and y, and samples it at `times` (T_v).
 fn consolidate(layers: u32, across: u32, times: &[f64]) -> (Vec<Sample>, f64) {
-    let dx = (HEIGHT / f64::from(layers)) as f32;
+    let dx = (HEIGHT / (f64::from(layers) + 0.5)) as f32;
     let width = across as f32 * dx;
     let mut cfg = SphConfig {
         spacing: dx,
@@ -83,8 +82,8 @@ fn consolidate(layers: u32, across: u32, times: &[f64]) -> (Vec<Sample>, f64) {
     );
     let mut w = world_with(cfg);
     let floor = fill_box(
-        Vec3A::new(0.0, 0.0, -3.0 * dx),
-        Vec3A::new(width, width, 0.0),
+        Vec3A::new(0.0, 0.0, -4.0 * dx),
+        Vec3A::new(width, width, -dx),
         dx,
     );
     BodyBuilder::new("base", Phase::Boundary, &floor)
@@ -103,20 +102,21 @@ fn consolidate(layers: u32, across: u32, times: &[f64]) -> (Vec<Sample>, f64) {
         });
         ps.deformable = true;
     }
-    let top = (layers as f32 + 1.0) * dx;
-    let column = fill_box(Vec3A::ZERO, Vec3A::new(width, width, top), dx);
-    let drained = top - 0.5 * dx;
+    // Layer centres at −dx/2 (clamped, its face at the base z = 0), dx/2, …, H − dx (coupled)
+    // and H (drained, loaded): dx = H/(layers + 1/2).
+    let column = fill_box(
+        Vec3A::new(0.0, 0.0, -dx),
+        Vec3A::new(width, width, HEIGHT as f32 + 0.5 * dx),
+        dx,
+    );
+    let drained = HEIGHT as f32;
     let in_drained: Vec<bool> = column.iter().map(|p| p.z > drained - 0.25 * dx).collect();
-    let clamped: Vec<bool> = column.iter().map(|p| p.z < dx).collect();
-    let k = |free: bool| {
-        let k = if free {
-            DRAINED_PERMEABILITY_RATIO * 1e-10
-        } else {
-            1e-10
-        };
+    let clamped: Vec<bool> = column.iter().map(|p| p.z < 0.0).collect();
+    let k = |base: bool| {
+        let k = if base { BASE_PERMEABILITY } else { 1e-10 };
         [[k, 0.0, 0.0], [0.0, k, 0.0], [0.0, 0.0, k]]
     };
-    let permeability: Vec<[[f64; 3]; 3]> = in_drained.iter().map(|&d| k(d)).collect();
+    let permeability: Vec<[[f64; 3]; 3]> = clamped.iter().map(|&c| k(c)).collect();
     let mat = ElasticMaterial {
         youngs_modulus: 1e5,
         poisson_ratio: 0.25,
@@ -143,10 +143,11 @@ fn consolidate(layers: u32, across: u32, times: &[f64]) -> (Vec<Sample>, f64) {
     measure(&mut w, dx, times)
 }
 
-/// Samples a prepared T11 world (spacing `dx`, drained layer centre at H + dx/2, bottom layer
-/// centre at dx/2) at `times` (T_v); returns the samples and the last U.
+/// Samples a prepared T11 world (spacing `dx`, drained layer centre at H, clamped base layer
+/// centre at −dx/2, lowest coupled layer at dx/2) at `times` (T_v); returns the samples and
+/// the last U.
 fn measure(w: &mut World, dx: f32, times: &[f64]) -> (Vec<Sample>, f64) {
-    let drained = HEIGHT as f32 + 0.5 * dx;
+    let drained = HEIGHT as f32;
     let mut z0: HashMap<u64, f32> = HashMap::new();
     {
         let mut q = w.query::<(&Particle, &Position)>();
@@ -160,7 +161,7 @@ fn measure(w: &mut World, dx: f32, times: &[f64]) -> (Vec<Sample>, f64) {
         q.iter(w).map(|(m, c)| m.0 + c.seep_pending).sum::<f64>()
     };
     let liquid0 = liquid(w);
-    let bottom = 0.5 * dx;
+    let (bottom, lowest) = (-0.5 * dx, 0.5 * dx);
     let layer_mean = |w: &mut World, z: f32| {
         let mut q = w.query::<(&Particle, &Position)>();
         let v: Vec<f64> = q
@@ -188,7 +189,7 @@ fn measure(w: &mut World, dx: f32, times: &[f64]) -> (Vec<Sample>, f64) {
             .ids()
             .iter()
             .zip(rest.pore_water())
-            .filter(|(id, _)| z0.get(id).is_some_and(|&z| (z - bottom).abs() < 0.25 * dx))
+            .filter(|(id, _)| z0.get(id).is_some_and(|&z| (z - lowest).abs() < 0.25 * dx))
             .map(|(_, &p)| p)
             .collect();
         let base_pressure = base.iter().sum::<f64>() / base.len() as f64 / LOAD;
@@ -253,7 +254,7 @@ fn measure(w: &mut World, dx: f32, times: &[f64]) -> (Vec<Sample>, f64) {
 /// The T_v of the acceptance.
 const TIMES: [f64; 4] = [0.1, 0.2, 0.5, 1.0];
 
-/// T11 at the CI rung, the shipped scene `t11_terzaghi.ron` (20 layers, dx = 5 mm): U within
+/// T11 at the CI rung, the shipped scene `t11_terzaghi.ron` (20.5 layers, dx = 4.88 mm): U within
 /// 0.03 and the base pore pressure within 0.05 q of Terzaghi's series at T_v = 0.1, 0.2, 0.5, 1;
 /// the liquid the body holds changes by what the drained face took, to 1e-9 of it; the water
 /// expelled is the column's volume loss ρ_f A Δh within 2 % (incompressible grains).
@@ -262,14 +263,14 @@ fn terzaghi_consolidation_follows_the_analytic_series() {
     let (scene, _, mut w) = load_validation("t11_terzaghi");
     let dx = scene.spacing as f32;
     assert!(
-        (HEIGHT / scene.spacing - 20.0).abs() < 1e-9,
+        (HEIGHT / scene.spacing - 20.5).abs() < 1e-9,
         "the scene is the 20-layer rung"
     );
     let (samples, _) = measure(&mut w, dx, &TIMES);
     assert_close_to_terzaghi(&samples, scene.spacing);
 }
 
-/// T11 at the finer rung (40 layers, dx = 2.5 mm), same tolerances; about ten minutes.
+/// T11 at the finer rung (40.5 layers, dx = 2.47 mm), same tolerances; about ten minutes.
 #[test]
 #[ignore = "finer rung: cargo test --release --test integration -- --ignored terzaghi"]
 fn terzaghi_consolidation_finer_rung() {

@@ -19,8 +19,9 @@ use porous_sph_core::contact::{
     SelfContact,
 };
 use porous_sph_core::elastic::{
-    build_rest_state_with, elastic_forces, ElasticError, ElasticMaterial, ElasticScratch,
-    GradientCorrection, RestState, DEFAULT_MIN_REST_NEIGHBORS,
+    build_rest_state_with, clamp::ClampMirror, clamped_elastic_forces, elastic_forces,
+    ElasticError, ElasticMaterial, ElasticScratch, GradientCorrection, RestState,
+    DEFAULT_MIN_REST_NEIGHBORS,
 };
 use porous_sph_core::fluid::forces::{add_solid_reactions, PairTerms};
 use porous_sph_core::porous::constitutive::effective_stress_pressure;
@@ -91,6 +92,10 @@ pub struct ElasticRest {
     pub(crate) volume: Vec<f64>,
     /// λ of the volume rate (`consolidation::volume_rate_normalisation`).
     pub(crate) volume_normalisation: f64,
+    /// The body's fixed particles as a clamp imposed at its face (ghosts that mirror the
+    /// free particles' displacement, `porous_sph_core::elastic::clamp`); `None` when no
+    /// particle is fixed or none is free.
+    pub(crate) clamp: Option<ClampMirror>,
 }
 
 impl ElasticRest {
@@ -296,6 +301,13 @@ fn build_rest(
     er.volume_normalisation =
         porous_sph_core::porous::consolidation::volume_rate_normalisation(&rest);
     er.pore_water = vec![0.0; rest.len()];
+    let fixed: Vec<bool> = er
+        .slots
+        .iter()
+        .map(|&k| p.dynamics[k as usize] == DynamicsKind::Fixed)
+        .collect();
+    er.clamp = (fixed.iter().any(|&f| f) && !fixed.iter().all(|&f| f))
+        .then(|| ClampMirror::build(&rest, &pos, &fixed));
     er.rest = Some(rest);
     Ok(())
 }
@@ -441,14 +453,26 @@ pub fn elastic_body_forces(
             &mut scales,
         );
         er.scratch.modulus_scale = scales;
-        if let Err(e) = elastic_forces(
-            rest,
-            &eb.material,
-            &er.pos,
-            &er.vel,
-            &mut er.scratch,
-            &mut er.forces,
-        ) {
+        let result = match &er.clamp {
+            Some(clamp) => clamped_elastic_forces(
+                rest,
+                &eb.material,
+                clamp,
+                &mut er.pos,
+                &mut er.vel,
+                &mut er.scratch,
+                &mut er.forces,
+            ),
+            None => elastic_forces(
+                rest,
+                &eb.material,
+                &er.pos,
+                &er.vel,
+                &mut er.scratch,
+                &mut er.forces,
+            ),
+        };
+        if let Err(e) = result {
             let particle = match &e {
                 ElasticError::Inverted { particle, .. } | ElasticError::NonFinite { particle } => {
                     er.ids[*particle]
