@@ -138,25 +138,21 @@ fn poured_sponge(w: &mut World) -> (f64, f64, f64, f32) {
 /// T8 squeeze of the poured sponge (`t8_squeeze_poured_sponge.ron`): poured on for 0.3 s in a
 /// tank, squeezed to half its height from 0.45 s to 0.65 s, held to 0.75 s, released by
 /// 0.95 s, run to 1.3 s. Asserted at every 0.05 s: liquid (held + free − in + out) conserved
-/// to 1e-9 of the inflow, every det F > 0, every S ≤ 1 + max(1e-6, P^w/K_w); the water
-/// expelled by the squeeze (the most held in [0.45, 0.75] s minus what is held at 0.75 s)
-/// equals ρ max(0, held − pore space at 0.75 s) within 10 %; after the release the sponge
-/// re-absorbs at least a quarter of what it expelled. Measured (session 14, velocity-level
-/// contact with pair normals and a Coulomb stick, before the smoothed wall normal): balance
-/// 1.2e-14, det F ≥ 0.476, the largest overfill beyond the bound 2.1e-8 (S − 1 = 1.02e-6 where
-/// 1e-6 is allowed; 8.4e-2 at 41 kPa before the contact), expelled 0.0040 kg against 0.0036 kg
-/// (11 %: the sponge, 80 % full before, ends the hold 0.6 % below full where the squeeze did
-/// not fill it), re-absorbed 0.0041 kg by 1.3 s. With the shipped per-body smoothed normal
-/// (session 15): balance 1.3e-14, expelled 0.0039 kg, re-absorbed 0.0035 kg, but the worst
-/// overfill S − 1 = 1.03e-3 (0.65 s), det F ≥ 0.306, and the pore space grows under the held
-/// plate (0.0697 → 0.0739 kg for 0.0673 kg held), so the reference at 0.75 s is 0 kg: fails.
-/// Session 17 (current-configuration volume rate, hourglass α = 1; 21 minutes on one
-/// thread): balance 1.3e-14, det F ≥ 0.381, the worst overfill beyond the bound 6.1e-8 (at
-/// the solve's 1e-7 tolerance; 1.03e-3 before), re-absorbed 0.0064 kg, but expelled
-/// 0.0069 kg against 0.0014 kg: the pore space meets the held water at the end of the squeeze
-/// (0.0625 against 0.0628 kg at 0.65 s) and then grows by 12 % under the held plate.
+/// to 1e-9 of the inflow, every det F > 0, every S ≤ 1 + max(1e-6, P^w/K_w) to the pore-water
+/// solve's tolerance (each row's balance is met to `PoreWaterSettings::tolerance` of its pore
+/// water, so the overfill beyond the bound is that residual: 6.1e-8 and 4.7e-8 at 1e-7,
+/// 5.8e-9 at 1e-8, measured); the water expelled by the squeeze (the most held in
+/// [0.45, 0.75] s minus what is held at 0.75 s) equals ρ max(0, held − pore space at 0.75 s)
+/// within 10 %; after the release the sponge re-absorbs at least a quarter of what it
+/// expelled. Measured (session 18: Coulomb friction with static stick at walls and plates,
+/// tolerance 1e-8; 15 minutes on one thread beside other runs): balance 1.3e-14,
+/// det F ≥ 0.506, worst overfill beyond the bound 5.8e-9, expelled 0.0111 kg against
+/// 0.0113 kg (1.8 %), re-absorbed 0.0088 kg by 1.3 s. Before (session 17, the viscous-bound
+/// friction): the pore space grew 12 % under the held plate (the sponge crept sideways),
+/// expelled 0.0069 kg against 0.0014 kg: failed. History of the contact in
+/// docs/validation.md (T8).
 #[test]
-#[ignore = "about 21 minutes on one thread; fails: the sponge spreads under the held plate (pore space +12 %), expelled 0.0069 kg against a hold-time reference of 0.0014 kg: run by name"]
+#[ignore = "about 15-21 minutes on one thread: run by name"]
 fn t8_poured_sponge_squeezed_and_released() {
     let (_, _, mut w) = load_validation("t8_squeeze_poured_sponge");
     let mut t = 0.0f64;
@@ -204,8 +200,9 @@ fn t8_poured_sponge_squeezed_and_released() {
         held_end - held_hold > 0.25 * expelled,
         "no re-absorption: {held_hold:.4} -> {held_end:.4} kg"
     );
+    let tolerance = porous_sph::core::porous::consolidation::PoreWaterSettings::default().tolerance;
     assert!(
-        worst_excess <= 0.0,
-        "S overfilled by {worst_excess:.2e} beyond what P^w/K_w allows"
+        worst_excess <= tolerance,
+        "S overfilled by {worst_excess:.2e} beyond what P^w/K_w allows (solve tolerance {tolerance:.0e})"
     );
 }

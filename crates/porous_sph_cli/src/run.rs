@@ -250,8 +250,8 @@ pub fn preview_bounds(scene: &Scene, build: &SceneBuild) -> Option<([f32; 3], [f
     let walls = build
         .boundaries
         .iter()
-        .flat_map(|(_, points, _)| points.iter().map(|p| p.to_array()));
-    if scene.domain.is_some() || build.boundaries.iter().any(|(_, p, _)| !p.is_empty()) {
+        .flat_map(|(_, points, _, _)| points.iter().map(|p| p.to_array()));
+    if scene.domain.is_some() || build.boundaries.iter().any(|(_, p, _, _)| !p.is_empty()) {
         return framing_bounds(walls.chain(domain));
     }
     let fluid = build

@@ -106,6 +106,15 @@ fn pair_modulus(modulus: &[f32], i: usize, j: usize) -> f32 {
     }
 }
 
+/// Friction coefficient μ (dimensionless) of the contact of particles i and j: the smaller of
+/// their surfaces' (`friction`, per particle; [`ContactParams::friction`] where empty), so a
+/// smooth surface is slippery for everything that touches it.
+#[inline]
+fn pair_friction(friction: &[f32], default: f32, i: usize, j: usize) -> f32 {
+    let of = |k: usize| friction.get(k).copied().unwrap_or(default);
+    of(i).min(of(j))
+}
+
 /// What [`add_contact_accelerations`] did.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct ContactReport {
@@ -165,7 +174,7 @@ type ParticleContacts = (Vec3A, u32, Given);
 /// contact count and the impulse over `dt` (s) given to the non-free particles.
 #[expect(
     clippy::too_many_arguments,
-    reason = "the packed arrays, the per-particle moduli and inertias, and the body rest states"
+    reason = "the packed arrays, the per-particle moduli, inertias and friction, and the body rest states"
 )]
 pub fn add_contact_accelerations(
     p: &mut ParticleArrays,
@@ -173,6 +182,7 @@ pub fn add_contact_accelerations(
     per: &Periodicity,
     modulus: &[f32],
     inertia: &[f64],
+    friction: &[f32],
     params: &ContactParams,
     dt: f32,
     own: Option<&SelfContact>,
@@ -221,13 +231,11 @@ pub fn add_contact_accelerations(
                 } else {
                     mass(i) as f32
                 };
-                let fij = pair_force(
-                    params,
-                    d,
-                    vel[i] - vel[j],
-                    CONTACT_STIFFNESS * e * d0,
-                    m_bar,
-                );
+                let pair = ContactParams {
+                    friction: pair_friction(friction, params.friction, i, j),
+                    ..*params
+                };
+                let fij = pair_force(&pair, d, vel[i] - vel[j], CONTACT_STIFFNESS * e * d0, m_bar);
                 f += fij;
                 count += 1;
                 if !free_j {
@@ -300,9 +308,10 @@ type ParticleProjection = (Vec3A, ContactConstraint, Given);
 /// Velocity-level contact of free solid particles (`modulus[i] > 0`) with the fixed and
 /// kinematic solids of other bodies (walls, plates) within d0: with the predicted velocity
 /// v* = v + Δt a, each contact whose relative velocity v* − v_j approaches (v_n < 0) loses that
-/// approach, and friction takes min(μ |Δv_n|, 2ζ ω Δt |v_t|) of the slip (ω = √(k_n/m), the
-/// spring's law of [`pair_force`] as a velocity change: Coulomb with a viscous stick), a
-/// velocity-level Signorini step taken pair by pair in the neighbour order. The change is added to
+/// approach, and friction takes min(μ |Δv_n|, |v_t|) of the slip (Coulomb with static stick;
+/// μ the smaller of the two surfaces' coefficients in `friction`, per particle, or
+/// [`ContactParams::friction`] where empty), a velocity-level Signorini step taken pair by
+/// pair in the neighbour order. The change is added to
 /// `acc` as Δv/Δt and its opposite, times the particle's inertia (`inertia`, as in
 /// [`add_contact_accelerations`]), booked as the partner's impulse.
 ///
@@ -311,12 +320,17 @@ type ParticleProjection = (Vec3A, ContactConstraint, Given);
 /// from about 27 % strain and was then stopped by the wall guard, frictionless and after the
 /// pore-water solve, which agitated the surface (2–3 m/s) and overfilled its pores (measured).
 /// The spring stays (it pushes an overlap out); this step keeps the overlap from growing.
+#[expect(
+    clippy::too_many_arguments,
+    reason = "the packed arrays and the per-particle moduli, inertias and friction coefficients"
+)]
 pub fn project_contact_velocities(
     p: &mut ParticleArrays,
     nl: &NeighborList,
     per: &Periodicity,
     modulus: &[f32],
     inertia: &[f64],
+    friction: &[f32],
     params: &ContactParams,
     dt: f32,
 ) -> ProjectionReport {
@@ -405,14 +419,15 @@ pub fn project_contact_velocities(
                 let dv_n = -vn * n;
                 let vt = v_rel - n * vn;
                 let vt_len = vt.length();
-                // Friction as the spring's (Bell et al. 2005): min(μ F_n, k_d |v_t|), here
-                // per substep as a velocity change with F_n Δt / m = |Δv_n|; the viscous
-                // bound k_d |v_t| Δt / m = 2ζ ω Δt |v_t| (ω = √(k_n/m)) lets a pushed body
-                // creep instead of sticking, as it does on the spring.
-                let k_n = CONTACT_STIFFNESS * pair_modulus(modulus, i, j) * d0;
-                let viscous = 2.0 * params.damping_ratio * (k_n / m_i).sqrt() * dt;
+                // Coulomb friction with static stick: the slip is removed up to μ |Δv_n|
+                // (the normal impulse per unit mass), so a body pressed hard enough sticks
+                // and a lightly pressed one slides. (The spring's viscous bound
+                // k_d |v_t| of Bell et al. 2005, applied here before, let a held body creep:
+                // a squeezed sponge spread under a held plate and regained 12 % of its pore
+                // space, measured.)
+                let mu = pair_friction(friction, params.friction, i, j);
                 let dv_t = if vt_len > 0.0 {
-                    -vt * (params.friction * -vn).min(viscous.min(1.0) * vt_len) / vt_len
+                    -vt * (mu * -vn).min(vt_len) / vt_len
                 } else {
                     Vec3A::ZERO
                 };
@@ -526,6 +541,7 @@ mod tests {
                 &Periodicity::none(),
                 &vec![1e5; n],
                 &[],
+                &[],
                 &params(),
                 1e-4,
                 own.then_some(&sc),
@@ -621,6 +637,7 @@ mod tests {
                 &Periodicity::none(),
                 &modulus,
                 inertia,
+                &[],
                 &params(),
                 1e-4,
                 None,
@@ -638,16 +655,17 @@ mod tests {
     }
 
     /// Velocity-level contact: a particle 1 mm into a fixed wall particle, predicted to approach
-    /// it while slipping at 1 m/s, leaves with no approach and its slip reduced by
-    /// min(μ |Δv_n|, 2ζ ω Δt |v_t|): by μ·0.1 m/s approaching at 0.1 m/s (Coulomb), by
-    /// 2ζ ω Δt = 0.1 of the slip approaching at 1 m/s (the viscous bound); the impulse booked on the wall is the opposite of
-    /// the particle's momentum change (to 1e-6), the constraint normal points out of the wall,
-    /// and a separating particle is left alone.
+    /// it while slipping, leaves with no approach and its slip reduced by min(μ |Δv_n|, |v_t|)
+    /// (Coulomb with static stick): by μ·0.1 m/s approaching at 0.1 m/s, by μ·1 m/s at 1 m/s,
+    /// to zero when the slip is below μ |Δv_n| (stick); with the wall's own μ = 0.1 (the
+    /// smaller of the two surfaces') by 0.1·0.1 m/s. The impulse booked on the wall is the
+    /// opposite of the particle's momentum change (to 1e-6), the constraint normal points out
+    /// of the wall, and a separating particle is left alone.
     #[test]
-    fn projection_removes_the_approach_with_bounded_friction() {
+    fn projection_removes_the_approach_with_coulomb_friction() {
         let dx = 0.01;
         let (m, dt) = (1e-3f64, 1e-4f32);
-        let run = |v: Vec3A| {
+        let run_with = |v: Vec3A, friction: &[f32]| {
             let mut p = ParticleArrays::default();
             p.push(
                 0,
@@ -669,28 +687,31 @@ mod tests {
                 &Periodicity::none(),
                 &[0.0, 1e5],
                 &[],
+                friction,
                 &params(),
                 dt,
             );
             (p.vel[1] + p.acc[1] * dt, report)
         };
-        // Viscous bound 2ζ ω Δt |v_t| with ω = √(E d0 / m) = 1000 /s: 0.1 of the slip.
-        let viscous = 2.0 * DEFAULT_CONTACT_DAMPING_RATIO * (1e5 * dx / m as f32).sqrt() * dt;
+        let run = |v: Vec3A| run_with(v, &[]);
         let mu = DEFAULT_FRICTION;
-        // Approaching slowly, the Coulomb bound μ |Δv_n| = 0.05 m/s holds.
+        // Approaching slowly: slip reduced by μ |Δv_n| = 0.05 m/s.
         let (v, _) = run(Vec3A::new(1.0, 0.0, -0.1));
         assert!(v.z.abs() < 1e-6, "normal velocity after: {v}");
         assert!(
             (v.x - (1.0 - mu * 0.1)).abs() < 1e-5,
             "Coulomb slip after: {v}"
         );
-        // Approaching fast, the viscous bound 0.1 m/s (below μ |Δv_n| = 0.5 m/s).
+        // A slip below μ |Δv_n| sticks.
+        let (v, _) = run(Vec3A::new(0.01, 0.0, -0.1));
+        assert!(v.x.abs() < 1e-7, "stuck slip after: {v}");
+        // A smooth wall (μ = 0.1) slips by its own coefficient.
+        let (v, _) = run_with(Vec3A::new(1.0, 0.0, -0.1), &[0.1, 0.5]);
+        assert!((v.x - (1.0 - 0.1 * 0.1)).abs() < 1e-5, "smooth wall: {v}");
+        // Approaching fast: μ |Δv_n| = 0.5 m/s of the 1 m/s slip.
         let (v, report) = run(Vec3A::new(1.0, 0.0, -1.0));
         assert!(v.z.abs() < 1e-5, "normal velocity after: {v}");
-        assert!(
-            (v.x - (1.0 - viscous)).abs() < 1e-5,
-            "viscous slip after: {v}"
-        );
+        assert!((v.x - (1.0 - mu)).abs() < 1e-5, "slip after: {v}");
         assert_eq!(report.projected, 1);
         assert_eq!(report.constraints[1].normal, Vec3A::Z);
         assert_eq!(report.constraints[1].body, 7);
@@ -746,6 +767,7 @@ mod tests {
             &nl,
             &Periodicity::none(),
             &modulus,
+            &[],
             &[],
             &params,
             dt,

@@ -165,6 +165,13 @@ impl ElasticRest {
     }
 }
 
+/// On a [`Body`] entity: the Coulomb friction coefficient μ (dimensionless, ≥ 0) of its
+/// surface. A contact takes the smaller of its two surfaces' coefficients (a smooth wall is
+/// slippery for everything that touches it); bodies without one use
+/// [`ContactSettings::friction`].
+#[derive(Component, Debug, Clone, Copy, PartialEq)]
+pub struct SurfaceFriction(pub f32);
+
 /// Contact settings of the scene (the contact distance is the particle spacing).
 #[derive(Resource, Debug, Clone, Copy, PartialEq)]
 pub struct ContactSettings {
@@ -519,6 +526,37 @@ pub fn elastic_body_forces(
 struct ContactMaterial {
     modulus: Vec<f32>,
     inertia: Vec<f64>,
+    /// Surface friction coefficient of every packed particle (its body's
+    /// [`SurfaceFriction`]); empty when no body sets one.
+    friction: Vec<f32>,
+}
+
+/// The bodies that set their own surface friction.
+type Frictions<'w, 's> = Query<'w, 's, (&'static Body, &'static SurfaceFriction)>;
+
+/// Each packed particle's surface friction coefficient from its body's [`SurfaceFriction`]
+/// (the scene's default elsewhere); empty when no body sets one.
+fn surface_friction(frictions: &Frictions, default: f32, state: &SphState) -> Vec<f32> {
+    let mut by_body: Vec<f32> = Vec::new();
+    for (body, f) in frictions {
+        let b = body.index() as usize;
+        if b == porous_sph_core::state::NO_BODY as usize {
+            continue;
+        }
+        if by_body.len() <= b {
+            by_body.resize(b + 1, default);
+        }
+        by_body[b] = f.0;
+    }
+    if by_body.is_empty() {
+        return Vec::new();
+    }
+    state
+        .particles
+        .body
+        .iter()
+        .map(|&b| by_body.get(b as usize).copied().unwrap_or(default))
+        .collect()
 }
 
 /// Whether a body's packed slots are those of the current neighbour lists.
@@ -554,7 +592,11 @@ fn contact_material<'a>(
             }
         }
     }
-    any.then_some(ContactMaterial { modulus, inertia })
+    any.then_some(ContactMaterial {
+        modulus,
+        inertia,
+        friction: Vec::new(),
+    })
 }
 
 /// `ForceSystems::NonPressure`, after the elastic forces: contacts of free elastic particles
@@ -562,21 +604,22 @@ fn contact_material<'a>(
 /// kinematic bodies is booked in [`SphLedger`].
 pub fn body_contacts(
     bodies: Query<(&Body, &ElasticBody, &ElasticRest)>,
-    config: Res<SphConfig>,
-    settings: Res<ContactSettings>,
+    frictions: Frictions,
+    (config, settings): (Res<SphConfig>, Res<ContactSettings>),
     porous: Option<Res<PorousFlow>>,
     mut state: ResMut<SphState>,
     mut stats: ResMut<SphStats>,
     mut ledger: ResMut<SphLedger>,
 ) {
     let t0 = Instant::now();
-    let Some(material) = contact_material(
+    let Some(mut material) = contact_material(
         bodies.iter().map(|(_, eb, er)| (eb, er)),
         porous.as_deref(),
         &state,
     ) else {
         return;
     };
+    material.friction = surface_friction(&frictions, settings.friction, &state);
     // Self-contact: each body's rest state, and every slot's rest index in it.
     let mut rest_index = vec![u32::MAX; state.particles.len()];
     let mut rests: Vec<Option<&porous_sph_core::elastic::RestState>> = Vec::new();
@@ -603,6 +646,7 @@ pub fn body_contacts(
         &config.periodic,
         &material.modulus,
         &material.inertia,
+        &material.friction,
         &params,
         s.dt,
         Some(&SelfContact {
@@ -645,7 +689,7 @@ pub(crate) fn book_contact_impulses(
 /// ([`project_contact_velocities`]); the impulse given is booked in [`SphLedger`], and the
 /// constraints are kept for the pore-water solve in [`ContactConstraints`].
 pub fn contact_constraints(
-    bodies: Query<(&ElasticBody, &ElasticRest)>,
+    (bodies, frictions): (Query<(&ElasticBody, &ElasticRest)>, Frictions),
     (config, settings): (Res<SphConfig>, Res<ContactSettings>),
     porous: Option<Res<PorousFlow>>,
     mut state: ResMut<SphState>,
@@ -656,9 +700,10 @@ pub fn contact_constraints(
     let t0 = Instant::now();
     constraints.by_slot.clear();
     constraints.projected = 0;
-    let Some(material) = contact_material(bodies, porous.as_deref(), &state) else {
+    let Some(mut material) = contact_material(bodies, porous.as_deref(), &state) else {
         return;
     };
+    material.friction = surface_friction(&frictions, settings.friction, &state);
     let s = &mut *state;
     let params = settings.params(config.spacing);
     let report = project_contact_velocities(
@@ -667,6 +712,7 @@ pub fn contact_constraints(
         &config.periodic,
         &material.modulus,
         &material.inertia,
+        &material.friction,
         &params,
         s.dt,
     );

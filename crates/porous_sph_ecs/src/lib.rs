@@ -19,7 +19,7 @@ pub mod spawn;
 pub mod stages;
 
 pub use components::*;
-pub use elastic_stage::{ContactSettings, ElasticBody, ElasticRest};
+pub use elastic_stage::{ContactSettings, ElasticBody, ElasticRest, SurfaceFriction};
 pub use messages::{ParticleAbsorbed, ParticleEmitted, SphFaulted};
 pub use plugin::{ElasticPlugin, FluidPlugin, PorousPlugin, PorousSphPlugins, SphCorePlugin};
 pub use pore_water_stage::{PoreWater, SurfaceLoad};

@@ -109,6 +109,7 @@ pub struct BodyBuilder<'a> {
     permeability: Option<&'a [[[f64; 3]; 3]]>,
     fixed_where: Option<&'a [bool]>,
     clamped: Option<&'a [bool]>,
+    friction: Option<f32>,
 }
 
 impl<'a> BodyBuilder<'a> {
@@ -131,6 +132,7 @@ impl<'a> BodyBuilder<'a> {
             permeability: None,
             fixed_where: None,
             clamped: None,
+            friction: None,
         }
     }
 
@@ -201,8 +203,16 @@ impl<'a> BodyBuilder<'a> {
         self
     }
 
-    /// The particles marked `true` (one flag per point) do not move (`Dynamics::Fixed`): a
-    /// clamped edge or a rigid base of an elastic body.
+    /// The Coulomb friction coefficient μ (dimensionless, ≥ 0) of the body's surface
+    /// ([`crate::SurfaceFriction`]); without it, [`crate::ContactSettings::friction`].
+    pub fn friction(mut self, mu: f32) -> Self {
+        self.friction = Some(mu);
+        self
+    }
+
+    /// Particles held in place (`Dynamics::Fixed`) whatever the body's dynamics: the
+    /// clamped edge or a rigid base of an elastic body (imposed at the clamp's face,
+    /// `porous_sph_core::elastic::clamp`).
     pub fn clamped(mut self, clamped: &'a [bool]) -> Self {
         self.clamped = Some(clamped);
         self
@@ -303,6 +313,11 @@ impl<'a> BodyBuilder<'a> {
         }
         if let Some(eb) = self.elastic {
             world.entity_mut(body).insert(eb);
+        }
+        if let Some(mu) = self.friction {
+            world
+                .entity_mut(body)
+                .insert(crate::elastic_stage::SurfaceFriction(mu));
         }
         for (k, p) in self.points.iter().enumerate() {
             let x = Vec3::from(*p);

@@ -214,6 +214,10 @@ pub fn core_elastic(e: &scene::Elasticity, density: f64) -> (ElasticMaterial, Gr
     (material, correction)
 }
 
+/// A wall of a built scene: name, particles, scripted motion, surface friction coefficient
+/// (`None`: the scene's contact friction).
+pub type WallSpec = (String, Vec<Vec3A>, Option<Motion>, Option<f32>);
+
 /// Everything a scene becomes, before it is spawned.
 #[derive(Debug, Clone)]
 pub struct SceneBuild {
@@ -222,7 +226,8 @@ pub struct SceneBuild {
     /// Fluid blocks: positions and velocity.
     pub fluid: Vec<(Vec<Vec3A>, Vec3)>,
     /// Boundary bodies: name, positions, motion.
-    pub boundaries: Vec<(String, Vec<Vec3A>, Option<Motion>)>,
+    /// Walls: name, particles, scripted motion, surface friction coefficient.
+    pub boundaries: Vec<WallSpec>,
     /// Porous bodies.
     pub porous: Vec<PorousBody>,
     /// Impermeable elastic bodies.
@@ -253,7 +258,7 @@ pub struct SceneBuild {
 /// many each block lost. Distances are plain (not through periodic wraps).
 fn remove_fluid_in_solids(
     fluid: &mut [(Vec<Vec3A>, Vec3)],
-    boundaries: &[(String, Vec<Vec3A>, Option<Motion>)],
+    boundaries: &[WallSpec],
     porous: &[PorousBody],
     elastic: &[ElasticBodyBuild],
     dx: f32,
@@ -1027,7 +1032,12 @@ pub fn build_scene(scene: &Scene, dir: &Path) -> Result<SceneBuild, SpawnError> 
         for p in &pts {
             z_lo = z_lo.min(height(p));
         }
-        boundaries.push((format!("boundary_{k}"), pts, b.motion.as_ref().map(motion)));
+        boundaries.push((
+            format!("boundary_{k}"),
+            pts,
+            b.motion.as_ref().map(motion),
+            b.friction.map(|mu| mu as f32),
+        ));
     }
     let porous_materials: Vec<(String, scene::PorousMaterial)> = scene
         .materials
@@ -1412,10 +1422,13 @@ impl SceneBuild {
         for (pts, v) in &self.fluid {
             spawn_fluid(world, pts, *v);
         }
-        for (name, pts, m) in &self.boundaries {
+        for (name, pts, m, mu) in &self.boundaries {
             let mut b = BodyBuilder::new(name.clone(), Phase::Boundary, pts);
             if let Some(m) = m {
                 b = b.motion(m.clone());
+            }
+            if let Some(mu) = mu {
+                b = b.friction(*mu);
             }
             b.spawn(world)?;
         }

@@ -105,7 +105,7 @@ pub struct PoreWaterSettings {
 impl Default for PoreWaterSettings {
     fn default() -> Self {
         Self {
-            tolerance: 1e-7,
+            tolerance: 1e-8,
             max_iterations: 2000,
         }
     }

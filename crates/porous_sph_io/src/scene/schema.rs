@@ -703,6 +703,11 @@ pub struct Boundary {
     /// Scripted kinematic motion. Default `None`: static.
     #[serde(default)]
     pub motion: Option<Motion>,
+    /// Coulomb friction coefficient μ of the wall's surface against elastic bodies
+    /// (dimensionless; a contact takes the smaller of its two surfaces'). Default `None`: the
+    /// scene's contact friction (0.5, rubber-like foam). In [0, 10]. Written `friction: 0.1`.
+    #[serde(default)]
+    pub friction: Option<f64>,
 }
 
 fn default_layers() -> u32 {

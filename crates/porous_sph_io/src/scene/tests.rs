@@ -563,3 +563,15 @@ fn output_surface_camera_and_section_parse_and_bad_values_are_located() {
     let e = parse_err(&bad);
     assert_eq!((e.line, e.field.as_str()), (8, "output.section.normal"));
 }
+
+#[test]
+fn wall_friction_parses_and_out_of_range_values_are_located() {
+    let src = FULL.replace("half_extent: 1)),", "half_extent: 1), friction: 0.15),");
+    let scene = parse(&src).unwrap();
+    assert_eq!(scene.boundaries[1].friction, Some(0.15));
+    for bad in ["friction: -0.15", "friction: 11"] {
+        let e = parse_err(&src.replace("friction: 0.15", bad));
+        assert_eq!(e.field, "boundaries[1].friction", "{bad}: {e}");
+        assert!(e.message.contains("[0, 10]"), "{bad}: {}", e.message);
+    }
+}

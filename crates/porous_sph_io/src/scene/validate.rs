@@ -32,6 +32,9 @@ const ORTHONORMAL_TOLERANCE: f64 = 1e-6;
 /// Largest permeability accepted, in m².
 const MAX_PERMEABILITY: f64 = 1e-3;
 
+/// Largest Coulomb friction coefficient accepted (dimensionless), the contact model's range.
+pub const MAX_FRICTION: f64 = 10.0;
+
 /// Smallest permeability accepted, in m² (granite's order): below it the Darcy speed
 /// K ρ g / μ of water is under 1e-13 m/s, a body takes no liquid in any scene's duration, and
 /// its transmissibilities sink to round-off against the other terms of the implicit solve.
@@ -848,6 +851,15 @@ fn boundary(path: &str, b: &Boundary) -> Check {
     }
     if let Some(m) = &b.motion {
         motion(&field(path, "motion"), m)?;
+    }
+    if let Some(mu) = b.friction {
+        range(
+            &field(path, "friction"),
+            mu,
+            Incl(0.0),
+            Incl(MAX_FRICTION),
+            "",
+        )?;
     }
     Ok(())
 }
