@@ -300,6 +300,19 @@ mod tests {
         out
     }
 
+    /// The rest state of lattice `pos` (volumes dx³, h = 1.2 dx, Wendland C2).
+    fn rest_of(pos: &[Vec3A], dx: f32) -> RestState {
+        build_rest_state(
+            pos,
+            &vec![f64::from(dx).powi(3); pos.len()],
+            &vec![1.2 * dx; pos.len()],
+            Kernel::new(KernelKind::WendlandC2),
+            &Periodicity::none(),
+            DEFAULT_MIN_REST_NEIGHBORS,
+        )
+        .expect("rest state")
+    }
+
     /// Clamped below x = 3 dx; a displacement field vanishing on the face (u = (x − x_f)·c,
     /// affine in the distance to it) is continued by the ghosts as −u(mirror), i.e. the same
     /// affine field, so every ghost lands where the field's continuation puts it. Checked
@@ -309,16 +322,7 @@ mod tests {
         let dx = 0.01f32;
         for shift in [0.5f32, 0.2] {
             let pos = block([12, 6, 6], dx, shift);
-            let h = vec![1.2 * dx; pos.len()];
-            let rest = build_rest_state(
-                &pos,
-                &vec![f64::from(dx).powi(3); pos.len()],
-                &h,
-                Kernel::new(KernelKind::WendlandC2),
-                &Periodicity::none(),
-                DEFAULT_MIN_REST_NEIGHBORS,
-            )
-            .expect("rest state");
+            let rest = rest_of(&pos, dx);
             let clamped: Vec<bool> = pos.iter().map(|p| p.x < 3.0 * dx).collect();
             // The face lies halfway between the last clamped layer and the first free one.
             let face = (2.5 + shift) * dx;
@@ -351,16 +355,7 @@ mod tests {
     fn fit_reproduces_affine_fields_and_refuses_uncovered_points() {
         let dx = 0.01f32;
         let pos = block([8, 8, 8], dx, 0.5);
-        let h = vec![1.2 * dx; pos.len()];
-        let rest = build_rest_state(
-            &pos,
-            &vec![f64::from(dx).powi(3); pos.len()],
-            &h,
-            Kernel::new(KernelKind::WendlandC2),
-            &Periodicity::none(),
-            DEFAULT_MIN_REST_NEIGHBORS,
-        )
-        .expect("rest state");
+        let rest = rest_of(&pos, dx);
         let field = |p: Vec3A| Vec3A::new(0.3 * p.x - 0.1 * p.y + 0.002, 0.2 * p.z, -0.4 * p.x);
         let support = SUPPORT_RATIO * 1.2 * dx;
         for (x, covered) in [
