@@ -84,8 +84,8 @@ pub mod prelude {
         Particle, ParticleAbsorbed, ParticleEmitted, ParticleOf, PoreWater, Porous, PorousFlow,
         PorousPlugin, PorousSettings, PorousSphPlugins, Position, Saturation, SmoothingLength,
         SphConfig, SphCorePlugin, SphError, SphFault, SphFaulted, SphLedger, SphRequests,
-        SphSchedule, SphState, SphStats, SphStepSystems, SphSystems, StageSystems, SurfaceLoad,
-        Velocity,
+        SphSchedule, SphState, SphStats, SphStepSystems, SphSystems, StageSystems, SurfaceFriction,
+        SurfaceLoad, Velocity,
     };
 }
 

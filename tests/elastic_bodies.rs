@@ -525,3 +525,24 @@ fn float_porous_block(s: f64) -> (f32, f32) {
     let (fraction, _, bottom) = immersion::<Porous>(&mut w);
     (fraction, bottom)
 }
+
+/// A body's surface friction: a negative or non-finite coefficient is refused at spawn with
+/// the body's name; a valid one lands on the body entity as `SurfaceFriction`.
+#[test]
+fn surface_friction_is_checked_and_stored() {
+    let mut w = world_with(SphConfig::default());
+    let pts = [Vec3A::ZERO, Vec3A::new(0.01, 0.0, 0.0)];
+    for bad in [-0.1f32, f32::NAN] {
+        let e = BodyBuilder::new("plate", Phase::Boundary, &pts)
+            .friction(bad)
+            .spawn(&mut w)
+            .expect_err("refused");
+        assert!(e.to_string().contains("plate"), "{e}");
+        assert!(e.to_string().contains("friction"), "{e}");
+    }
+    let body = BodyBuilder::new("plate", Phase::Boundary, &pts)
+        .friction(0.2)
+        .spawn(&mut w)
+        .expect("spawned");
+    assert_eq!(w.get::<SurfaceFriction>(body), Some(&SurfaceFriction(0.2)));
+}

@@ -243,6 +243,13 @@ impl<'a> BodyBuilder<'a> {
                 self.saturation
             )));
         }
+        if let Some(mu) = self.friction {
+            if !(mu.is_finite() && mu >= 0.0) {
+                return Err(out_of_range(format!(
+                    "friction coefficient {mu} is not a finite number ≥ 0"
+                )));
+            }
+        }
         if let Some(k) = self.permeability {
             if k.len() != self.points.len() {
                 return Err(out_of_range(format!(
