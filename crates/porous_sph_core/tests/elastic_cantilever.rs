@@ -243,8 +243,8 @@ fn cantilever_sag_report() {
 }
 
 /// Finer rung of the small deflection: 16 across (about 30 minutes on one thread; 8 across
-/// takes 3.3), within 3 %. Expected about +1.7 % (the section quadrature's 0.4 % and the
-/// shear's 1.3 %).
+/// takes 3.3), within 3 %. Measured (session 18, face clamp): +0.95 % against
+/// Euler–Bernoulli, −0.37 % against Timoshenko.
 #[test]
 #[ignore = "finer rung, about 30 minutes; run with cargo test --release -p porous_sph_core --test elastic_cantilever -- --ignored --nocapture sag_finer"]
 fn cantilever_sag_finer_rung() {
