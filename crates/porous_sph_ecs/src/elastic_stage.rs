@@ -92,6 +92,8 @@ pub struct ElasticRest {
     pub(crate) volume: Vec<f64>,
     /// λ of the volume rate (`consolidation::volume_rate_normalisation`).
     pub(crate) volume_normalisation: f64,
+    /// Rest moment M0 of each rest particle (`consolidation::rest_volume_moments`).
+    pub(crate) rest_moment: Vec<glam::DMat3>,
     /// The body's fixed particles as a clamp imposed at its face (ghosts that mirror the
     /// free particles' displacement, `porous_sph_core::elastic::clamp`); `None` when no
     /// particle is fixed or none is free.
@@ -307,6 +309,7 @@ fn build_rest(
     er.volume = rest.volume.clone();
     er.volume_normalisation =
         porous_sph_core::porous::consolidation::volume_rate_normalisation(&rest);
+    er.rest_moment = porous_sph_core::porous::consolidation::rest_volume_moments(&rest);
     er.pore_water = vec![0.0; rest.len()];
     let fixed: Vec<bool> = er
         .slots

@@ -440,6 +440,7 @@ pub fn pore_water_solve(
                 rest: er.rest().expect("checked above"),
                 pos: &input.pos,
                 normalisation: er.volume_normalisation,
+                rest_moment: &er.rest_moment,
                 volume: &er.volume,
                 deformation: er.deformation(),
                 inv_inertia: &input.inv_inertia,

@@ -187,9 +187,12 @@ pub struct SphState {
     pub(crate) rebuild: bool,
     /// Sorted slot of each query index at the last list build (inverse of `perm`).
     pub(crate) inv_perm: Vec<u32>,
-    /// Solid volumes ([AIS12] Eq. 4) by particle id (NaN: unknown), valid while no solid
-    /// particle moves and the set of solids is unchanged.
+    /// Solid volumes ([AIS12] Eq. 4) by particle id (NaN: unknown), each valid while
+    /// neither its particle nor a solid neighbour has left the position it was computed at
+    /// (`solid_volume_pos_by_id`) and the set of solids is unchanged.
     pub(crate) solid_volume_by_id: Vec<f32>,
+    /// Position (m) of each solid when its volume in `solid_volume_by_id` was computed.
+    pub(crate) solid_volume_pos_by_id: Vec<Vec3A>,
     /// Number of solid particles when `solid_volume_by_id` was filled.
     pub(crate) solid_volume_count: usize,
     /// Fluid pressure of the last incompressible solve by particle id: its warm start, whatever

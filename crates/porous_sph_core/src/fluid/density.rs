@@ -20,9 +20,22 @@ pub fn solid_volumes(
     per: &Periodicity,
     max_volume: f32,
 ) {
+    solid_volumes_where(p, nl, kernel, per, max_volume, &[]);
+}
+
+/// [`solid_volumes`] of the solids with `only[i]` set (empty: every solid); the other
+/// entries are left unchanged.
+pub fn solid_volumes_where(
+    p: &mut ParticleArrays,
+    nl: &NeighborList,
+    kernel: Kernel,
+    per: &Periodicity,
+    max_volume: f32,
+    only: &[bool],
+) {
     let (pos, h, phase) = (&p.pos, &p.h, &p.phase);
     p.volume.par_iter_mut().enumerate().for_each(|(i, v)| {
-        if !phase[i].is_solid() {
+        if !phase[i].is_solid() || only.get(i) == Some(&false) {
             return;
         }
         let mut sum = kernel.w(0.0, h[i]);

@@ -124,6 +124,9 @@ pub struct Skeleton<'a> {
     /// Bulk volume V of each particle at the substep (m³): the integrated volume whose rate
     /// the solve predicts ([`volume_rate_corrections`]).
     pub volume: &'a [f64],
+    /// Rest moment M0 of each particle ([`rest_volume_moments`], constant for the body;
+    /// empty: summed every solve).
+    pub rest_moment: &'a [DMat3],
     /// Deformation gradient F of each particle at the substep (the elastic force pass's;
     /// empty: rotations taken as the identity), for the rotation of the rest moment in
     /// [`volume_rate_corrections`].
@@ -227,27 +230,88 @@ pub fn volume_rate_corrections(
     deformation: &[Mat3A],
     lambda: f64,
 ) -> Vec<DMat3> {
-    let per = &rest.periodic;
+    corrections_and_pairs(rest, pos, volume, deformation, lambda, &[]).0
+}
+
+/// M0_k = Σ_j V0_j w_kj x0_kj ⊗ x0_kj (m³·m²/m⁵ = dimensionless… volume-weighted second
+/// moment of the rest offsets, m² · m³ · 1/m⁵) of every rest particle: the rest moment of
+/// [`volume_rate_corrections`], constant for a body (compute it once and pass it as
+/// [`Skeleton::rest_moment`]).
+pub fn rest_volume_moments(rest: &RestState) -> Vec<DMat3> {
     (0..rest.len())
         .into_par_iter()
         .with_min_len(ROWS_PER_TASK)
-        .map(|r| {
-            let (mut m, mut m0) = (DMat3::ZERO, DMat3::ZERO);
-            for k in rest.range(r) {
+        .map(|r| rest_moment_of(rest, r))
+        .collect()
+}
+
+/// M0_r of [`rest_volume_moments`] for one rest particle.
+fn rest_moment_of(rest: &RestState, r: usize) -> DMat3 {
+    let mut m0 = DMat3::ZERO;
+    for k in rest.range(r) {
+        let j = rest.neighbors[k] as usize;
+        let x0 = dv(rest.rest_offset[k]);
+        let len0 = x0.length();
+        if len0 > 0.0 {
+            let dw = rest.kernel.dw_dr_sym(len0 as f32, rest.h[r], rest.h[j]) as f64;
+            m0 += outer(x0, x0) * (-dw / len0 * rest.volume[j]);
+        }
+    }
+    m0
+}
+
+/// The current offset x_rj (m) and −W′(r)/r (1/m⁵… the kernel's radial factor) of one rest
+/// pair, shared by the moment M and the rate coefficient b.
+#[derive(Clone, Copy)]
+struct PairGeometry {
+    offset: DVec3,
+    /// −W′(|x|)/|x|; 0 for coincident particles.
+    radial: f64,
+}
+
+/// [`volume_rate_corrections`] and the pair geometry it used (rest pair order), with the rest
+/// moments `rest_moment` when given (empty: summed here).
+fn corrections_and_pairs(
+    rest: &RestState,
+    pos: &[Vec3A],
+    volume: &[f64],
+    deformation: &[Mat3A],
+    lambda: f64,
+    rest_moment: &[DMat3],
+) -> (Vec<DMat3>, Vec<PairGeometry>) {
+    let per = &rest.periodic;
+    let geometry: Vec<PairGeometry> = (0..rest.len())
+        .into_par_iter()
+        .with_min_len(ROWS_PER_TASK)
+        .flat_map_iter(|r| {
+            rest.range(r).map(move |k| {
                 let j = rest.neighbors[k] as usize;
-                let x0 = dv(rest.rest_offset[k]);
-                let len0 = x0.length();
-                if len0 > 0.0 {
-                    let dw = rest.kernel.dw_dr_sym(len0 as f32, rest.h[r], rest.h[j]) as f64;
-                    m0 += outer(x0, x0) * (-dw / len0 * rest.volume[j]);
-                }
                 let x = dv(per.delta(pos[j], pos[r]));
                 let len = x.length();
-                if len > 0.0 {
-                    let dw = rest.kernel.dw_dr_sym(len as f32, rest.h[r], rest.h[j]) as f64;
-                    m += outer(x, x) * (-dw / len * volume[j].max(0.0));
-                }
+                let radial = if len > 0.0 {
+                    -(rest.kernel.dw_dr_sym(len as f32, rest.h[r], rest.h[j]) as f64) / len
+                } else {
+                    0.0
+                };
+                PairGeometry { offset: x, radial }
+            })
+        })
+        .collect();
+    let geo = &geometry;
+    let g = (0..rest.len())
+        .into_par_iter()
+        .with_min_len(ROWS_PER_TASK)
+        .map(|r| {
+            let mut m = DMat3::ZERO;
+            for k in rest.range(r) {
+                let j = rest.neighbors[k] as usize;
+                let pg = geo[k];
+                m += outer(pg.offset, pg.offset) * (pg.radial * volume[j].max(0.0));
             }
+            let m0 = rest_moment
+                .get(r)
+                .copied()
+                .unwrap_or_else(|| rest_moment_of(rest, r));
             let rot = deformation.get(r).map_or(DMat3::IDENTITY, |f| {
                 crate::elastic::polar::polar_rotation(glam::Mat3::from(*f).as_dmat3())
             });
@@ -264,28 +328,28 @@ pub fn volume_rate_corrections(
                 DMat3::IDENTITY * (tr0 / (tr * lambda))
             }
         })
-        .collect()
+        .collect();
+    (g, geometry)
 }
 
-/// b_rj = ∂V_r/∂x_j (m²) of rest pair `k` = (r, j) ([`volume_rate_corrections`]).
+/// b_rj = ∂V_r/∂x_j (m²) of rest pair `k` = (r, j) ([`volume_rate_corrections`]) from its
+/// geometry.
 #[inline]
 fn rate_coefficient(
     rest: &RestState,
-    pos: &[Vec3A],
+    geometry: &[PairGeometry],
     volume: &[f64],
     g: &[DMat3],
     r: usize,
     k: usize,
 ) -> DVec3 {
     let j = rest.neighbors[k] as usize;
-    let d = dv(rest.periodic.delta(pos[j], pos[r]));
-    let len = d.length();
-    if len <= 0.0 {
+    let PairGeometry { offset, radial } = geometry[k];
+    if radial == 0.0 {
         return DVec3::ZERO;
     }
-    let dw = rest.kernel.dw_dr_sym(len as f32, rest.h[r], rest.h[j]) as f64;
     let gm = (g[r] + g[j]) * 0.5;
-    gm.transpose() * d * (-dw / len * volume[r].max(0.0) * volume[j].max(0.0))
+    gm.transpose() * offset * (radial * volume[r].max(0.0) * volume[j].max(0.0))
 }
 
 /// Adds to the bulk volumes `volume` (m³, rest order) of a skeleton the change its volume rate
@@ -307,13 +371,13 @@ pub fn add_displacement_volume(
     shifts: &[(usize, Vec3A)],
     volume: &mut [f64],
 ) {
-    let g = volume_rate_corrections(rest, pos, volume, deformation, lambda);
+    let (g, geometry) = corrections_and_pairs(rest, pos, volume, deformation, lambda, &[]);
     let before = volume.to_vec();
     for &(a, delta) in shifts {
         let da = dv(delta);
         for k in rest.range(a) {
             let j = rest.neighbors[k] as usize;
-            let change = -rate_coefficient(rest, pos, &before, &g, a, k).dot(da);
+            let change = -rate_coefficient(rest, &geometry, &before, &g, a, k).dot(da);
             volume[a] += change;
             volume[j] += change;
         }
@@ -332,20 +396,30 @@ struct Body<'a> {
     own: Vec<DVec3>,
     /// Unknown index per rest particle (`u32::MAX`: not coupled in this pass).
     unknown: Vec<u32>,
+    /// Rows with an unknown among themselves or their rest neighbours: the only ones the
+    /// pore water's force reaches (the others' rows are exact zeros, not summed).
+    touched: Vec<bool>,
 }
 
 impl<'a> Body<'a> {
     fn new(sk: Skeleton<'a>) -> Self {
         let rest = sk.rest;
         let n = rest.len();
-        let g = volume_rate_corrections(rest, sk.pos, sk.volume, sk.deformation, sk.normalisation);
-        let g = &g;
+        let (g, geometry) = corrections_and_pairs(
+            rest,
+            sk.pos,
+            sk.volume,
+            sk.deformation,
+            sk.normalisation,
+            sk.rest_moment,
+        );
+        let (g, geometry) = (&g, &geometry);
         let pair: Vec<DVec3> = (0..n)
             .into_par_iter()
             .with_min_len(ROWS_PER_TASK)
             .flat_map_iter(|r| {
                 rest.range(r)
-                    .map(move |k| rate_coefficient(rest, sk.pos, sk.volume, g, r, k))
+                    .map(move |k| rate_coefficient(rest, geometry, sk.volume, g, r, k))
             })
             .collect();
         let own = (0..n)
@@ -358,6 +432,22 @@ impl<'a> Body<'a> {
             pair,
             own,
             unknown: vec![u32::MAX; n],
+            touched: vec![false; n],
+        }
+    }
+
+    /// Marks the rows the pore water's force reaches: the unknowns and their rest
+    /// neighbours (call after setting `unknown`).
+    fn mark_touched(&mut self) {
+        let rest = self.sk.rest;
+        self.touched.fill(false);
+        for r in 0..rest.len() {
+            if self.unknown[r] != u32::MAX {
+                self.touched[r] = true;
+                for k in rest.range(r) {
+                    self.touched[rest.neighbors[k] as usize] = true;
+                }
+            }
         }
     }
 
@@ -381,6 +471,10 @@ impl<'a> Body<'a> {
             .with_min_len(ROWS_PER_TASK)
             .enumerate()
             .for_each(|(a, g)| {
+                if !self.touched[a] {
+                    *g = DVec3::ZERO;
+                    return;
+                }
                 let mut acc = self.own[a] * e[a];
                 for k in rest.range(a) {
                     let j = rest.neighbors[k] as usize;
@@ -575,6 +669,9 @@ pub fn solve_pore_water(
                 body: b,
                 rest: r,
             });
+        }
+        for body in &mut bodies {
+            body.mark_touched();
         }
         let m = unknowns.len();
         out.unknowns = m;

@@ -3,7 +3,8 @@
 use super::check_finite;
 use crate::resources::{SphConfig, SphFault, SphState, SphStats};
 use bevy_ecs::prelude::*;
-use porous_sph_core::fluid::density::{fluid_density, solid_volumes};
+use glam::Vec3A;
+use porous_sph_core::fluid::density::{fluid_density, solid_volumes, solid_volumes_where};
 use porous_sph_core::reduce;
 use std::time::Instant;
 
@@ -20,20 +21,28 @@ pub fn compute_density(
         / config
             .kernel
             .lattice_sum(config.nominal_h(), config.spacing);
-    let (cached, static_solids) = cached_solid_volumes(s);
-    if !cached {
-        solid_volumes(
-            &mut s.particles,
-            &s.neighbors,
-            config.kernel,
-            &config.periodic,
-            v_lattice,
-        );
-        // Only volumes of solids at rest may be reused next substep.
-        if static_solids {
+    match cached_solid_volumes(s) {
+        CachedVolumes::All => {}
+        CachedVolumes::Some(stale) => {
+            solid_volumes_where(
+                &mut s.particles,
+                &s.neighbors,
+                config.kernel,
+                &config.periodic,
+                v_lattice,
+                &stale,
+            );
             store_solid_volumes(s);
-        } else {
-            s.solid_volume_count = 0;
+        }
+        CachedVolumes::None => {
+            solid_volumes(
+                &mut s.particles,
+                &s.neighbors,
+                config.kernel,
+                &config.periodic,
+                v_lattice,
+            );
+            store_solid_volumes(s);
         }
     }
     fluid_density(
@@ -63,60 +72,87 @@ pub(crate) fn solid_volumes_reusable(s: &SphState) -> bool {
             0.0
         }
     });
-    let cache = &s.solid_volume_by_id;
-    moving == 0.0
-        && (0..n).all(|i| {
-            !p.phase[i].is_solid() || cache.get(p.id[i] as usize).is_some_and(|v| !v.is_nan())
-        })
+    moving == 0.0 && (0..n).all(|i| !p.phase[i].is_solid() || cached_at(s, i).is_some())
 }
 
-/// Static solids keep their volumes: [AIS12] Eq. 4 sums over solid neighbours only, so while no
-/// solid particle moves and none is added or removed the volumes of the last evaluation are
-/// exact. Fills `volume` from the cache by particle id and returns true when that holds; the
-/// second value tells whether every solid is at rest now.
-fn cached_solid_volumes(s: &mut SphState) -> (bool, bool) {
+/// The cached volume of the solid in slot `i` when it was computed at its present position.
+fn cached_at(s: &SphState, i: usize) -> Option<f32> {
+    let p = &s.particles;
+    let id = p.id[i] as usize;
+    let v = *s.solid_volume_by_id.get(id)?;
+    (!v.is_nan() && s.solid_volume_pos_by_id.get(id) == Some(&p.pos[i])).then_some(v)
+}
+
+/// Which solid volumes the cache holds.
+enum CachedVolumes {
+    /// Every one (filled in).
+    All,
+    /// All but those marked (the others filled in).
+    Some(Vec<bool>),
+    /// None usable: the set of solids changed.
+    None,
+}
+
+/// [AIS12] Eq. 4 sums over solid neighbours only, so a solid's volume of the last evaluation
+/// is exact while neither it nor any solid in its list has moved since (a wall beside a
+/// deforming body keeps most of its volumes). Fills `volume` from the cache by particle id
+/// (with the position each was computed at) where that holds and returns which are stale.
+fn cached_solid_volumes(s: &mut SphState) -> CachedVolumes {
     let p = &s.particles;
     let n = p.len();
-    let solids = reduce::sum_f64(n, |i| if p.phase[i].is_solid() { 1.0 } else { 0.0 }) as usize;
-    let moving = reduce::max_f32(n, 0.0, |i| {
-        if p.phase[i].is_solid() {
-            p.vel[i].length_squared()
-        } else {
-            0.0
-        }
-    });
-    if moving > 0.0 {
-        return (false, false);
-    }
+    let solids = (0..n).filter(|&i| p.phase[i].is_solid()).count();
     if solids == 0 || solids != s.solid_volume_count {
-        return (false, true);
+        return CachedVolumes::None;
     }
-    let cache = &s.solid_volume_by_id;
-    let known = (0..n).all(|i| {
-        !p.phase[i].is_solid() || cache.get(p.id[i] as usize).is_some_and(|v| !v.is_nan())
-    });
-    if !known {
-        return (false, true);
+    let known = |i: usize| {
+        s.solid_volume_by_id
+            .get(p.id[i] as usize)
+            .is_some_and(|v| !v.is_nan())
+    };
+    if !(0..n).all(|i| !p.phase[i].is_solid() || known(i)) {
+        return CachedVolumes::None;
     }
+    let moved: Vec<bool> = (0..n)
+        .map(|i| p.phase[i].is_solid() && cached_at(s, i).is_none())
+        .collect();
+    let any_moved = moved.iter().any(|&m| m);
+    let stale: Vec<bool> = if any_moved {
+        let nl = &s.neighbors;
+        (0..n)
+            .map(|i| {
+                p.phase[i].is_solid()
+                    && (moved[i] || nl.of(i).iter().any(|&j| moved[j as usize]))
+            })
+            .collect()
+    } else {
+        Vec::new()
+    };
     let p = &mut s.particles;
     for i in 0..n {
-        if p.phase[i].is_solid() {
-            p.volume[i] = cache[p.id[i] as usize];
+        if p.phase[i].is_solid() && stale.get(i) != Some(&true) {
+            p.volume[i] = s.solid_volume_by_id[p.id[i] as usize];
         }
     }
-    (true, true)
+    if any_moved {
+        CachedVolumes::Some(stale)
+    } else {
+        CachedVolumes::All
+    }
 }
 
-/// Records the solid volumes just computed, by particle id.
+/// Records the solid volumes just computed, by particle id, with the positions they hold for.
 fn store_solid_volumes(s: &mut SphState) {
     let p = &s.particles;
     let max_id = p.id.iter().copied().max().map_or(0, |m| m as usize + 1);
     s.solid_volume_by_id.clear();
     s.solid_volume_by_id.resize(max_id, f32::NAN);
+    s.solid_volume_pos_by_id.resize(max_id, Vec3A::ZERO);
     let mut count = 0;
     for i in 0..p.len() {
         if p.phase[i].is_solid() {
-            s.solid_volume_by_id[p.id[i] as usize] = p.volume[i];
+            let id = p.id[i] as usize;
+            s.solid_volume_by_id[id] = p.volume[i];
+            s.solid_volume_pos_by_id[id] = p.pos[i];
             count += 1;
         }
     }
