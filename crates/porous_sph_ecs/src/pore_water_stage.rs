@@ -25,6 +25,7 @@ use porous_sph_core::porous::emission::{lattice_weights_by_h, seepage_face, Emis
 use porous_sph_core::porous::state::update_pressures_at;
 use porous_sph_core::porous::DiffusionModel;
 use porous_sph_core::{DynamicsKind, Phase};
+use rayon::prelude::*;
 use std::time::Instant;
 
 /// Smallest pore space, as a fraction of the solid volume V0 (1 − φ0) (dimensionless): a
@@ -426,6 +427,7 @@ pub fn pore_water_solve(
     let emission = EmissionSettings::new(config.spacing, config.nominal_fluid_mass());
     let lattice = lattice_weights_by_h(&ctx, config.spacing);
     let faces: Vec<_> = (0..n)
+        .into_par_iter()
         .map(|z| {
             (coupled[z] || constrained[z])
                 .then(|| seepage_face(&ctx, &pf.state, z, &emission, &lattice))

@@ -262,7 +262,7 @@ fn rest_moment_of(rest: &RestState, r: usize) -> DMat3 {
 
 /// The current offset x_rj (m) and −W′(r)/r (1/m⁵… the kernel's radial factor) of one rest
 /// pair, shared by the moment M and the rate coefficient b.
-#[derive(Clone, Copy)]
+#[derive(Clone, Copy, Default)]
 struct PairGeometry {
     offset: DVec3,
     /// −W′(|x|)/|x|; 0 for coincident particles.
@@ -280,23 +280,17 @@ fn corrections_and_pairs(
     rest_moment: &[DMat3],
 ) -> (Vec<DMat3>, Vec<PairGeometry>) {
     let per = &rest.periodic;
-    let geometry: Vec<PairGeometry> = (0..rest.len())
-        .into_par_iter()
-        .with_min_len(ROWS_PER_TASK)
-        .flat_map_iter(|r| {
-            rest.range(r).map(move |k| {
-                let j = rest.neighbors[k] as usize;
-                let x = dv(per.delta(pos[j], pos[r]));
-                let len = x.length();
-                let radial = if len > 0.0 {
-                    -(rest.kernel.dw_dr_sym(len as f32, rest.h[r], rest.h[j]) as f64) / len
-                } else {
-                    0.0
-                };
-                PairGeometry { offset: x, radial }
-            })
-        })
-        .collect();
+    let geometry: Vec<PairGeometry> = per_pair(rest, |r, k| {
+        let j = rest.neighbors[k] as usize;
+        let x = dv(per.delta(pos[j], pos[r]));
+        let len = x.length();
+        let radial = if len > 0.0 {
+            -(rest.kernel.dw_dr_sym(len as f32, rest.h[r], rest.h[j]) as f64) / len
+        } else {
+            0.0
+        };
+        PairGeometry { offset: x, radial }
+    });
     let geo = &geometry;
     let g = (0..rest.len())
         .into_par_iter()
@@ -387,6 +381,37 @@ pub fn add_displacement_volume(
 /// Rows per parallel task of the operator passes (each row holds ~60 pairs).
 const ROWS_PER_TASK: usize = 64;
 
+/// `f(r, k)` for every rest pair k of every particle r, in pair order, computed in parallel
+/// blocks of [`ROWS_PER_TASK`] rows written in place (an indexed fill: rayon's collect of a
+/// flattened iterator goes through a list of vectors and a copy).
+fn per_pair<T: Send + Copy + Default>(
+    rest: &RestState,
+    f: impl Fn(usize, usize) -> T + Sync,
+) -> Vec<T> {
+    let n = rest.len();
+    let mut out = vec![T::default(); rest.neighbors.len()];
+    let mut blocks: Vec<(usize, &mut [T])> = Vec::with_capacity(n.div_ceil(ROWS_PER_TASK));
+    let mut tail = &mut out[..];
+    let mut r0 = 0;
+    while r0 < n {
+        let r1 = (r0 + ROWS_PER_TASK).min(n);
+        let len = (rest.offsets[r1] - rest.offsets[r0]) as usize;
+        let (block, rest_of) = std::mem::take(&mut tail).split_at_mut(len);
+        blocks.push((r0, block));
+        tail = rest_of;
+        r0 = r1;
+    }
+    blocks.into_par_iter().for_each(|(r0, block)| {
+        let base = rest.offsets[r0] as usize;
+        for r in r0..(r0 + ROWS_PER_TASK).min(n) {
+            for k in rest.range(r) {
+                block[k - base] = f(r, k);
+            }
+        }
+    });
+    out
+}
+
 /// Per-skeleton operator data: ∂V_r/∂x of every rest pair at the current positions.
 struct Body<'a> {
     sk: Skeleton<'a>,
@@ -414,14 +439,8 @@ impl<'a> Body<'a> {
             sk.rest_moment,
         );
         let (g, geometry) = (&g, &geometry);
-        let pair: Vec<DVec3> = (0..n)
-            .into_par_iter()
-            .with_min_len(ROWS_PER_TASK)
-            .flat_map_iter(|r| {
-                rest.range(r)
-                    .map(move |k| rate_coefficient(rest, geometry, sk.volume, g, r, k))
-            })
-            .collect();
+        let pair: Vec<DVec3> =
+            per_pair(rest, |r, k| rate_coefficient(rest, geometry, sk.volume, g, r, k));
         let own = (0..n)
             .into_par_iter()
             .with_min_len(ROWS_PER_TASK)
