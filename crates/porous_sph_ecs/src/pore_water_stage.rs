@@ -18,7 +18,7 @@ use crate::resources::{SphConfig, SphFault, SphLedger, SphState, SphStats};
 use bevy_ecs::prelude::*;
 use glam::Vec3A;
 use porous_sph_core::porous::consolidation::{
-    add_displacement_volume, solve_pore_water, PoreWaterSettings, Skeleton, CONSTRAINED_SATURATION,
+    add_displacement_volume, solve_pore_water, PoreWaterBuffers, PoreWaterSettings, Skeleton, CONSTRAINED_SATURATION,
     COUPLED_SATURATION,
 };
 use porous_sph_core::porous::emission::{lattice_weights_by_h, seepage_face, EmissionSettings};
@@ -47,6 +47,8 @@ pub struct PoreWater {
     pub last_residual: f64,
     /// Particles released to P^w = 0 in the last solve.
     pub last_released: usize,
+    /// The solve's per-pair arrays, kept between substeps.
+    pub(crate) buffers: PoreWaterBuffers,
 }
 
 /// On a [`Body`] entity: a traction (Pa) on the body's particles inside a box, ramped
@@ -435,6 +437,7 @@ pub fn pore_water_solve(
         })
         .collect();
     let before = pf.state.absorbed_mass.clone();
+    let mut buffers = std::mem::take(&mut pw.buffers);
     let step = {
         let skeletons: Vec<Skeleton> = items
             .iter()
@@ -462,8 +465,10 @@ pub fn pore_water_solve(
             &skeletons,
             dt,
             &pw.settings,
+            &mut buffers,
         )
     };
+    pw.buffers = buffers;
     let st = &mut pf.state;
     for (b, (er, input)) in items.iter_mut().enumerate() {
         let acc = &step.acceleration[b];

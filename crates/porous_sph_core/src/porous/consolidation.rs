@@ -262,7 +262,7 @@ fn rest_moment_of(rest: &RestState, r: usize) -> DMat3 {
 
 /// The current offset x_rj (m) and −W′(r)/r (1/m⁵… the kernel's radial factor) of one rest
 /// pair, shared by the moment M and the rate coefficient b.
-#[derive(Clone, Copy, Default)]
+#[derive(Debug, Clone, Copy, Default)]
 struct PairGeometry {
     offset: DVec3,
     /// −W′(|x|)/|x|; 0 for coincident particles.
@@ -279,8 +279,31 @@ fn corrections_and_pairs(
     lambda: f64,
     rest_moment: &[DMat3],
 ) -> (Vec<DMat3>, Vec<PairGeometry>) {
+    let mut geometry = Vec::new();
+    let g = corrections_into(
+        rest,
+        pos,
+        volume,
+        deformation,
+        lambda,
+        rest_moment,
+        &mut geometry,
+    );
+    (g, geometry)
+}
+
+/// [`corrections_and_pairs`] with the pair geometry written into `geometry`.
+fn corrections_into(
+    rest: &RestState,
+    pos: &[Vec3A],
+    volume: &[f64],
+    deformation: &[Mat3A],
+    lambda: f64,
+    rest_moment: &[DMat3],
+    geometry: &mut Vec<PairGeometry>,
+) -> Vec<DMat3> {
     let per = &rest.periodic;
-    let geometry: Vec<PairGeometry> = per_pair(rest, |r, k| {
+    per_pair_into(rest, |r, k| {
         let j = rest.neighbors[k] as usize;
         let x = dv(per.delta(pos[j], pos[r]));
         let len = x.length();
@@ -290,9 +313,9 @@ fn corrections_and_pairs(
             0.0
         };
         PairGeometry { offset: x, radial }
-    });
-    let geo = &geometry;
-    let g = (0..rest.len())
+    }, geometry);
+    let geo = &*geometry;
+    (0..rest.len())
         .into_par_iter()
         .with_min_len(ROWS_PER_TASK)
         .map(|r| {
@@ -322,8 +345,7 @@ fn corrections_and_pairs(
                 DMat3::IDENTITY * (tr0 / (tr * lambda))
             }
         })
-        .collect();
-    (g, geometry)
+        .collect()
 }
 
 /// b_rj = ∂V_r/∂x_j (m²) of rest pair `k` = (r, j) ([`volume_rate_corrections`]) from its
@@ -381,15 +403,18 @@ pub fn add_displacement_volume(
 /// Rows per parallel task of the operator passes (each row holds ~60 pairs).
 const ROWS_PER_TASK: usize = 64;
 
-/// `f(r, k)` for every rest pair k of every particle r, in pair order, computed in parallel
-/// blocks of [`ROWS_PER_TASK`] rows written in place (an indexed fill: rayon's collect of a
-/// flattened iterator goes through a list of vectors and a copy).
-fn per_pair<T: Send + Copy + Default>(
+/// `f(r, k)` for every rest pair k of every particle r into `out` (pair order, its
+/// allocation reused), computed in parallel blocks of [`ROWS_PER_TASK`] rows written in place
+/// (an indexed fill: rayon's collect of a flattened iterator goes through a list of vectors
+/// and a copy).
+fn per_pair_into<T: Send + Copy + Default>(
     rest: &RestState,
     f: impl Fn(usize, usize) -> T + Sync,
-) -> Vec<T> {
+    out: &mut Vec<T>,
+) {
     let n = rest.len();
-    let mut out = vec![T::default(); rest.neighbors.len()];
+    out.clear();
+    out.resize(rest.neighbors.len(), T::default());
     let mut blocks: Vec<(usize, &mut [T])> = Vec::with_capacity(n.div_ceil(ROWS_PER_TASK));
     let mut tail = &mut out[..];
     let mut r0 = 0;
@@ -409,7 +434,22 @@ fn per_pair<T: Send + Copy + Default>(
             }
         }
     });
-    out
+}
+
+/// Per-pair arrays of the pore-water solve kept between solves (one set per skeleton), so
+/// that each substep writes into memory already mapped instead of allocating megabytes
+/// afresh (the allocator returned them to the system and every substep faulted them in
+/// again: page faults and unmapping were about 8 % of a dry sponge's substep in perf, much
+/// of it these arrays).
+#[derive(Debug, Clone, Default)]
+pub struct PoreWaterBuffers {
+    bodies: Vec<BodyBuffers>,
+}
+
+#[derive(Debug, Clone, Default)]
+struct BodyBuffers {
+    geometry: Vec<PairGeometry>,
+    pair: Vec<DVec3>,
 }
 
 /// Per-skeleton operator data: ∂V_r/∂x of every rest pair at the current positions.
@@ -427,20 +467,27 @@ struct Body<'a> {
 }
 
 impl<'a> Body<'a> {
-    fn new(sk: Skeleton<'a>) -> Self {
+    /// The operator of one skeleton, its per-pair arrays written into `buffers` (returned
+    /// by [`Body::release`]).
+    fn new(sk: Skeleton<'a>, buffers: &mut BodyBuffers) -> Self {
         let rest = sk.rest;
         let n = rest.len();
-        let (g, geometry) = corrections_and_pairs(
+        let g = corrections_into(
             rest,
             sk.pos,
             sk.volume,
             sk.deformation,
             sk.normalisation,
             sk.rest_moment,
+            &mut buffers.geometry,
         );
-        let (g, geometry) = (&g, &geometry);
-        let pair: Vec<DVec3> =
-            per_pair(rest, |r, k| rate_coefficient(rest, geometry, sk.volume, g, r, k));
+        let (g, geometry) = (&g, &buffers.geometry);
+        let mut pair = std::mem::take(&mut buffers.pair);
+        per_pair_into(
+            rest,
+            |r, k| rate_coefficient(rest, geometry, sk.volume, g, r, k),
+            &mut pair,
+        );
         let own = (0..n)
             .into_par_iter()
             .with_min_len(ROWS_PER_TASK)
@@ -453,6 +500,11 @@ impl<'a> Body<'a> {
             unknown: vec![u32::MAX; n],
             touched: vec![false; n],
         }
+    }
+
+    /// Gives the per-pair array back to `buffers` for the next solve.
+    fn release(self, buffers: &mut BodyBuffers) {
+        buffers.pair = self.pair;
     }
 
     /// Marks the rows the pore water's force reaches: the unknowns and their rest
@@ -571,10 +623,18 @@ pub fn solve_pore_water(
     skeletons: &[Skeleton],
     dt: f64,
     settings: &PoreWaterSettings,
+    buffers: &mut PoreWaterBuffers,
 ) -> PoreWaterStep {
     let n = ctx.len();
     let rho = ctx.fluid_density;
-    let mut bodies: Vec<Body> = skeletons.iter().map(|sk| Body::new(*sk)).collect();
+    buffers
+        .bodies
+        .resize_with(skeletons.len().max(buffers.bodies.len()), Default::default);
+    let mut bodies: Vec<Body> = skeletons
+        .iter()
+        .zip(buffers.bodies.iter_mut())
+        .map(|(sk, buf)| Body::new(*sk, buf))
+        .collect();
     // Rest place of each context particle.
     let mut place = vec![(u32::MAX, u32::MAX); n];
     for (b, sk) in skeletons.iter().enumerate() {
@@ -923,6 +983,9 @@ pub fn solve_pore_water(
         } else {
             st.absorbed_mass[i] += d;
         }
+    }
+    for (body, buf) in bodies.into_iter().zip(buffers.bodies.iter_mut()) {
+        body.release(buf);
     }
     out
 }
