@@ -18,8 +18,8 @@ use crate::resources::{SphConfig, SphFault, SphLedger, SphState, SphStats};
 use bevy_ecs::prelude::*;
 use glam::Vec3A;
 use porous_sph_core::porous::consolidation::{
-    add_displacement_volume, solve_pore_water, PoreWaterBuffers, PoreWaterSettings, Skeleton, CONSTRAINED_SATURATION,
-    COUPLED_SATURATION,
+    add_displacement_volume, solve_pore_water, PoreWaterBuffers, PoreWaterSettings, Skeleton,
+    CONSTRAINED_SATURATION, COUPLED_SATURATION,
 };
 use porous_sph_core::porous::emission::{lattice_weights_by_h, seepage_face, EmissionSettings};
 use porous_sph_core::porous::state::update_pressures_at;

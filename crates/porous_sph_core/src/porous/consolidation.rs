@@ -303,17 +303,21 @@ fn corrections_into(
     geometry: &mut Vec<PairGeometry>,
 ) -> Vec<DMat3> {
     let per = &rest.periodic;
-    per_pair_into(rest, |r, k| {
-        let j = rest.neighbors[k] as usize;
-        let x = dv(per.delta(pos[j], pos[r]));
-        let len = x.length();
-        let radial = if len > 0.0 {
-            -(rest.kernel.dw_dr_sym(len as f32, rest.h[r], rest.h[j]) as f64) / len
-        } else {
-            0.0
-        };
-        PairGeometry { offset: x, radial }
-    }, geometry);
+    per_pair_into(
+        rest,
+        |r, k| {
+            let j = rest.neighbors[k] as usize;
+            let x = dv(per.delta(pos[j], pos[r]));
+            let len = x.length();
+            let radial = if len > 0.0 {
+                -(rest.kernel.dw_dr_sym(len as f32, rest.h[r], rest.h[j]) as f64) / len
+            } else {
+                0.0
+            };
+            PairGeometry { offset: x, radial }
+        },
+        geometry,
+    );
     let geo = &*geometry;
     (0..rest.len())
         .into_par_iter()

@@ -120,8 +120,7 @@ fn cached_solid_volumes(s: &mut SphState) -> CachedVolumes {
         let nl = &s.neighbors;
         (0..n)
             .map(|i| {
-                p.phase[i].is_solid()
-                    && (moved[i] || nl.of(i).iter().any(|&j| moved[j as usize]))
+                p.phase[i].is_solid() && (moved[i] || nl.of(i).iter().any(|&j| moved[j as usize]))
             })
             .collect()
     } else {
