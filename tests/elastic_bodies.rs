@@ -6,6 +6,7 @@
 use crate::common::*;
 use bevy_ecs::prelude::*;
 use glam::{DVec3, Vec3, Vec3A};
+use porous_sph::core::fluid::density::solid_volumes;
 use porous_sph::core::fluid::FluidParams;
 use porous_sph::core::sampling::fill_box;
 use porous_sph::core::Periodicity;
@@ -193,6 +194,98 @@ fn elastic_cube_comes_to_rest_on_a_wall() {
         ((sag - expected) / expected).abs() < 0.25,
         "sag {sag:.4e} m vs {expected:.4e} m"
     );
+}
+
+/// What [`compare_solid_volumes`] found: substeps checked, solid volumes compared, and the
+/// ones that differed from a full recomputation.
+#[derive(Resource, Default)]
+struct VolumeCheck {
+    substeps: u32,
+    compared: u64,
+    differing: u64,
+}
+
+/// Recomputes every solid volume ([AIS12] Eq. 4) from scratch on the state `Density` left
+/// and counts the entries of the solids with a neighbour row that differ, bit for bit, from
+/// the ones the stage kept or recomputed.
+fn compare_solid_volumes(
+    config: Res<SphConfig>,
+    state: Res<SphState>,
+    mut check: ResMut<VolumeCheck>,
+) {
+    let mut full = state.particles.clone();
+    let v_lattice = 1.0
+        / config
+            .kernel
+            .lattice_sum(config.nominal_h(), config.spacing);
+    solid_volumes(
+        &mut full,
+        &state.neighbors,
+        config.kernel,
+        &config.periodic,
+        v_lattice,
+    );
+    check.substeps += 1;
+    for i in 0..full.len() {
+        // A wall the list builder left without a row is read by nobody until it gets one.
+        if full.phase[i].is_solid() && !state.neighbors.of(i).is_empty() {
+            check.compared += 1;
+            if full.volume[i].to_bits() != state.particles.volume[i].to_bits() {
+                check.differing += 1;
+            }
+        }
+    }
+}
+
+/// The density stage recomputes a solid's volume only where it or a solid in its list moved
+/// since the cached value (a floor under a falling, deforming body keeps most of its volumes).
+/// Quantity: every solid volume after `Density` on every substep, against a full
+/// recomputation at the same positions with the same list. Reference: that recomputation.
+/// Tolerance: bit-identical (the same sums in the same order). Run with the default Verlet
+/// skin and with none (a list rebuilt every substep without skin no longer holds a pair
+/// that has just left the support, so the cache must not trust it).
+#[test]
+fn cached_solid_volumes_equal_a_full_recomputation_beside_a_moving_body() {
+    for skin_ratio in [0.2, 0.0] {
+        let mut cfg = config(9.81);
+        cfg.verlet_skin_ratio = skin_ratio;
+        let mut w = world_with(cfg);
+        let mut mat = soft();
+        mat.damping = 20.0;
+        BodyBuilder::new("cube", Phase::Elastic, &cube(Vec3A::ZERO, 5))
+            .elastic(ElasticBody::new(mat))
+            .velocity(Vec3::new(2.0, 0.0, -0.3))
+            .spawn(&mut w)
+            .expect("valid material");
+        // A floor sampled finer than the spacing: its volumes stay below the lattice volume
+        // that caps [AIS12] Eq. 4, so every solid neighbour it gains or loses shows in them.
+        let fine = 0.7 * DX;
+        let floor = fill_box(
+            Vec3A::new(-4.0 * DX, -4.0 * DX, -2.5 * DX),
+            Vec3A::new(10.0 * DX, 10.0 * DX, -DX),
+            fine,
+        );
+        spawn_boundary(&mut w, "floor", &floor);
+        w.init_resource::<VolumeCheck>();
+        w.schedule_scope(SphSchedule, |_, s| {
+            s.add_systems(
+                compare_solid_volumes
+                    .after(SphStepSystems::Density)
+                    .before(SphStepSystems::Pressure),
+            );
+        });
+        advance(&mut w, 0.05).expect("falling cube");
+        let c = w.resource::<VolumeCheck>();
+        println!(
+            "skin {skin_ratio}: {} substeps, {} volumes compared, {} differ",
+            c.substeps, c.compared, c.differing
+        );
+        assert!(c.substeps > 10, "only {} substeps checked", c.substeps);
+        assert_eq!(
+            c.differing, 0,
+            "cached solid volumes differ (skin {skin_ratio})"
+        );
+    }
 }
 
 /// Two-way coupling in a periodic box (no walls, no gravity): an elastic cube moving through

@@ -193,6 +193,10 @@ pub struct SphState {
     pub(crate) solid_volume_by_id: Vec<f32>,
     /// Position (m) of each solid when its volume in `solid_volume_by_id` was computed.
     pub(crate) solid_volume_pos_by_id: Vec<Vec3A>,
+    /// Whether each solid had a neighbour row of its own when its volume was stored: a wall
+    /// the list builder left without one (far from every fluid, porous and free particle)
+    /// has a volume that holds only until it gets a row.
+    pub(crate) solid_volume_row_by_id: Vec<bool>,
     /// Number of solid particles when `solid_volume_by_id` was filled.
     pub(crate) solid_volume_count: usize,
     /// Fluid pressure of the last incompressible solve by particle id: its warm start, whatever

@@ -230,7 +230,7 @@ pub fn volume_rate_corrections(
     deformation: &[Mat3A],
     lambda: f64,
 ) -> Vec<DMat3> {
-    corrections_and_pairs(rest, pos, volume, deformation, lambda, &[]).0
+    corrections_into(rest, pos, volume, deformation, lambda, &[], &mut Vec::new())
 }
 
 /// M0_k = Σ_j V0_j w_kj x0_kj ⊗ x0_kj (m³·m²/m⁵ = dimensionless… volume-weighted second
@@ -269,30 +269,8 @@ struct PairGeometry {
     radial: f64,
 }
 
-/// [`volume_rate_corrections`] and the pair geometry it used (rest pair order), with the rest
-/// moments `rest_moment` when given (empty: summed here).
-fn corrections_and_pairs(
-    rest: &RestState,
-    pos: &[Vec3A],
-    volume: &[f64],
-    deformation: &[Mat3A],
-    lambda: f64,
-    rest_moment: &[DMat3],
-) -> (Vec<DMat3>, Vec<PairGeometry>) {
-    let mut geometry = Vec::new();
-    let g = corrections_into(
-        rest,
-        pos,
-        volume,
-        deformation,
-        lambda,
-        rest_moment,
-        &mut geometry,
-    );
-    (g, geometry)
-}
-
-/// [`corrections_and_pairs`] with the pair geometry written into `geometry`.
+/// [`volume_rate_corrections`] with the pair geometry it used written into `geometry` (rest
+/// pair order), with the rest moments `rest_moment` when given (empty: summed here).
 fn corrections_into(
     rest: &RestState,
     pos: &[Vec3A],
@@ -391,7 +369,8 @@ pub fn add_displacement_volume(
     shifts: &[(usize, Vec3A)],
     volume: &mut [f64],
 ) {
-    let (g, geometry) = corrections_and_pairs(rest, pos, volume, deformation, lambda, &[]);
+    let mut geometry = Vec::new();
+    let g = corrections_into(rest, pos, volume, deformation, lambda, &[], &mut geometry);
     let before = volume.to_vec();
     for &(a, delta) in shifts {
         let da = dv(delta);

@@ -21,7 +21,8 @@ pub fn compute_density(
         / config
             .kernel
             .lattice_sum(config.nominal_h(), config.spacing);
-    match cached_solid_volumes(s) {
+    let skin = super::neighbors::list_skin(&config);
+    match cached_solid_volumes(s, skin) {
         CachedVolumes::All => {}
         CachedVolumes::Some(stale) => {
             solid_volumes_where(
@@ -56,9 +57,11 @@ pub fn compute_density(
     stats.last.density = t0.elapsed();
 }
 
-/// True when the solid volumes of the last evaluation still hold for every solid (none moves,
-/// none was added or removed): then no solid needs a neighbour list for them.
-pub(crate) fn solid_volumes_reusable(s: &SphState) -> bool {
+/// True when the solid volumes of the last evaluation still hold for every solid that
+/// `active` (the list builder's mask: the particles that may be read until the next build)
+/// marks: none moves, none was added or removed, and each marked one had its own neighbour
+/// row when stored. Then no solid needs a neighbour list for them.
+pub(crate) fn solid_volumes_reusable(s: &SphState, active: &[bool]) -> bool {
     let p = &s.particles;
     let n = p.len();
     let solids = reduce::sum_f64(n, |i| if p.phase[i].is_solid() { 1.0 } else { 0.0 }) as usize;
@@ -72,7 +75,16 @@ pub(crate) fn solid_volumes_reusable(s: &SphState) -> bool {
             0.0
         }
     });
-    moving == 0.0 && (0..n).all(|i| !p.phase[i].is_solid() || cached_at(s, i).is_some())
+    moving == 0.0
+        && (0..n).all(|i| {
+            !p.phase[i].is_solid()
+                || (cached_at(s, i).is_some() && (!active[i] || stored_with_row(s, i)))
+        })
+}
+
+/// Whether the stored volume of the solid in slot `i` was computed with a neighbour row.
+fn stored_with_row(s: &SphState, i: usize) -> bool {
+    s.solid_volume_row_by_id.get(s.particles.id[i] as usize) == Some(&true)
 }
 
 /// The cached volume of the solid in slot `i` when it was computed at its present position.
@@ -97,7 +109,17 @@ enum CachedVolumes {
 /// is exact while neither it nor any solid in its list has moved since (a wall beside a
 /// deforming body keeps most of its volumes). Fills `volume` from the cache by particle id
 /// (with the position each was computed at) where that holds and returns which are stale.
-fn cached_solid_volumes(s: &mut SphState) -> CachedVolumes {
+///
+/// A solid is stale when it moved, when a solid in its row moved, or when it has a row now
+/// and had none when stored (the list builder leaves walls far from every fluid, porous and
+/// free particle without one, and a volume summed over no row holds only while nothing
+/// reads it). A solid that moved can also have left a neighbour's support; the present list
+/// still holds that pair while it moved less than the list's `skin` (m) since its cached
+/// position (the cache is stored on every substep a solid moves, and a list holds every pair
+/// closer than the support plus the skin when built, and every pair inside the support while
+/// it is kept). A larger step (or no skin), or a changed set of solids, recomputes every
+/// solid.
+fn cached_solid_volumes(s: &mut SphState, skin: f32) -> CachedVolumes {
     let p = &s.particles;
     let n = p.len();
     let solids = (0..n).filter(|&i| p.phase[i].is_solid()).count();
@@ -115,43 +137,54 @@ fn cached_solid_volumes(s: &mut SphState) -> CachedVolumes {
     let moved: Vec<bool> = (0..n)
         .map(|i| p.phase[i].is_solid() && cached_at(s, i).is_none())
         .collect();
-    let any_moved = moved.iter().any(|&m| m);
-    let stale: Vec<bool> = if any_moved {
-        let nl = &s.neighbors;
-        (0..n)
-            .map(|i| {
-                p.phase[i].is_solid() && (moved[i] || nl.of(i).iter().any(|&j| moved[j as usize]))
-            })
-            .collect()
-    } else {
-        Vec::new()
+    let within_skin = |i: usize| {
+        let cached = s.solid_volume_pos_by_id[p.id[i] as usize];
+        (p.pos[i] - cached).length() < skin
     };
+    if !(0..n).all(|i| !moved[i] || within_skin(i)) {
+        return CachedVolumes::None;
+    }
+    let nl = &s.neighbors;
+    let stale: Vec<bool> = (0..n)
+        .map(|i| {
+            let row = nl.of(i);
+            p.phase[i].is_solid()
+                && (moved[i]
+                    || (!row.is_empty() && !stored_with_row(s, i))
+                    || row.iter().any(|&j| moved[j as usize]))
+        })
+        .collect();
+    let any_stale = stale.iter().any(|&m| m);
     let p = &mut s.particles;
     for i in 0..n {
-        if p.phase[i].is_solid() && stale.get(i) != Some(&true) {
+        if p.phase[i].is_solid() && !stale[i] {
             p.volume[i] = s.solid_volume_by_id[p.id[i] as usize];
         }
     }
-    if any_moved {
+    if any_stale {
         CachedVolumes::Some(stale)
     } else {
         CachedVolumes::All
     }
 }
 
-/// Records the solid volumes just computed, by particle id, with the positions they hold for.
+/// Records the solid volumes just computed, by particle id, with the positions they hold for
+/// and whether each had a neighbour row.
 fn store_solid_volumes(s: &mut SphState) {
     let p = &s.particles;
     let max_id = p.id.iter().copied().max().map_or(0, |m| m as usize + 1);
     s.solid_volume_by_id.clear();
     s.solid_volume_by_id.resize(max_id, f32::NAN);
     s.solid_volume_pos_by_id.resize(max_id, Vec3A::ZERO);
+    s.solid_volume_row_by_id.clear();
+    s.solid_volume_row_by_id.resize(max_id, false);
     let mut count = 0;
     for i in 0..p.len() {
         if p.phase[i].is_solid() {
             let id = p.id[i] as usize;
             s.solid_volume_by_id[id] = p.volume[i];
             s.solid_volume_pos_by_id[id] = p.pos[i];
+            s.solid_volume_row_by_id[id] = !s.neighbors.of(i).is_empty();
             count += 1;
         }
     }

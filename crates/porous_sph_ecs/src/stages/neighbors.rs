@@ -35,6 +35,17 @@ pub fn find_neighbors(
     stats.last.neighbors = t0.elapsed();
 }
 
+/// The skin (m) of the lists the configured search builds: the grid's Verlet skin (the k-d
+/// tree falls back to the grid across periodic seams); the k-d tree and brute-force searches
+/// build a list without skin.
+pub(crate) fn list_skin(config: &SphConfig) -> f32 {
+    match config.neighbor_search {
+        NeighborSearch::BruteForce => 0.0,
+        NeighborSearch::KdTree if !config.periodic.any() => 0.0,
+        _ => config.verlet_skin_ratio * config.nominal_h(),
+    }
+}
+
 /// A fresh `SphState::neighbors` with the configured search.
 fn build_list(config: &SphConfig, state: &mut SphState, stats: &mut SphStats) {
     state.list_builds += 1;
@@ -63,14 +74,11 @@ fn build_list(config: &SphConfig, state: &mut SphState, stats: &mut SphStats) {
             // solve gives each fluid–wall pair its own ghost pressure instead, so without
             // no-slip walls and with the volumes kept, no wall needs a list at all.
             let fp = &config.fluid;
+            let mask = state.grid.active_mask(&p.pos, &needs);
             let walls_listless = !fp.pressure_solver.is_wcsph()
                 && !fp.no_slip
-                && super::density::solid_volumes_reusable(state);
-            let active = if walls_listless {
-                needs
-            } else {
-                state.grid.active_mask(&p.pos, &needs)
-            };
+                && super::density::solid_volumes_reusable(state, &mask);
+            let active = if walls_listless { needs } else { mask };
             state.grid.verlet_list(
                 &p.pos,
                 &p.h,
