@@ -285,6 +285,21 @@ fn cached_solid_volumes_equal_a_full_recomputation_beside_a_moving_body() {
             c.differing, 0,
             "cached solid volumes differ (skin {skin_ratio})"
         );
+        // The elastic plugin's part timers are reported and lie within their stage.
+        let t = &w.resource::<SphStats>().total;
+        let forces_parts: std::time::Duration = t
+            .parts
+            .iter()
+            .filter(|(n, _)| n.starts_with("forces."))
+            .map(|&(_, d)| d)
+            .sum();
+        assert!(t.part("forces.elastic") > std::time::Duration::ZERO);
+        assert!(
+            forces_parts <= t.forces,
+            "{:?} > forces {:?}",
+            t.parts,
+            t.forces
+        );
     }
 }
 

@@ -707,7 +707,7 @@ fn t4_diagnostic() {
             vmax = vmax.max(v.length() as f64);
         }
         let st = w.resource::<SphStats>();
-        let tt = st.total;
+        let tt = &st.total;
         let per = |d: std::time::Duration| 1e3 * d.as_secs_f64() / st.substeps as f64;
         println!(
             "t = {t:.2} vmax {vmax:.4} (exact {:.4}) amp {amp:.4} noise {:.4} L1 {:.3} corr {:.3} mean {:?} substeps {}",

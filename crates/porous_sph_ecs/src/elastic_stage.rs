@@ -520,7 +520,9 @@ pub fn elastic_body_forces(
             p.acc[k as usize] += er.forces[r] / inertia[r] as f32;
         }
     }
-    stats.last.forces += t0.elapsed();
+    let elapsed = t0.elapsed();
+    stats.last.forces += elapsed;
+    stats.last.add_part(ELASTIC_TIMER, elapsed);
 }
 
 /// The packed contact modulus (Pa) and inertia (kg) of every free elastic particle: the
@@ -658,7 +660,9 @@ pub fn body_contacts(
         }),
     );
     book_contact_impulses(&mut ledger, report.impulses);
-    stats.last.forces += t0.elapsed();
+    let elapsed = t0.elapsed();
+    stats.last.forces += elapsed;
+    stats.last.add_part(CONTACTS_TIMER, elapsed);
 }
 
 /// The contact constraints of this substep's free body particles against walls and kinematic
@@ -724,7 +728,9 @@ pub fn contact_constraints(
     if report.constraints.iter().any(|c| c.normal != Vec3A::ZERO) {
         constraints.by_slot = report.constraints;
     }
-    stats.last.forces += t0.elapsed();
+    let elapsed = t0.elapsed();
+    stats.last.forces += elapsed;
+    stats.last.add_part(CONTACTS_TIMER, elapsed);
 }
 
 /// `ForceSystems::Pressure`, after the fluid's pressure: the reaction of the fluid's wall
@@ -762,7 +768,9 @@ pub fn fluid_reactions(
         terms,
         &inertia,
     );
-    stats.last.forces += t0.elapsed();
+    let elapsed = t0.elapsed();
+    stats.last.forces += elapsed;
+    stats.last.add_part(REACTIONS_TIMER, elapsed);
 }
 
 /// The elastic plugin's resources and systems, each in its set.
@@ -800,8 +808,25 @@ pub(crate) fn add_elastic_systems(s: &mut Schedule) {
     ));
 }
 
-/// Resources of the elastic plugin.
+/// Part timer of the elastic forces (`forces`).
+pub const ELASTIC_TIMER: &str = "forces.elastic";
+/// Part timer of the body contacts and contact constraints (`forces`).
+pub const CONTACTS_TIMER: &str = "forces.contacts";
+/// Part timer of the fluid's reaction on body particles (`forces`).
+pub const REACTIONS_TIMER: &str = "forces.fluid_reactions";
+
+/// Resources and part timers of the elastic plugin.
 pub(crate) fn init_elastic_resources(world: &mut World) {
+    let mut stats = world.resource_mut::<SphStats>();
+    for name in [
+        ELASTIC_TIMER,
+        CONTACTS_TIMER,
+        REACTIONS_TIMER,
+        crate::pore_water_stage::SKELETON_TIMER,
+        crate::pore_water_stage::PORE_WATER_TIMER,
+    ] {
+        stats.register_part(name);
+    }
     world.init_resource::<ContactSettings>();
     world.init_resource::<ContactConstraints>();
     world.init_resource::<crate::pore_water_stage::PoreWater>();

@@ -118,6 +118,7 @@ pub struct FluidPlugin;
 impl Plugin for FluidPlugin {
     fn build(&self, app: &mut App) {
         let world = app.world_mut();
+        init_fluid_timers(world);
         let mut schedules = world.resource_mut::<Schedules>();
         let schedule = schedules
             .get_mut(SphSchedule)
@@ -158,6 +159,13 @@ impl Plugin for ElasticPlugin {
             .expect("ElasticPlugin needs SphCorePlugin first (use PorousSphPlugins)");
         crate::elastic_stage::add_elastic_systems(schedule);
     }
+}
+
+/// The fluid plugin's part timers.
+pub(crate) fn init_fluid_timers(world: &mut World) {
+    world
+        .resource_mut::<crate::resources::SphStats>()
+        .register_part(stages::forces::FLUID_FORCES_TIMER);
 }
 
 /// The fluid's systems, each in its set.

@@ -92,6 +92,11 @@ impl SurfaceLoad {
     }
 }
 
+/// Part timer of the skeleton's pore space (`porous_flow`).
+pub const SKELETON_TIMER: &str = "porous_flow.skeleton";
+/// Part timer of the pore-water solve and its force (`forces`).
+pub const PORE_WATER_TIMER: &str = "forces.pore_water";
+
 /// Dry plus absorbed mass (kg) of packed slot `k` ([LAD08] Eq 11: a wet skeleton is heavier).
 pub(crate) fn inertia(pores: Option<&PorousFlow>, state: &SphState, k: u32) -> f64 {
     let absorbed = pores
@@ -264,7 +269,9 @@ pub fn skeleton_pore_space(
             st.potential[zi] = pw - st.capillary_pressure[zi] + ctx.gravity_potential(zi);
         }
     }
-    stats.last.porous_flow += t0.elapsed();
+    let elapsed = t0.elapsed();
+    stats.last.porous_flow += elapsed;
+    stats.last.add_part(SKELETON_TIMER, elapsed);
 }
 
 /// `Integrate`, after the wall guard: the bulk volume change of every skeleton particle
@@ -518,5 +525,7 @@ pub fn pore_water_solve(
     pw.last_iterations = step.iterations;
     pw.last_residual = step.residual;
     pw.last_released = step.released;
-    stats.last.forces += t0.elapsed();
+    let elapsed = t0.elapsed();
+    stats.last.forces += elapsed;
+    stats.last.add_part(PORE_WATER_TIMER, elapsed);
 }

@@ -415,8 +415,18 @@ pub struct SphStats {
     pub guard_clamped: u64,
 }
 
-/// One `Duration` per pipeline stage.
-#[derive(Debug, Default, Clone, Copy, PartialEq)]
+impl SphStats {
+    /// Registers the part timer `name` (`"stage.part"`, a `&'static str` the plugin's systems
+    /// pass to [`StageTimes::add_part`]) so it is reported, zero or not, in this order.
+    pub fn register_part(&mut self, name: &'static str) {
+        self.last.add_part(name, Duration::ZERO);
+        self.total.add_part(name, Duration::ZERO);
+    }
+}
+
+/// One `Duration` per pipeline stage, and the parts of stages that plugins time on their
+/// own.
+#[derive(Debug, Default, Clone, PartialEq)]
 pub struct StageTimes {
     /// `Timestep`.
     pub timestep: Duration,
@@ -440,6 +450,10 @@ pub struct StageTimes {
     pub scatter: Duration,
     /// `Topology`.
     pub topology: Duration,
+    /// Timers the plugins register for their own systems ([`SphStats::register_part`]), in
+    /// registration order: `"stage.part"` and its time, also counted in `stage` (for example
+    /// `"forces.elastic"`, the elastic plugin's share of `forces`).
+    pub parts: Vec<(&'static str, Duration)>,
 }
 
 impl StageTimes {
@@ -473,6 +487,32 @@ impl StageTimes {
         self.shifting += o.shifting;
         self.scatter += o.scatter;
         self.topology += o.topology;
+        for &(name, d) in &o.parts {
+            self.add_part(name, d);
+        }
+    }
+
+    /// Adds `d` to the part timer `name` (registering it when new).
+    pub fn add_part(&mut self, name: &'static str, d: Duration) {
+        match self.parts.iter_mut().find(|(n, _)| *n == name) {
+            Some((_, t)) => *t += d,
+            None => self.parts.push((name, d)),
+        }
+    }
+
+    /// The time of part timer `name` (zero when it is not registered).
+    pub fn part(&self, name: &str) -> Duration {
+        self.parts
+            .iter()
+            .find(|(n, _)| *n == name)
+            .map_or(Duration::ZERO, |&(_, d)| d)
+    }
+
+    /// Sets every part timer to zero (the start of a substep), keeping their order.
+    pub fn clear_parts(&mut self) {
+        for (_, d) in &mut self.parts {
+            *d = Duration::ZERO;
+        }
     }
 }
 

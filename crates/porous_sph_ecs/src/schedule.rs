@@ -253,6 +253,7 @@ pub fn install_with(world: &mut World, ambiguity: LogLevel) {
     crate::porous_stage::add_porous_systems(&mut schedule);
     crate::elastic_stage::add_elastic_systems(&mut schedule);
     world.add_schedule(schedule);
+    crate::plugin::init_fluid_timers(world);
     crate::porous_stage::init_porous_resources(world);
     crate::elastic_stage::init_elastic_resources(world);
 }

@@ -130,6 +130,13 @@ pub fn frame_metrics(
         m.stage_ms
             .insert((*name).to_string(), (*now - *before).as_secs_f64() * 1e3);
     }
+    for &(name, now) in &stats.total.parts {
+        let before = prev.total.part(name);
+        m.stage_ms.insert(
+            name.to_string(),
+            now.saturating_sub(before).as_secs_f64() * 1e3,
+        );
+    }
     let v0 = config.nominal_volume();
     let mut names: BTreeMap<u32, String> = BTreeMap::new();
     let mut qb = world.query::<&Body>();

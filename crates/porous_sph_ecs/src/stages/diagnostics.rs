@@ -8,8 +8,7 @@ use porous_sph_core::{reduce, Phase};
 /// simulated time by Δt.
 pub fn record_diagnostics(mut state: ResMut<SphState>, mut stats: ResMut<SphStats>) {
     let s = &mut *stats;
-    let last = s.last;
-    s.total.add(&last);
+    s.total.add(&s.last);
     s.substeps += 1;
     s.dt_min = if s.substeps == 1 {
         state.dt

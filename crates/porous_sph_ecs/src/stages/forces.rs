@@ -10,6 +10,9 @@ use porous_sph_core::fluid::incompressible::solve_pressure;
 use porous_sph_core::fluid::{FluidParams, PressureSolver};
 use std::time::Instant;
 
+/// Part timer of the fluid's forces, pressure solve included (`forces`).
+pub const FLUID_FORCES_TIMER: &str = "forces.fluid";
+
 /// `ForceSystems::Body`: `acc` = gravity for every free particle, zero for the others.
 pub fn apply_body_forces(
     config: Res<SphConfig>,
@@ -60,7 +63,9 @@ pub fn fluid_non_pressure_forces(
         &fp,
         terms,
     );
-    stats.last.forces += t0.elapsed();
+    let elapsed = t0.elapsed();
+    stats.last.forces += elapsed;
+    stats.last.add_part(FLUID_FORCES_TIMER, elapsed);
 }
 
 /// `ForceSystems::Pressure`: the pressure acceleration, added to `acc` (which holds the body,
@@ -139,5 +144,7 @@ pub fn fluid_pressure_forces(
         }
     }
     check_finite_vec(s, &mut fault, &s.particles.acc, "Forces", "acceleration");
-    stats.last.forces += t0.elapsed();
+    let elapsed = t0.elapsed();
+    stats.last.forces += elapsed;
+    stats.last.add_part(FLUID_FORCES_TIMER, elapsed);
 }

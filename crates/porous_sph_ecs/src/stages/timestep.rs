@@ -27,6 +27,7 @@ pub fn choose_timestep(
     mut fault: ResMut<SphFault>,
 ) {
     let t0 = Instant::now();
+    stats.last.clear_parts();
     let tp = &config.timestep;
     let mut dt = if state.particles.is_empty() {
         config.first_dt()
