@@ -934,43 +934,83 @@ pub fn check_work_within(
 /// particle, a fluid block entirely inside solids, absurd work (lattices, first Δt).
 pub fn build_scene(scene: &Scene, dir: &Path) -> Result<SceneBuild, SpawnError> {
     check_work(scene, dir)?;
-    let dx = scene.spacing as f32;
     let g = v3(scene.gravity);
     let periodic = match &scene.domain {
         Some(d) => Periodicity::new(d.periodic, v3(d.min), v3(d.max)),
         None => Periodicity::none(),
     };
-    let mut fluid = Vec::new();
-    // Heights along −g (along z without gravity) for the expected fall speed.
-    let up = if g.length() > 0.0 {
-        -g / g.length()
+    let sampler = Sampler {
+        scene,
+        dir,
+        dx: scene.spacing as f32,
+    };
+    let mut heights = Heights::along(g);
+    let mut fluid = sample_fluid_blocks(&sampler, &mut heights)?;
+    let boundaries = sample_boundaries(&sampler, &periodic, &mut heights)?;
+    let porous_materials: Vec<(String, scene::PorousMaterial)> = scene
+        .materials
+        .iter()
+        .filter_map(|(name, m)| match m {
+            Material::Porous(p) => Some((name.clone(), p.clone())),
+            Material::Elastic(_) => None,
+        })
+        .collect();
+    let (porous, elastic) = sample_bodies(&sampler, &porous_materials, &periodic, &mut heights)?;
+    let removed_fluid =
+        remove_fluid_in_solids(&mut fluid, &boundaries, &porous, &elastic, sampler.dx);
+    refuse_buried_fluid(scene, &fluid, &removed_fluid)?;
+    let (v_ref, v_ref_src) = reference_speed(scene, g, heights, &fluid);
+    let sound_speed = if scene.solver.sound_speed > 0.0 {
+        scene.solver.sound_speed
     } else {
-        Vec3A::Z
+        (SOUND_SPEED_FACTOR * v_ref).max(1.0)
     };
-    let height = |p: &Vec3A| up.dot(*p);
-    let mut z_lo = f32::MAX;
-    let mut z_hi = f32::MIN;
-    // The object at the top of the liquid's fall (for the first-Δt message).
-    let mut z_hi_src = String::new();
-    let empty = |what: String, path: String| {
-        let message = format!(
-            "{what} samples to no particle at spacing {} m: it is thinner than one spacing or \
-             lies outside the domain; enlarge it or refine `spacing`",
-            scene.spacing
-        );
-        SpawnError::EmptyShape {
-            what,
-            spacing: scene.spacing,
-            error: Box::new(scene.origin.error(&path, message)),
-        }
-    };
-    let sample = |shape: &Shape, path: String| {
-        sample_shape(shape, dx, dir).map_err(|message| {
+    let config = solver_config(scene, g, periodic, sound_speed);
+    first_dt_floor(scene, &config, &v_ref_src)?;
+    Ok(SceneBuild {
+        removed_fluid,
+        origin: scene.origin.clone(),
+        config,
+        fluid,
+        boundaries,
+        porous,
+        elastic,
+        porous_materials,
+        emitters: emitters_of(scene),
+        sinks: scene
+            .sinks
+            .iter()
+            .map(|s| Sink {
+                min: Vec3::from(v3(s.min)),
+                max: Vec3::from(v3(s.max)),
+            })
+            .collect(),
+        diffusion_model: scene.solver.diffusion_model,
+        porous_dt: scene.solver.porous_dt,
+        volume_floor: scene.solver.volume_floor,
+        shrink: scene.solver.shrink,
+    })
+}
+
+/// Samples a scene's shapes at its spacing, with errors located in its file.
+struct Sampler<'a> {
+    scene: &'a Scene,
+    /// Resolves mesh paths.
+    dir: &'a Path,
+    /// Spacing (m).
+    dx: f32,
+}
+
+impl Sampler<'_> {
+    /// The samples of `shape` (at scene path `path`: a mesh that cannot be read is refused
+    /// there, at `path.path`).
+    fn sample(&self, shape: &Shape, path: &str) -> Result<Vec<Vec3A>, SpawnError> {
+        sample_shape(shape, self.dx, self.dir).map_err(|message| {
             let file = match shape {
                 Shape::Mesh { path, .. } => PathBuf::from(path),
                 _ => PathBuf::new(),
             };
-            let error = Box::new(scene.origin.error(
+            let error = Box::new(self.scene.origin.error(
                 &format!("{path}.path"),
                 format!("cannot load mesh `{}`: {message}", file.display()),
             ));
@@ -980,31 +1020,108 @@ pub fn build_scene(scene: &Scene, dir: &Path) -> Result<SceneBuild, SpawnError> 
                 error,
             }
         })
-    };
-    for (k, b) in scene.fluid_blocks.iter().enumerate() {
-        let pts = sample(&b.shape, format!("fluid_blocks[{k}].shape"))?;
+    }
+
+    /// The error for `what` (at scene path `path`) sampling to no particle.
+    fn empty(&self, what: String, path: &str) -> SpawnError {
+        let message = format!(
+            "{what} samples to no particle at spacing {} m: it is thinner than one spacing or \
+             lies outside the domain; enlarge it or refine `spacing`",
+            self.scene.spacing
+        );
+        SpawnError::EmptyShape {
+            what,
+            spacing: self.scene.spacing,
+            error: Box::new(self.scene.origin.error(path, message)),
+        }
+    }
+}
+
+/// Heights along −g (along z without gravity) of what the liquid may fall from and onto, for
+/// the expected fall speed.
+struct Heights {
+    up: Vec3A,
+    /// Lowest sample (m).
+    lo: f32,
+    /// Highest sample the liquid may fall from (m).
+    hi: f32,
+    /// The scene path of the object at the top of the fall (for the first-Δt message).
+    hi_src: String,
+}
+
+impl Heights {
+    fn along(g: Vec3A) -> Self {
+        let up = if g.length() > 0.0 {
+            -g / g.length()
+        } else {
+            Vec3A::Z
+        };
+        Heights {
+            up,
+            lo: f32::MAX,
+            hi: f32::MIN,
+            hi_src: String::new(),
+        }
+    }
+
+    fn of(&self, p: Vec3A) -> f32 {
+        self.up.dot(p)
+    }
+
+    /// Samples the liquid may land on.
+    fn floor(&mut self, pts: &[Vec3A]) {
+        for p in pts {
+            self.lo = self.lo.min(self.of(*p));
+        }
+    }
+
+    /// Samples the liquid may fall from (liquid itself, or a porous body releasing it) at
+    /// scene path `src`.
+    fn source(&mut self, pts: &[Vec3A], src: String) {
+        let before = self.hi;
+        for p in pts {
+            self.lo = self.lo.min(self.of(*p));
+            self.hi = self.hi.max(self.of(*p));
+        }
+        if self.hi > before {
+            self.hi_src = src;
+        }
+    }
+}
+
+/// The fluid blocks' samples and initial velocities.
+fn sample_fluid_blocks(
+    sampler: &Sampler,
+    heights: &mut Heights,
+) -> Result<Vec<(Vec<Vec3A>, Vec3)>, SpawnError> {
+    let mut fluid = Vec::new();
+    for (k, b) in sampler.scene.fluid_blocks.iter().enumerate() {
+        let path = format!("fluid_blocks[{k}].shape");
+        let pts = sampler.sample(&b.shape, &path)?;
         if pts.is_empty() {
-            let path = format!("fluid_blocks[{k}].shape");
-            return Err(empty(format!("fluid_blocks[{k}]"), path));
+            return Err(sampler.empty(format!("fluid_blocks[{k}]"), &path));
         }
-        let before = z_hi;
-        for p in &pts {
-            z_lo = z_lo.min(height(p));
-            z_hi = z_hi.max(height(p));
-        }
-        if z_hi > before {
-            z_hi_src = format!("fluid_blocks[{k}].shape");
-        }
+        heights.source(&pts, path);
         fluid.push((pts, Vec3::from(v3(b.velocity))));
     }
+    Ok(fluid)
+}
+
+/// The boundaries' samples.
+fn sample_boundaries(
+    sampler: &Sampler,
+    periodic: &Periodicity,
+    heights: &mut Heights,
+) -> Result<Vec<WallSpec>, SpawnError> {
+    let dx = sampler.dx;
     let mut boundaries = Vec::new();
-    for (k, b) in scene.boundaries.iter().enumerate() {
+    for (k, b) in sampler.scene.boundaries.iter().enumerate() {
         let pts = match &b.shape {
             BoundaryShape::Container { min, max, open_top } => {
-                container(v3(*min), v3(*max), dx, b.layers, *open_top, &periodic)
+                container(v3(*min), v3(*max), dx, b.layers, *open_top, periodic)
             }
             BoundaryShape::Solid { shape } => {
-                sample(shape, format!("boundaries[{k}].shape.shape"))?
+                sampler.sample(shape, &format!("boundaries[{k}].shape.shape"))?
             }
             BoundaryShape::Plane {
                 point,
@@ -1027,11 +1144,9 @@ pub fn build_scene(scene: &Scene, dir: &Path) -> Result<SceneBuild, SpawnError> 
         };
         if pts.is_empty() {
             let path = format!("boundaries[{k}].shape");
-            return Err(empty(format!("boundaries[{k}]"), path));
+            return Err(sampler.empty(format!("boundaries[{k}]"), &path));
         }
-        for p in &pts {
-            z_lo = z_lo.min(height(p));
-        }
+        heights.floor(&pts);
         boundaries.push((
             format!("boundary_{k}"),
             pts,
@@ -1039,23 +1154,27 @@ pub fn build_scene(scene: &Scene, dir: &Path) -> Result<SceneBuild, SpawnError> 
             b.friction.map(|mu| mu as f32),
         ));
     }
-    let porous_materials: Vec<(String, scene::PorousMaterial)> = scene
-        .materials
-        .iter()
-        .filter_map(|(name, m)| match m {
-            Material::Porous(p) => Some((name.clone(), p.clone())),
-            Material::Elastic(_) => None,
-        })
-        .collect();
+    Ok(boundaries)
+}
+
+/// The bodies' samples: porous bodies (with their material's index in `porous_materials`)
+/// and non-porous elastic ones; an elastic body's rest neighbourhoods are checked.
+fn sample_bodies(
+    sampler: &Sampler,
+    porous_materials: &[(String, scene::PorousMaterial)],
+    periodic: &Periodicity,
+    heights: &mut Heights,
+) -> Result<(Vec<PorousBody>, Vec<ElasticBodyBuild>), SpawnError> {
+    let scene = sampler.scene;
     let mut porous = Vec::new();
     let mut elastic = Vec::new();
     let kernel = kernel_of(scene.solver.kernel);
     let h = (scene.solver.smoothing_ratio * scene.spacing) as f32;
     for (k, b) in scene.bodies.iter().enumerate() {
-        let points = sample(&b.shape, format!("bodies[{k}].shape"))?;
+        let path = format!("bodies[{k}].shape");
+        let points = sampler.sample(&b.shape, &path)?;
         if points.is_empty() {
-            let path = format!("bodies[{k}].shape");
-            return Err(empty(format!("body `{}`", b.name), path));
+            return Err(sampler.empty(format!("body `{}`", b.name), &path));
         }
         let elasticity = match scene.materials.get(&b.material) {
             Some(Material::Elastic(e)) => Some(e),
@@ -1064,93 +1183,100 @@ pub fn build_scene(scene: &Scene, dir: &Path) -> Result<SceneBuild, SpawnError> 
         };
         if let Some(e) = elasticity {
             let correction = core_elastic(e, ElasticMaterial::default().density).1;
-            check_rest_neighbourhoods(&points, dx, kernel, h, &periodic, correction).map_err(
-                |message| SpawnError::ThinElasticBody {
-                    error: Box::new(scene.origin.error(
-                        &format!("bodies[{k}].shape"),
-                        format!("elastic body `{}`: {message}", b.name),
-                    )),
-                },
-            )?;
+            check_rest_neighbourhoods(&points, sampler.dx, kernel, h, periodic, correction)
+                .map_err(|message| SpawnError::ThinElasticBody {
+                    error: Box::new(
+                        scene
+                            .origin
+                            .error(&path, format!("elastic body `{}`: {message}", b.name)),
+                    ),
+                })?;
         }
         if let Some(Material::Elastic(e)) = scene.materials.get(&b.material) {
-            for p in &points {
-                z_lo = z_lo.min(height(p));
-            }
-            let (material, correction) = core_elastic(e, ElasticMaterial::default().density);
-            elastic.push(ElasticBodyBuild {
-                name: b.name.clone(),
-                clamped: flags(b.clamped_region.as_ref(), &points),
-                load: load_of(b),
-                points,
-                material,
-                correction,
-                velocity: Vec3::from(v3(b.velocity)),
-                angular_velocity: Vec3::from(v3(b.angular_velocity)),
-            });
+            heights.floor(&points);
+            elastic.push(elastic_body(b, e, points));
             continue;
         }
         let material = porous_materials
             .iter()
             .position(|(n, _)| *n == b.material)
             .unwrap_or(0);
-        let mat = &porous_materials[material].1;
         // Liquid can leave a porous body anywhere (seepage, dripping): it may fall from the
         // body's top.
-        let before = z_hi;
-        for p in &points {
-            z_lo = z_lo.min(height(p));
-            z_hi = z_hi.max(height(p));
-        }
-        if z_hi > before {
-            z_hi_src = format!("bodies[{k}].shape");
-        }
-        let permeability = points
-            .iter()
-            .map(|p| {
-                let mut k = mat.permeability.matrix();
-                for r in &b.permeability_regions {
-                    if in_region(&r.region, *p) {
-                        k = r.permeability.matrix();
-                    }
-                }
-                k
-            })
-            .collect();
-        porous.push(PorousBody {
-            name: b.name.clone(),
-            material: material as u16,
-            fixed_where: flags(b.fixed_saturation_region.as_ref(), &points),
-            clamped: flags(b.clamped_region.as_ref(), &points),
-            points,
-            permeability,
-            saturation: b.saturation,
-            fixed: b.fixed_saturation,
-            water_level: b.water_level,
-            motion: b.motion.as_ref().map(motion),
-            velocity: Vec3::from(v3(b.velocity)),
-            angular_velocity: Vec3::from(v3(b.angular_velocity)),
-            load: load_of(b),
-            elastic: mat
-                .elastic
-                .as_ref()
-                .map(|e| core_elastic(e, mat.solid_density).0),
-            correction: mat
-                .elastic
-                .as_ref()
-                .map_or(GradientCorrection::Linear, |e| {
-                    core_elastic(e, mat.solid_density).1
-                }),
-        });
+        heights.source(&points, path);
+        porous.push(porous_body(b, material, &porous_materials[material].1, points));
     }
-    let removed_fluid = remove_fluid_in_solids(&mut fluid, &boundaries, &porous, &elastic, dx);
+    Ok((porous, elastic))
+}
+
+/// A non-porous elastic body of material `e` sampled at `points`.
+fn elastic_body(b: &scene::Body, e: &scene::Elasticity, points: Vec<Vec3A>) -> ElasticBodyBuild {
+    let (material, correction) = core_elastic(e, ElasticMaterial::default().density);
+    ElasticBodyBuild {
+        name: b.name.clone(),
+        clamped: flags(b.clamped_region.as_ref(), &points),
+        load: load_of(b),
+        points,
+        material,
+        correction,
+        velocity: Vec3::from(v3(b.velocity)),
+        angular_velocity: Vec3::from(v3(b.angular_velocity)),
+    }
+}
+
+/// A porous body of material `mat` (index `material` among the porous materials) sampled at
+/// `points`, with its permeability regions applied per particle.
+fn porous_body(
+    b: &scene::Body,
+    material: usize,
+    mat: &scene::PorousMaterial,
+    points: Vec<Vec3A>,
+) -> PorousBody {
+    let permeability = points
+        .iter()
+        .map(|p| {
+            let mut k = mat.permeability.matrix();
+            for r in &b.permeability_regions {
+                if in_region(&r.region, *p) {
+                    k = r.permeability.matrix();
+                }
+            }
+            k
+        })
+        .collect();
+    let elastic = mat.elastic.as_ref().map(|e| core_elastic(e, mat.solid_density));
+    PorousBody {
+        name: b.name.clone(),
+        material: material as u16,
+        fixed_where: flags(b.fixed_saturation_region.as_ref(), &points),
+        clamped: flags(b.clamped_region.as_ref(), &points),
+        points,
+        permeability,
+        saturation: b.saturation,
+        fixed: b.fixed_saturation,
+        water_level: b.water_level,
+        motion: b.motion.as_ref().map(motion),
+        velocity: Vec3::from(v3(b.velocity)),
+        angular_velocity: Vec3::from(v3(b.angular_velocity)),
+        load: load_of(b),
+        elastic: elastic.map(|(m, _)| m),
+        correction: elastic.map_or(GradientCorrection::Linear, |(_, c)| c),
+    }
+}
+
+/// Refuses a fluid block whose every sample was removed inside solids (`removed` per block).
+fn refuse_buried_fluid(
+    scene: &Scene,
+    fluid: &[(Vec<Vec3A>, Vec3)],
+    removed: &[u64],
+) -> Result<(), SpawnError> {
     for (k, (pts, _)) in fluid.iter().enumerate() {
         if pts.is_empty() {
             let message = format!(
                 "fluid_blocks[{k}] lies entirely inside walls, solids or porous bodies: all its \
                  {} samples are within {FLUID_CLEARANCE} spacing of a solid sample and were \
                  removed; move it into the free space",
-                removed_fluid[k]
+                removed[k]
             );
             return Err(SpawnError::EmptyShape {
                 what: format!("fluid_blocks[{k}]"),
@@ -1163,7 +1289,12 @@ pub fn build_scene(scene: &Scene, dir: &Path) -> Result<SceneBuild, SpawnError> 
             });
         }
     }
-    let emitters: Vec<Emitter> = scene
+    Ok(())
+}
+
+/// The scene's emitters.
+fn emitters_of(scene: &Scene) -> Vec<Emitter> {
+    scene
         .emitters
         .iter()
         .map(|e| Emitter {
@@ -1175,25 +1306,35 @@ pub fn build_scene(scene: &Scene, dir: &Path) -> Result<SceneBuild, SpawnError> 
             stop: e.stop.unwrap_or(f64::INFINITY),
             travelled: 0.0,
         })
-        .collect();
-    // Largest expected speed: free fall over the height of the liquid and of the porous bodies
-    // (which can release it), emitter jets falling to the lowest solid; heights along −g.
+        .collect()
+}
+
+/// Largest expected speed (m/s): free fall over the height of the liquid and of the porous
+/// bodies (which can release it), emitter jets falling to the lowest solid, the blocks'
+/// initial speeds; heights along −g. With what sets it, for the first-Δt message: a scene
+/// path and a phrase.
+fn reference_speed(
+    scene: &Scene,
+    g: Vec3A,
+    heights: Heights,
+    fluid: &[(Vec<Vec3A>, Vec3)],
+) -> (f64, (String, String)) {
+    let (z_lo, z_hi) = (heights.lo, heights.hi);
     let gmag = g.length() as f64;
     let mut v_ref = if z_hi > z_lo {
         (2.0 * gmag * (z_hi - z_lo) as f64).sqrt()
     } else {
         0.0
     };
-    // What sets v_ref, for the first-Δt message: a path and a phrase.
     let mut v_ref_src = (
-        z_hi_src,
+        heights.hi_src.clone(),
         format!(
             "the fall from the top of the liquid and porous bodies over {} m",
             z_hi - z_lo
         ),
     );
     for (k, e) in scene.emitters.iter().enumerate() {
-        let e_height = height(&v3(e.position));
+        let e_height = heights.of(v3(e.position));
         let drop = (e_height - z_lo.min(e_height)).max(0.0) as f64;
         let v = (e.speed * e.speed + 2.0 * gmag * drop).sqrt();
         if v > v_ref {
@@ -1213,14 +1354,14 @@ pub fn build_scene(scene: &Scene, dir: &Path) -> Result<SceneBuild, SpawnError> 
             );
         }
     }
-    let sound_speed = if scene.solver.sound_speed > 0.0 {
-        scene.solver.sound_speed
-    } else {
-        (SOUND_SPEED_FACTOR * v_ref).max(1.0)
-    };
-    let kernel = kernel_of(scene.solver.kernel);
-    let config = SphConfig {
-        kernel,
+    (v_ref, v_ref_src)
+}
+
+/// The solver configuration of `scene` with gravity `g` (m/s²), `periodic` and the chosen
+/// `sound_speed` (m/s).
+fn solver_config(scene: &Scene, g: Vec3A, periodic: Periodicity, sound_speed: f64) -> SphConfig {
+    SphConfig {
+        kernel: kernel_of(scene.solver.kernel),
         fluid: FluidParams {
             rest_density: scene.fluid.density as f32,
             sound_speed: sound_speed as f32,
@@ -1272,37 +1413,13 @@ pub fn build_scene(scene: &Scene, dir: &Path) -> Result<SceneBuild, SpawnError> 
         },
         periodic,
         domain: scene.domain.as_ref().map(|d| (v3(d.min), v3(d.max))),
-        spacing: dx,
+        spacing: scene.spacing as f32,
         smoothing_ratio: scene.solver.smoothing_ratio as f32,
         seed: scene.solver.seed,
         gravity_ramp: scene.gravity_ramp,
         full_gravity: g,
         ..Default::default()
-    };
-    first_dt_floor(scene, &config, &v_ref_src)?;
-    Ok(SceneBuild {
-        removed_fluid,
-        origin: scene.origin.clone(),
-        config,
-        fluid,
-        boundaries,
-        porous,
-        elastic,
-        porous_materials,
-        emitters,
-        sinks: scene
-            .sinks
-            .iter()
-            .map(|s| Sink {
-                min: Vec3::from(v3(s.min)),
-                max: Vec3::from(v3(s.max)),
-            })
-            .collect(),
-        diffusion_model: scene.solver.diffusion_model,
-        porous_dt: scene.solver.porous_dt,
-        volume_floor: scene.solver.volume_floor,
-        shrink: scene.solver.shrink,
-    })
+    }
 }
 
 /// Particle counts by kind.
