@@ -1204,7 +1204,12 @@ fn sample_bodies(
         // Liquid can leave a porous body anywhere (seepage, dripping): it may fall from the
         // body's top.
         heights.source(&points, path);
-        porous.push(porous_body(b, material, &porous_materials[material].1, points));
+        porous.push(porous_body(
+            b,
+            material,
+            &porous_materials[material].1,
+            points,
+        ));
     }
     Ok((porous, elastic))
 }
@@ -1244,7 +1249,10 @@ fn porous_body(
             k
         })
         .collect();
-    let elastic = mat.elastic.as_ref().map(|e| core_elastic(e, mat.solid_density));
+    let elastic = mat
+        .elastic
+        .as_ref()
+        .map(|e| core_elastic(e, mat.solid_density));
     PorousBody {
         name: b.name.clone(),
         material: material as u16,

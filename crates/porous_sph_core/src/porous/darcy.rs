@@ -75,8 +75,6 @@ pub fn exchange_fluid(
 ) -> FluidExchange {
     update_pressures(ctx, st);
     let n = ctx.len();
-    let nl = ctx.neighbors;
-    let rho = ctx.fluid_density;
     let mut out = FluidExchange {
         fluid_mass_delta: vec![0.0; n],
         fluid_momentum_delta: vec![[0.0; 3]; n],
@@ -84,9 +82,28 @@ pub fn exchange_fluid(
         porous_momentum_in: vec![[0.0; 3]; n],
         ..Default::default()
     };
+    deliver_pending_seepage(ctx, st, fluid.mass, &mut out);
+    let psi = exchange_potentials(ctx, st, &fluid);
+    let flow = pair_flows(ctx, st, fluid.mass, &psi, dt);
+    let (mass, lo, hi) = exchange_bounds(ctx, st, &fluid, &psi);
+    let lim = limiter::limit(ctx.neighbors, &flow, &mass, &lo, &hi);
+    let dm = limiter::apply(ctx.neighbors, &flow, &lim.factor);
+    out.limited_particles = lim.limited_particles;
+    book_exchange(ctx, st, fluid.mass, &flow, &lim.factor, &dm, &mut out);
+    update_pressures(ctx, st);
+    out
+}
 
-    // 1. Pending seepage goes to the nearest touching fluid particle.
-    let nearest_fluid: Vec<u32> = (0..n)
+/// Step 1: pending seepage goes to the nearest touching fluid particle (with the porous
+/// particle's velocity).
+fn deliver_pending_seepage(
+    ctx: &PorousContext,
+    st: &mut PorousState,
+    fluid_mass: &mut [f64],
+    out: &mut FluidExchange,
+) {
+    let nl = ctx.neighbors;
+    let nearest_fluid: Vec<u32> = (0..ctx.len())
         .into_par_iter()
         .map(|i| {
             if !ctx.is_porous(i) || st.seep_pending[i] <= 0.0 {
@@ -104,20 +121,21 @@ pub fn exchange_fluid(
             best.1
         })
         .collect();
-    for i in 0..n {
-        let f = nearest_fluid[i];
+    for (i, &f) in nearest_fluid.iter().enumerate() {
         if f != u32::MAX {
             let m = st.seep_pending[i];
             st.seep_pending[i] = 0.0;
-            fluid.mass[f as usize] += m;
+            fluid_mass[f as usize] += m;
             out.fluid_mass_delta[f as usize] += m;
             add3(&mut out.fluid_momentum_delta[f as usize], ctx.vel[i], m);
             out.emitted += m;
         }
     }
+}
 
-    // 2. Potentials: porous from the state, fluid Ψ = P_f − ρ_f g·x.
-    let psi: Vec<f64> = (0..n)
+/// Step 2a: potentials, porous from the state, fluid Ψ = P_f − ρ_f g·x (Pa).
+fn exchange_potentials(ctx: &PorousContext, st: &PorousState, fluid: &FluidArrays) -> Vec<f64> {
+    (0..ctx.len())
         .map(|i| {
             if ctx.is_porous(i) {
                 st.potential[i]
@@ -127,8 +145,21 @@ pub fn exchange_fluid(
                 0.0
             }
         })
-        .collect();
-    let kr: Vec<f64> = (0..n)
+        .collect()
+}
+
+/// Step 2b: the mass (kg) each fluid–porous pair would move over `dt` (s), per directed pair
+/// of the list (positive: from the row's particle), the Darcy flux with the upwind relative
+/// permeability.
+fn pair_flows(
+    ctx: &PorousContext,
+    st: &PorousState,
+    fmass: &[f64],
+    psi: &[f64],
+    dt: f64,
+) -> Vec<f64> {
+    let rho = ctx.fluid_density;
+    let kr: Vec<f64> = (0..ctx.len())
         .map(|i| {
             if ctx.is_porous(i) {
                 let beta = ctx.materials[st.material[i] as usize].relative_permeability_exponent;
@@ -138,48 +169,54 @@ pub fn exchange_fluid(
             }
         })
         .collect();
-    let fmass: &[f64] = fluid.mass;
-    let flow = {
-        let st = &*st;
-        limiter::per_edge(nl, |i, j| {
-            let (p, f) = if ctx.is_porous(i) && ctx.is_fluid(j) {
-                (i, j)
-            } else if ctx.is_fluid(i) && ctx.is_porous(j) {
-                (j, i)
-            } else {
-                return 0.0;
-            };
-            if fmass[f] <= 0.0 {
-                return 0.0;
-            }
-            let mat = &ctx.materials[st.material[p] as usize];
-            let (vi, vj) = if i == p {
-                (st.volume[p], fmass[f] / rho)
-            } else {
-                (fmass[f] / rho, st.volume[p])
-            };
-            let k = &st.permeability[p];
-            let mp = &st.second_moment[p];
-            let t = transmissibility(
-                ctx,
-                i,
-                j,
-                k,
-                k,
-                mat.liquid_viscosity,
-                mat.liquid_viscosity,
-                vi,
-                vj,
-                mp,
-                mp,
-            );
-            let lam = if psi[i] > psi[j] { kr[i] } else { kr[j] };
-            dt * (t * lam) * (psi[i] - psi[j])
-        })
-    };
+    limiter::per_edge(ctx.neighbors, |i, j| {
+        let (p, f) = if ctx.is_porous(i) && ctx.is_fluid(j) {
+            (i, j)
+        } else if ctx.is_fluid(i) && ctx.is_porous(j) {
+            (j, i)
+        } else {
+            return 0.0;
+        };
+        if fmass[f] <= 0.0 {
+            return 0.0;
+        }
+        let mat = &ctx.materials[st.material[p] as usize];
+        let (vi, vj) = if i == p {
+            (st.volume[p], fmass[f] / rho)
+        } else {
+            (fmass[f] / rho, st.volume[p])
+        };
+        let k = &st.permeability[p];
+        let mp = &st.second_moment[p];
+        let t = transmissibility(
+            ctx,
+            i,
+            j,
+            k,
+            k,
+            mat.liquid_viscosity,
+            mat.liquid_viscosity,
+            vi,
+            vj,
+            mp,
+            mp,
+        );
+        let lam = if psi[i] > psi[j] { kr[i] } else { kr[j] };
+        dt * (t * lam) * (psi[i] - psi[j])
+    })
+}
 
-    // 3. Bounds, including the no-overshoot limit.
-    let bounds: Vec<(f64, f64, f64)> = (0..n)
+/// Step 3: each particle's mass (kg) and the bounds the limiter keeps it in, including the
+/// no-overshoot limit (a porous particle fills or drains at most to the saturation at which
+/// its potential meets its fluid neighbours' highest or lowest).
+fn exchange_bounds(
+    ctx: &PorousContext,
+    st: &PorousState,
+    fluid: &FluidArrays,
+    psi: &[f64],
+) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+    let (nl, rho, fmass) = (ctx.neighbors, ctx.fluid_density, &*fluid.mass);
+    let bounds: Vec<(f64, f64, f64)> = (0..ctx.len())
         .into_par_iter()
         .map(|i| {
             if ctx.is_fluid(i) {
@@ -218,21 +255,33 @@ pub fn exchange_fluid(
             (m, lo, hi)
         })
         .collect();
-    let mass: Vec<f64> = bounds.iter().map(|b| b.0).collect();
-    let lo: Vec<f64> = bounds.iter().map(|b| b.1).collect();
-    let hi: Vec<f64> = bounds.iter().map(|b| b.2).collect();
-    let lim = limiter::limit(nl, &flow, &mass, &lo, &hi);
-    let dm = limiter::apply(nl, &flow, &lim.factor);
-    out.limited_particles = lim.limited_particles;
+    (
+        bounds.iter().map(|b| b.0).collect(),
+        bounds.iter().map(|b| b.1).collect(),
+        bounds.iter().map(|b| b.2).collect(),
+    )
+}
 
-    // 4. Bookkeeping per particle (gather form), then apply.
+/// Step 4: bookkeeping per particle (gather form) of the limited flows `flow · factor`, then
+/// the mass changes `dm` (kg) applied to the fluid, the porous particles and the fixed
+/// saturation ones, with the momentum each side carries.
+fn book_exchange(
+    ctx: &PorousContext,
+    st: &mut PorousState,
+    fluid_mass: &mut [f64],
+    flow: &[f64],
+    factor: &[f64],
+    dm: &[f64],
+    out: &mut FluidExchange,
+) {
+    let (n, nl) = (ctx.len(), ctx.neighbors);
     let per: Vec<(f64, f64, [f64; 3])> = (0..n)
         .into_par_iter()
         .map(|i| {
             let (a, b) = (nl.offsets[i] as usize, nl.offsets[i + 1] as usize);
             let (mut gave, mut got, mut mom) = (0.0, 0.0, [0.0; 3]);
             for e in a..b {
-                let x = flow[e] * lim.factor[e];
+                let x = flow[e] * factor[e];
                 if x == 0.0 {
                     continue;
                 }
@@ -263,7 +312,7 @@ pub fn exchange_fluid(
     let mut bodies: std::collections::BTreeMap<u32, [f64; 3]> = std::collections::BTreeMap::new();
     for i in 0..n {
         if ctx.is_fluid(i) {
-            fluid.mass[i] += dm[i];
+            fluid_mass[i] += dm[i];
             out.fluid_mass_delta[i] += dm[i];
             let m = &mut out.fluid_momentum_delta[i];
             for a in 0..3 {
@@ -286,6 +335,4 @@ pub fn exchange_fluid(
         }
     }
     out.body_momentum = bodies.into_iter().collect();
-    update_pressures(ctx, st);
-    out
 }

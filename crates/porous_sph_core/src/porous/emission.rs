@@ -285,136 +285,26 @@ pub fn seepage_spawns(
     dt: f64,
 ) -> Vec<SpawnRequest> {
     let n = ctx.len();
-    let rho = ctx.fluid_density;
-    let dx = settings.dx;
     // Full-lattice weights for each distinct porous h (one, unless bodies differ).
-    let lattice = lattice_weights_by_h(ctx, dx);
+    let lattice = lattice_weights_by_h(ctx, settings.dx);
     // Parallel pass: candidates and seeping mass.
-    let cand: Vec<Option<(Vec3A, f64)>> = (0..n)
-        .into_par_iter()
-        .map(|i| {
-            if !ctx.is_porous(i) || st.fixed[i] {
-                return None;
-            }
-            // Cheap necessary condition first (most particles fail it: unsaturated pores have
-            // P^w − P^c < 0): Ψ_i > Ψ_air(x̄) ≥ −ρ_f g·x_i − ρ_f |g| 2h (x̄ is in the support).
-            let reach = ctx.kernel.support(ctx.h[i]) as f64;
-            let gravity_drop = rho * ctx.gravity.length() as f64 * reach;
-            if st.potential[i] - ctx.gravity_potential(i) <= -gravity_drop {
-                return None;
-            }
-            let face = seepage_face(ctx, st, i, settings, &lattice)?;
-            if st.coupled.get(i).copied().unwrap_or(false) {
-                // Its seepage was taken implicitly by the pore-water solve
-                // (`consolidation`), into `seep_pending`: only the spawn is left.
-                return Some((face.normal, 0.0));
-            }
-            let dpsi = st.potential[i] - face.potential;
-            if dpsi <= 0.0 {
-                return None;
-            }
-            let mat = &ctx.materials[st.material[i] as usize];
-            let kr = super::constitutive::relative_permeability(
-                st.saturation[i],
-                mat.relative_permeability_exponent,
-            );
-            let rate_mass = dt * face.transmissibility * kr * dpsi;
-            // No overshoot: Ψ_i may not drop below Ψ_ext.
-            let keep = rho * st.pore_volume(i) * st.saturation_at_potential(ctx, i, face.potential);
-            let m = (st.absorbed_mass[i] - keep)
-                .max(0.0)
-                .min(rate_mass)
-                .min(st.absorbed_mass[i]);
-            if m > 0.0 {
-                Some((face.normal, m))
-            } else {
-                None
-            }
-        })
-        .collect();
-    let mut out = Vec::new();
-    let min_d = settings.min_distance_ratio * dx;
-    let radius = (3.0 * (settings.nominal_mass / rho) / (4.0 * std::f64::consts::PI)).cbrt() as f32;
-    // Solids' volumes in the colour field: lattice volumes for each distinct h.
-    let mut lattice_volume: Vec<(f32, f32)> = Vec::new();
-    for j in 0..n {
-        if ctx.phase[j].is_solid() && !lattice_volume.iter().any(|l| l.0 == ctx.h[j]) {
-            lattice_volume.push((ctx.h[j], 1.0 / ctx.kernel.lattice_sum(ctx.h[j], dx)));
-        }
-    }
-    let vol_of = |j: usize| {
-        lattice_volume
-            .iter()
-            .find(|l| l.0 == ctx.h[j])
-            .map_or(0.0, |l| l.1)
+    let cand: Vec<Option<(Vec3A, f64)>> = {
+        let st = &*st;
+        (0..n)
+            .into_par_iter()
+            .map(|i| seeping_mass(ctx, st, i, settings, &lattice, dt))
+            .collect()
     };
-    let level = crate::wall_guard::WALL_GUARD_LEVEL;
-    for i in 0..n {
-        let Some((nrm, m)) = cand[i] else { continue };
+    let sites = SpawnSites::new(ctx, settings);
+    let mut out = Vec::new();
+    for (i, c) in cand.into_iter().enumerate() {
+        let Some((nrm, m)) = c else { continue };
         st.absorbed_mass[i] -= m;
         st.seep_pending[i] += m;
         if st.seep_pending[i] < settings.min_spawn_fraction * settings.nominal_mass {
             continue;
         }
-        let target = ctx.pos[i] + nrm * dx;
-        // φ of the solids of i's neighbourhood (i included) at x, leaving out body `skip`.
-        let phi = |x: Vec3A, skip: Option<u32>| -> f32 {
-            std::iter::once(i as u32)
-                .chain(ctx.neighbors.of(i).iter().copied())
-                .map(|j| j as usize)
-                .filter(|&j| ctx.phase[j].is_solid() && skip.is_none_or(|b| ctx.body[j] != b))
-                .map(|j| {
-                    vol_of(j)
-                        * ctx
-                            .kernel
-                            .w(ctx.periodic.delta(x, ctx.pos[j]).length(), ctx.h[j])
-                })
-                .sum()
-        };
-        let ok = |p: Vec3A, out: &[SpawnRequest]| {
-            for &j in ctx.neighbors.of(i) {
-                let j = j as usize;
-                if ctx.periodic.delta(p, ctx.pos[j]).length() < min_d {
-                    return false;
-                }
-            }
-            if ctx.periodic.delta(p, ctx.pos[i]).length() < min_d || phi(p, None) >= level {
-                return false;
-            }
-            let path = ctx.periodic.delta(p, ctx.pos[i]);
-            if (1..=PATH_SAMPLES).any(|k| {
-                phi(
-                    ctx.pos[i] + path * (k as f32 / PATH_SAMPLES as f32),
-                    Some(ctx.body[i]),
-                ) >= level
-            }) {
-                return false;
-            }
-            out.iter()
-                .all(|s| ctx.periodic.delta(p, s.position).length() >= min_d)
-        };
-        let mut pos = None;
-        if ok(target, &out) {
-            pos = Some(target);
-        } else {
-            let mut rng = SplitMix64::keyed(settings.seed, ids[i], settings.step);
-            for _ in 0..settings.max_tries {
-                // Uniform in the ball of radius r/2 by rejection from the cube.
-                let v = loop {
-                    let v = Vec3A::new(rng.next_f32(), rng.next_f32(), rng.next_f32()) * 2.0
-                        - Vec3A::ONE;
-                    if v.length_squared() <= 1.0 {
-                        break v;
-                    }
-                };
-                let p = target + v * (0.5 * radius);
-                if ok(p, &out) {
-                    pos = Some(p);
-                    break;
-                }
-            }
-        }
-        if let Some(p) = pos {
+        if let Some(p) = sites.place(i, nrm, ids[i], &out) {
             let darcy_flux = st.pore_velocity[i] * st.porosity[i] as f32;
             out.push(SpawnRequest {
                 position: ctx.periodic.wrap(p),
@@ -426,6 +316,161 @@ pub fn seepage_spawns(
         }
     }
     out
+}
+
+/// The outward normal of porous particle `i`'s seepage face and the mass (kg) it seeps over
+/// `dt` (s), if it seeps; mass 0 for a particle of the pore-water solve (which took its
+/// seepage implicitly: only the spawn is left).
+fn seeping_mass(
+    ctx: &PorousContext,
+    st: &PorousState,
+    i: usize,
+    settings: &EmissionSettings,
+    lattice: &[(f32, f64, f64)],
+    dt: f64,
+) -> Option<(Vec3A, f64)> {
+    if !ctx.is_porous(i) || st.fixed[i] {
+        return None;
+    }
+    let rho = ctx.fluid_density;
+    // Cheap necessary condition first (most particles fail it: unsaturated pores have
+    // P^w − P^c < 0): Ψ_i > Ψ_air(x̄) ≥ −ρ_f g·x_i − ρ_f |g| 2h (x̄ is in the support).
+    let reach = ctx.kernel.support(ctx.h[i]) as f64;
+    let gravity_drop = rho * ctx.gravity.length() as f64 * reach;
+    if st.potential[i] - ctx.gravity_potential(i) <= -gravity_drop {
+        return None;
+    }
+    let face = seepage_face(ctx, st, i, settings, lattice)?;
+    if st.coupled.get(i).copied().unwrap_or(false) {
+        // Its seepage was taken implicitly by the pore-water solve (`consolidation`), into
+        // `seep_pending`: only the spawn is left.
+        return Some((face.normal, 0.0));
+    }
+    let dpsi = st.potential[i] - face.potential;
+    if dpsi <= 0.0 {
+        return None;
+    }
+    let mat = &ctx.materials[st.material[i] as usize];
+    let kr = super::constitutive::relative_permeability(
+        st.saturation[i],
+        mat.relative_permeability_exponent,
+    );
+    let rate_mass = dt * face.transmissibility * kr * dpsi;
+    // No overshoot: Ψ_i may not drop below Ψ_ext.
+    let keep = rho * st.pore_volume(i) * st.saturation_at_potential(ctx, i, face.potential);
+    let m = (st.absorbed_mass[i] - keep)
+        .max(0.0)
+        .min(rate_mass)
+        .min(st.absorbed_mass[i]);
+    (m > 0.0).then_some((face.normal, m))
+}
+
+/// Where a seeping particle's liquid may be spawned: outside every solid (the solids' colour
+/// field φ below the wall guard's level), not through its own body on the way there, and
+/// [`EmissionSettings::min_distance_ratio`] spacings from every neighbour and every spawn
+/// already placed.
+struct SpawnSites<'a> {
+    ctx: &'a PorousContext<'a>,
+    settings: &'a EmissionSettings,
+    /// Smallest distance to another particle (m).
+    min_d: f32,
+    /// Radius of a nominal fluid particle's volume (m).
+    radius: f32,
+    /// Solids' volumes in the colour field: the lattice volume (m³) for each distinct h (m).
+    lattice_volume: Vec<(f32, f32)>,
+}
+
+impl<'a> SpawnSites<'a> {
+    fn new(ctx: &'a PorousContext<'a>, settings: &'a EmissionSettings) -> Self {
+        let (rho, dx) = (ctx.fluid_density, settings.dx);
+        let mut lattice_volume: Vec<(f32, f32)> = Vec::new();
+        for j in 0..ctx.len() {
+            if ctx.phase[j].is_solid() && !lattice_volume.iter().any(|l| l.0 == ctx.h[j]) {
+                lattice_volume.push((ctx.h[j], 1.0 / ctx.kernel.lattice_sum(ctx.h[j], dx)));
+            }
+        }
+        SpawnSites {
+            ctx,
+            settings,
+            min_d: settings.min_distance_ratio * dx,
+            radius: (3.0 * (settings.nominal_mass / rho) / (4.0 * std::f64::consts::PI)).cbrt()
+                as f32,
+            lattice_volume,
+        }
+    }
+
+    fn volume_of(&self, j: usize) -> f32 {
+        self.lattice_volume
+            .iter()
+            .find(|l| l.0 == self.ctx.h[j])
+            .map_or(0.0, |l| l.1)
+    }
+
+    /// φ at `x` of the solids of `i`'s neighbourhood (`i` included), leaving out body `skip`.
+    fn phi(&self, i: usize, x: Vec3A, skip: Option<u32>) -> f32 {
+        let ctx = self.ctx;
+        std::iter::once(i as u32)
+            .chain(ctx.neighbors.of(i).iter().copied())
+            .map(|j| j as usize)
+            .filter(|&j| ctx.phase[j].is_solid() && skip.is_none_or(|b| ctx.body[j] != b))
+            .map(|j| {
+                self.volume_of(j)
+                    * ctx
+                        .kernel
+                        .w(ctx.periodic.delta(x, ctx.pos[j]).length(), ctx.h[j])
+            })
+            .sum()
+    }
+
+    /// Whether `p` is a free site for particle `i`'s liquid, given the spawns `out`.
+    fn free(&self, i: usize, p: Vec3A, out: &[SpawnRequest]) -> bool {
+        let (ctx, min_d) = (self.ctx, self.min_d);
+        let level = crate::wall_guard::WALL_GUARD_LEVEL;
+        for &j in ctx.neighbors.of(i) {
+            if ctx.periodic.delta(p, ctx.pos[j as usize]).length() < min_d {
+                return false;
+            }
+        }
+        if ctx.periodic.delta(p, ctx.pos[i]).length() < min_d || self.phi(i, p, None) >= level {
+            return false;
+        }
+        let path = ctx.periodic.delta(p, ctx.pos[i]);
+        if (1..=PATH_SAMPLES).any(|k| {
+            let x = ctx.pos[i] + path * (k as f32 / PATH_SAMPLES as f32);
+            self.phi(i, x, Some(ctx.body[i])) >= level
+        }) {
+            return false;
+        }
+        out.iter()
+            .all(|s| ctx.periodic.delta(p, s.position).length() >= min_d)
+    }
+
+    /// A free site one spacing out along the face normal `nrm` of particle `i` (stable id
+    /// `id`), or else the first free one of [`EmissionSettings::max_tries`] random tries in
+    /// the ball of half a particle radius around it (seeded by id and step).
+    fn place(&self, i: usize, nrm: Vec3A, id: u64, out: &[SpawnRequest]) -> Option<Vec3A> {
+        let settings = self.settings;
+        let target = self.ctx.pos[i] + nrm * settings.dx;
+        if self.free(i, target, out) {
+            return Some(target);
+        }
+        let mut rng = SplitMix64::keyed(settings.seed, id, settings.step);
+        for _ in 0..settings.max_tries {
+            // Uniform in the ball of radius r/2 by rejection from the cube.
+            let v = loop {
+                let v =
+                    Vec3A::new(rng.next_f32(), rng.next_f32(), rng.next_f32()) * 2.0 - Vec3A::ONE;
+                if v.length_squared() <= 1.0 {
+                    break v;
+                }
+            };
+            let p = target + v * (0.5 * self.radius);
+            if self.free(i, p, out) {
+                return Some(p);
+            }
+        }
+        None
+    }
 }
 
 /// Where the remainder of one sub-floor fluid particle went.
