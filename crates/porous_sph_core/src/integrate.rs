@@ -99,6 +99,17 @@ pub fn choose_dt(p: &ParticleArrays, fp: &FluidParams, tp: &TimestepParams) -> T
             max_acc: 0.0,
         };
     };
+    TimestepInfo {
+        dt: dt_bound(hmin, vmax, amax, fp, tp),
+        max_speed: vmax,
+        max_acc: amax,
+    }
+}
+
+/// The bounds of [`choose_dt`] (s) for the smallest fluid h `h` (m), the largest fluid speed
+/// `vmax` (m/s) and acceleration `amax` (m/s²): `max_dt`, CFL, force, incompressible
+/// gravity and viscous bounds. Before the first substep, `vmax = 0` and `amax = |g|`.
+pub fn dt_bound(h: f32, vmax: f32, amax: f32, fp: &FluidParams, tp: &TimestepParams) -> f32 {
     let mut dt = tp.max_dt;
     // Weakly compressible: sound must be resolved. Incompressible: the flow speed alone.
     let signal = if fp.pressure_solver.is_wcsph() {
@@ -107,14 +118,14 @@ pub fn choose_dt(p: &ParticleArrays, fp: &FluidParams, tp: &TimestepParams) -> T
         vmax
     };
     if signal > 0.0 {
-        dt = dt.min(tp.cfl * hmin / signal);
+        dt = dt.min(tp.cfl * h / signal);
     }
     // The force bound keeps an explicit pressure stable; an incompressible solve's pressure
     // acceleration is whatever makes the step incompressible (at an impact it stops particles
     // within one step), so this bound only applies to the weakly compressible step (IISPH,
     // Ihmsen et al. 2014, uses the CFL condition alone); gravity gets its own bound below.
     if amax > 0.0 && fp.pressure_solver.is_wcsph() {
-        dt = dt.min(tp.force_factor * (hmin / amax).sqrt());
+        dt = dt.min(tp.force_factor * (h / amax).sqrt());
     }
     // Incompressible: gravity alone must not compress the liquid by more than a fraction of h
     // within one step (½ g Δt² ≤ ε h). The density-invariant source then corrects errors of
@@ -123,14 +134,10 @@ pub fn choose_dt(p: &ParticleArrays, fp: &FluidParams, tp: &TimestepParams) -> T
     // the bound's 2.1 ms.
     let g = fp.gravity.length();
     if !fp.pressure_solver.is_wcsph() && g > 0.0 {
-        dt = dt.min((2.0 * INCOMPRESSIBLE_GRAVITY_DISPLACEMENT * hmin / g).sqrt());
+        dt = dt.min((2.0 * INCOMPRESSIBLE_GRAVITY_DISPLACEMENT * h / g).sqrt());
     }
     if fp.kinematic_viscosity > 0.0 {
-        dt = dt.min(tp.viscous_factor * hmin * hmin / fp.kinematic_viscosity);
+        dt = dt.min(tp.viscous_factor * h * h / fp.kinematic_viscosity);
     }
-    TimestepInfo {
-        dt,
-        max_speed: vmax,
-        max_acc: amax,
-    }
+    dt
 }

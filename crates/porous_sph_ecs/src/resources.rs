@@ -111,28 +111,20 @@ impl SphConfig {
     }
 
     /// The first substep's Δt (s), before any particle state exists: the bounds of
-    /// [`porous_sph_core::integrate::choose_dt`] at the nominal h for liquid at rest under
-    /// gravity (sound speed for the weakly compressible solver, force and viscous bounds, and
-    /// the incompressible solver's gravity bound), capped by `max_dt`.
+    /// [`porous_sph_core::integrate::choose_dt`] ([`porous_sph_core::integrate::dt_bound`])
+    /// at the nominal h for liquid at rest under gravity: the weakly compressible solver's
+    /// sound and force bounds, the incompressible solver's gravity bound, the viscous bound,
+    /// capped by `max_dt`.
     pub fn first_dt(&self) -> f32 {
-        let (h, fp, tp) = (self.nominal_h(), &self.fluid, &self.timestep);
-        let mut dt = if fp.pressure_solver.is_wcsph() {
-            tp.max_dt.min(tp.cfl * h / fp.sound_speed)
-        } else {
-            tp.max_dt
-        };
-        if fp.kinematic_viscosity > 0.0 {
-            dt = dt.min(tp.viscous_factor * h * h / fp.kinematic_viscosity);
-        }
-        let g = fp.gravity.length();
-        if g > 0.0 {
-            dt = dt.min(tp.force_factor * (h / g).sqrt());
-            if !fp.pressure_solver.is_wcsph() {
-                let eps = porous_sph_core::integrate::INCOMPRESSIBLE_GRAVITY_DISPLACEMENT;
-                dt = dt.min((2.0 * eps * h / g).sqrt());
-            }
-        }
-        dt
+        let fp = &self.fluid;
+        // At rest, the only acceleration is gravity's.
+        porous_sph_core::integrate::dt_bound(
+            self.nominal_h(),
+            0.0,
+            fp.gravity.length(),
+            fp,
+            &self.timestep,
+        )
     }
 
     /// Nominal fluid particle mass (kg): ρ0 / Σ_lattice W, the mass that gives a particle of
@@ -197,6 +189,9 @@ pub struct SphState {
     /// the list builder left without one (far from every fluid, porous and free particle)
     /// has a volume that holds only until it gets a row.
     pub(crate) solid_volume_row_by_id: Vec<bool>,
+    /// `list_builds` when the rows were last checked against `solid_volume_row_by_id` (rows
+    /// change only when the list is built).
+    pub(crate) solid_volume_rows_checked: u64,
     /// Number of solid particles when `solid_volume_by_id` was filled.
     pub(crate) solid_volume_count: usize,
     /// Fluid pressure of the last incompressible solve by particle id: its warm start, whatever

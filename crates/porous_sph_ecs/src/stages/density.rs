@@ -145,26 +145,36 @@ fn cached_solid_volumes(s: &mut SphState, skin: f32) -> CachedVolumes {
         return CachedVolumes::None;
     }
     let nl = &s.neighbors;
+    let any_moved = moved.iter().any(|&m| m);
+    if !any_moved && s.list_builds == s.solid_volume_rows_checked {
+        fill_cached(s, &[]);
+        return CachedVolumes::All;
+    }
     let stale: Vec<bool> = (0..n)
         .map(|i| {
             let row = nl.of(i);
             p.phase[i].is_solid()
                 && (moved[i]
                     || (!row.is_empty() && !stored_with_row(s, i))
-                    || row.iter().any(|&j| moved[j as usize]))
+                    || (any_moved && row.iter().any(|&j| moved[j as usize])))
         })
         .collect();
-    let any_stale = stale.iter().any(|&m| m);
-    let p = &mut s.particles;
-    for i in 0..n {
-        if p.phase[i].is_solid() && !stale[i] {
-            p.volume[i] = s.solid_volume_by_id[p.id[i] as usize];
-        }
-    }
-    if any_stale {
+    s.solid_volume_rows_checked = s.list_builds;
+    fill_cached(s, &stale);
+    if stale.iter().any(|&m| m) {
         CachedVolumes::Some(stale)
     } else {
         CachedVolumes::All
+    }
+}
+
+/// Fills the volume of every solid not marked `stale` (empty: none) from the cache.
+fn fill_cached(s: &mut SphState, stale: &[bool]) {
+    let p = &mut s.particles;
+    for i in 0..p.len() {
+        if p.phase[i].is_solid() && stale.get(i) != Some(&true) {
+            p.volume[i] = s.solid_volume_by_id[p.id[i] as usize];
+        }
     }
 }
 
@@ -189,4 +199,5 @@ fn store_solid_volumes(s: &mut SphState) {
         }
     }
     s.solid_volume_count = count;
+    s.solid_volume_rows_checked = s.list_builds;
 }
