@@ -111,12 +111,17 @@ pub fn gather_particles(
         // Id order first, so that the packed order (cells, then ids within a cell), hence
         // every sum's rounding, depends on the particles alone and not on how the ECS stores
         // them (its archetype and table order changes with unrelated spawns and resources).
+        // The cell sort runs on the positions alone in id order, and the arrays are permuted
+        // once by the composed order.
         let by_id = id_order(&state.particles.id);
-        state.particles.permute(&by_id);
+        let pos_by_id: Vec<Vec3A> = by_id
+            .iter()
+            .map(|&q| state.particles.pos[q as usize])
+            .collect();
         let cell = SUPPORT_RATIO * state.particles.max_h() + skin;
-        let (grid, by_cell) = CellGrid::build(&state.particles.pos, cell, &config.periodic);
-        state.particles.permute(&by_cell);
+        let (grid, by_cell) = CellGrid::build(&pos_by_id, cell, &config.periodic);
         let perm: Vec<u32> = by_cell.iter().map(|&k| by_id[k as usize]).collect();
+        state.particles.permute(&perm);
         state.query_entities = std::mem::take(&mut state.entities);
         state.entities = perm
             .iter()
