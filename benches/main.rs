@@ -177,6 +177,13 @@ fn stage_breakdown(w: &World, before: &SphStats) -> String {
     for ((name, t1), (_, t0)) in a.iter().zip(b.iter()) {
         out.push(format!("{name} {:.2}", (*t1 - *t0).as_secs_f64() * 1e3 / n));
     }
+    for &(name, t1) in &now.total.parts {
+        let t0 = before.total.part(name);
+        out.push(format!(
+            "{name} {:.2}",
+            t1.saturating_sub(t0).as_secs_f64() * 1e3 / n
+        ));
+    }
     out.join(", ")
 }
 
@@ -329,6 +336,12 @@ fn porous_elastic(c: &mut Criterion) {
             w.resource::<SphState>().dt,
             stage_breakdown(&w, &before)
         );
+        if let Some(pw) = w.get_resource::<porous_sph::ecs::PoreWater>() {
+            eprintln!(
+                "  pore-water solve (last): {} unknowns, {} iterations, residual {:.2e}",
+                pw.last_unknowns, pw.last_iterations, pw.last_residual
+            );
+        }
         g.bench_function(BenchmarkId::new("substep", name), |b| {
             b.iter(|| step(&mut w).expect("substep"))
         });

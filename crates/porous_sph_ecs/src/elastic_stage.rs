@@ -536,6 +536,15 @@ struct ContactMaterial {
     friction: Vec<f32>,
 }
 
+/// The [`ContactMaterial`] `body_contacts` built, for `contact_constraints` later in the same
+/// substep (nothing between them changes a modulus, an inertia or a friction coefficient).
+#[derive(Resource, Default)]
+pub struct ContactMaterialCache {
+    /// (`SphStats::substeps`, `SphState::list_builds`) when built.
+    stamp: (u64, u64),
+    material: Option<ContactMaterial>,
+}
+
 /// The bodies that set their own surface friction.
 type Frictions<'w, 's> = Query<'w, 's, (&'static Body, &'static SurfaceFriction)>;
 
@@ -614,9 +623,10 @@ pub fn body_contacts(
     porous: Option<Res<PorousFlow>>,
     mut state: ResMut<SphState>,
     mut stats: ResMut<SphStats>,
-    mut ledger: ResMut<SphLedger>,
+    (mut ledger, mut cache): (ResMut<SphLedger>, ResMut<ContactMaterialCache>),
 ) {
     let t0 = Instant::now();
+    cache.material = None;
     let Some(mut material) = contact_material(
         bodies.iter().map(|(_, eb, er)| (eb, er)),
         porous.as_deref(),
@@ -660,6 +670,8 @@ pub fn body_contacts(
         }),
     );
     book_contact_impulses(&mut ledger, report.impulses);
+    cache.stamp = (stats.substeps, state.list_builds);
+    cache.material = Some(material);
     let elapsed = t0.elapsed();
     stats.last.forces += elapsed;
     stats.last.add_part(CONTACTS_TIMER, elapsed);
@@ -702,15 +714,22 @@ pub fn contact_constraints(
     mut state: ResMut<SphState>,
     mut constraints: ResMut<ContactConstraints>,
     mut stats: ResMut<SphStats>,
-    mut ledger: ResMut<SphLedger>,
+    (mut ledger, mut cache): (ResMut<SphLedger>, ResMut<ContactMaterialCache>),
 ) {
     let t0 = Instant::now();
     constraints.by_slot.clear();
     constraints.projected = 0;
-    let Some(mut material) = contact_material(bodies, porous.as_deref(), &state) else {
+    let cached = cache
+        .material
+        .take()
+        .filter(|_| cache.stamp == (stats.substeps, state.list_builds));
+    let Some(material) = cached.or_else(|| {
+        let mut m = contact_material(bodies, porous.as_deref(), &state)?;
+        m.friction = surface_friction(&frictions, settings.friction, &state);
+        Some(m)
+    }) else {
         return;
     };
-    material.friction = surface_friction(&frictions, settings.friction, &state);
     let s = &mut *state;
     let params = settings.params(config.spacing);
     let report = project_contact_velocities(
@@ -829,5 +848,6 @@ pub(crate) fn init_elastic_resources(world: &mut World) {
     }
     world.init_resource::<ContactSettings>();
     world.init_resource::<ContactConstraints>();
+    world.init_resource::<ContactMaterialCache>();
     world.init_resource::<crate::pore_water_stage::PoreWater>();
 }
