@@ -209,20 +209,11 @@ pub fn mprgp(
         .zip(&scale)
         .map(|(&x, &s)| if s > 0.0 { (x / s).max(0.0) } else { 0.0 })
         .collect();
-    // ᾱ = 1/λ_max(Â) (the method asks for ᾱ ≤ 2/‖Â‖), λ_max by power iterations.
-    let mut v = vec![1.0 / (n.max(1) as f64).sqrt(); n];
-    let mut av = Vec::with_capacity(n);
-    let mut lambda = 1.0f64;
-    for _ in 0..POWER_ITERATIONS {
-        apply(&v, &mut av);
-        let norm = dot(&av, &av).sqrt();
-        if norm <= 0.0 || !norm.is_finite() {
-            break;
-        }
-        lambda = norm;
-        update(&mut v, |i, _| av[i] / norm);
-    }
-    let step = 1.0 / lambda;
+    // ᾱ = 1/λ_max(Â) (the method asks for ᾱ ≤ 2/‖Â‖), λ_max by power iterations from a
+    // fixed start, run only when a step first needs ᾱ: a solve whose warm start already
+    // converges, or that never meets the bound, does not pay for them, and one that does gets
+    // the same ᾱ as if they had run first.
+    let mut step: Option<f64> = None;
     let mut g = Vec::with_capacity(n);
     apply(&y, &mut g);
     update(&mut g, |i, g| g - bh[i]);
@@ -238,11 +229,18 @@ pub fn mprgp(
     for it in 0..max_it {
         // Projected residual in the caller's units, −ν/S, and the proportioning test
         // ‖β‖² ≤ Γ² φ̃ᵀφ (chopped gradient β, reduced free gradient φ̃).
+        // φ̃_i = min(y_i/ᾱ, g_i) on free variables: whatever ᾱ, each term φ̃_i g_i is g_i²
+        // where g_i < 0 and between 0 and g_i² elsewhere, so the test is decided without ᾱ
+        // when it passes at the lower bound or fails at the upper one.
         let mut chopped2 = 0.0;
-        let mut reduced = 0.0;
+        let (mut reduced_low, mut reduced_high) = (0.0, 0.0);
         for i in 0..n {
             let nu = if y[i] > 0.0 {
-                reduced += (y[i] / step).min(g[i]) * g[i];
+                let g2 = g[i] * g[i];
+                if g[i] < 0.0 {
+                    reduced_low += g2;
+                }
+                reduced_high += g2;
                 g[i]
             } else {
                 let chopped = g[i].min(0.0);
@@ -255,7 +253,16 @@ pub fn mprgp(
             write_back(x, &y, &scale);
             return it;
         }
-        if chopped2 <= reduced {
+        let proportional = chopped2 <= reduced_low
+            || chopped2 <= reduced_high && {
+                let step = *step.get_or_insert_with(|| largest_eigenvalue_step(&mut apply, n));
+                let reduced: f64 = (0..n)
+                    .filter(|&i| y[i] > 0.0)
+                    .map(|i| (y[i] / step).min(g[i]) * g[i])
+                    .sum();
+                chopped2 <= reduced
+            };
+        if proportional {
             apply(&p, &mut ap);
             let pap = dot(&p, &ap);
             if pap <= 0.0 || !pap.is_finite() {
@@ -279,6 +286,7 @@ pub fn mprgp(
                 update(&mut y, |i, y| (y - alpha_feasible * p[i]).max(0.0));
                 update(&mut g, |i, g| g - alpha_feasible * ap[i]);
                 free_gradient(&y, &g, &mut phi);
+                let step = *step.get_or_insert_with(|| largest_eigenvalue_step(&mut apply, n));
                 update(&mut y, |i, y| (y - step * phi[i]).max(0.0));
                 apply(&y, &mut g);
                 update(&mut g, |i, g| g - bh[i]);
@@ -305,6 +313,24 @@ pub fn mprgp(
     }
     write_back(x, &y, &scale);
     max_it
+}
+
+/// ᾱ = 1/λ_max of the operator `apply` (n unknowns), λ_max by [`POWER_ITERATIONS`] power
+/// iterations from the uniform unit vector.
+fn largest_eigenvalue_step(mut apply: impl FnMut(&[f64], &mut Vec<f64>), n: usize) -> f64 {
+    let mut v = vec![1.0 / (n.max(1) as f64).sqrt(); n];
+    let mut av = Vec::with_capacity(n);
+    let mut lambda = 1.0f64;
+    for _ in 0..POWER_ITERATIONS {
+        apply(&v, &mut av);
+        let norm = dot(&av, &av).sqrt();
+        if norm <= 0.0 || !norm.is_finite() {
+            break;
+        }
+        lambda = norm;
+        update(&mut v, |i, _| av[i] / norm);
+    }
+    1.0 / lambda
 }
 
 /// x = S y.
@@ -430,5 +456,58 @@ mod tests {
         assert!(err < 1e-6, "max difference to PGS {err}");
         assert!(it < 300, "{it} iterations");
         assert!(x.contains(&0.0) && x.iter().any(|&v| v > 0.1));
+    }
+
+    /// A problem whose solution is interior (b > 0 on an M-matrix: x > 0 everywhere), started
+    /// inside, never needs ᾱ: MPRGP runs pure CG, and the power iterations are not paid (one operator
+    /// product for the initial gradient, one per CG step). Where the bound is active, the
+    /// estimate runs once: exactly POWER_ITERATIONS products more.
+    #[test]
+    fn mprgp_runs_power_iterations_only_when_a_step_needs_them() {
+        let n = 200;
+        let op = tridiagonal(n, 3.0);
+        let count = std::cell::Cell::new(0usize);
+        let counted = |v: &[f64], out: &mut Vec<f64>| {
+            count.set(count.get() + 1);
+            op(v, out);
+        };
+        let tol = 1e-10;
+        let converged = |r: &[f64]| r.iter().all(|r| r.abs() <= tol);
+        let interior = vec![1.0; n];
+        // Started inside (from x = 0 every variable sits at the bound with a gradient
+        // pointing in, which the proportioning test must weigh with ᾱ).
+        let mut x = vec![0.5; n];
+        let it = mprgp(
+            counted,
+            &vec![1.0 / 3.0; n],
+            &interior,
+            &mut x,
+            2000,
+            converged,
+        );
+        assert!(x.iter().all(|&v| v > 0.0));
+        assert_eq!(count.get(), it + 1, "interior solve: {it} iterations");
+        let mut ax = Vec::new();
+        op(&x, &mut ax);
+        let err = ax.iter().map(|a| (a - 1.0).abs()).fold(0.0, f64::max);
+        assert!(err <= tol, "interior residual {err}");
+
+        count.set(0);
+        let obstacle: Vec<f64> = (0..n).map(|i| (i as f64 * 0.07).sin()).collect();
+        let mut x = vec![0.0; n];
+        let it = mprgp(
+            counted,
+            &vec![1.0 / 3.0; n],
+            &obstacle,
+            &mut x,
+            2000,
+            converged,
+        );
+        assert!(x.contains(&0.0));
+        assert!(
+            count.get() > it + POWER_ITERATIONS,
+            "bound active: {} products in {it} iterations",
+            count.get()
+        );
     }
 }

@@ -825,8 +825,19 @@ pub fn solve_pore_water(
             .iter()
             .map(|u| settings.tolerance * rho * st.pore_volume(u.ctx))
             .collect();
-        let converged = |r: &[f64]| r.iter().zip(&limit).all(|(&r, &l)| r.abs() <= l);
-        out.iterations += krylov::mprgp(
+        // MPRGP hands `converged` the projected residual (b − A p where p > 0, max(b − A p, 0)
+        // at p = 0, where the water only has to fit): the last one it saw is the result's.
+        let last_residual = std::cell::Cell::new(f64::INFINITY);
+        let converged = |r: &[f64]| {
+            let worst = r
+                .iter()
+                .zip(&unknowns)
+                .map(|(&r, u)| r.abs() / (rho * st.pore_volume(u.ctx)))
+                .fold(0.0, f64::max);
+            last_residual.set(worst);
+            r.iter().zip(&limit).all(|(&r, &l)| r.abs() <= l)
+        };
+        let iterations = krylov::mprgp(
             &mut matvec,
             &inv_diag,
             &rhs,
@@ -834,19 +845,25 @@ pub fn solve_pore_water(
             settings.max_iterations,
             converged,
         );
-        // Residual of the result (where p > 0; at p = 0 the water only has to fit).
-        let mut y = Vec::new();
-        matvec(&p_unk, &mut y);
-        out.residual = (0..m)
-            .map(|k| {
-                let r = (rhs[k] - y[k]) / (rho * st.pore_volume(unknowns[k].ctx));
-                if p_unk[k] > 0.0 {
-                    r.abs()
-                } else {
-                    r.max(0.0)
-                }
-            })
-            .fold(0.0, f64::max);
+        out.iterations += iterations;
+        out.residual = if iterations < settings.max_iterations {
+            last_residual.get()
+        } else {
+            // Stopped by the iteration limit after a step it did not check: the residual of
+            // the result itself.
+            let mut y = Vec::new();
+            matvec(&p_unk, &mut y);
+            (0..m)
+                .map(|k| {
+                    let r = (rhs[k] - y[k]) / (rho * st.pore_volume(unknowns[k].ctx));
+                    if p_unk[k] > 0.0 {
+                        r.abs()
+                    } else {
+                        r.max(0.0)
+                    }
+                })
+                .fold(0.0, f64::max)
+        };
         out.released = p_unk.iter().filter(|&&p| p <= 0.0).count();
     }
     let m = unknowns.len();
