@@ -110,6 +110,12 @@ impl SphConfig {
         self.smoothing_ratio * self.spacing
     }
 
+    /// The grid search's Verlet skin `verlet_skin_ratio` · h (m): its lists hold pairs within
+    /// support + skin, and are reused while no particle has moved half of it.
+    pub fn verlet_skin(&self) -> f32 {
+        self.verlet_skin_ratio * self.nominal_h()
+    }
+
     /// The first substep's Δt (s), before any particle state exists: the bounds of
     /// [`porous_sph_core::integrate::choose_dt`] ([`porous_sph_core::integrate::dt_bound`])
     /// at the nominal h for liquid at rest under gravity: the weakly compressible solver's

@@ -34,7 +34,7 @@ pub fn gather_particles(
 ) {
     let t0 = Instant::now();
     let state = &mut *state;
-    let skin = config.verlet_skin_ratio * config.nominal_h();
+    let skin = config.verlet_skin();
     let n = particles.iter().len();
     let reusable = skin > 0.0
         && config.neighbor_search == NeighborSearch::Grid

@@ -42,14 +42,14 @@ pub(crate) fn list_skin(config: &SphConfig) -> f32 {
     match config.neighbor_search {
         NeighborSearch::BruteForce => 0.0,
         NeighborSearch::KdTree if !config.periodic.any() => 0.0,
-        _ => config.verlet_skin_ratio * config.nominal_h(),
+        _ => config.verlet_skin(),
     }
 }
 
 /// A fresh `SphState::neighbors` with the configured search.
 fn build_list(config: &SphConfig, state: &mut SphState, stats: &mut SphStats) {
     state.list_builds += 1;
-    let skin = config.verlet_skin_ratio * config.nominal_h();
+    let skin = config.verlet_skin();
     let p = &state.particles;
     state.neighbors = match config.neighbor_search {
         NeighborSearch::KdTree if !config.periodic.any() => {
