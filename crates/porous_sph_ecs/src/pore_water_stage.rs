@@ -17,12 +17,13 @@ use crate::porous_stage::{PorousFlow, PorousSettings};
 use crate::resources::{SphConfig, SphFault, SphLedger, SphState, SphStats};
 use bevy_ecs::prelude::*;
 use glam::Vec3A;
+use porous_sph_core::contact::ContactConstraint;
 use porous_sph_core::porous::consolidation::{
-    add_displacement_volume, solve_pore_water, PoreWaterBuffers, PoreWaterSettings, Skeleton,
-    CONSTRAINED_SATURATION, COUPLED_SATURATION,
+    add_displacement_volume, solve_pore_water, PoreWaterBuffers, PoreWaterSettings, PoreWaterStep,
+    Skeleton, CONSTRAINED_SATURATION, COUPLED_SATURATION,
 };
 use porous_sph_core::porous::emission::{lattice_weights_by_h, seepage_face, EmissionSettings};
-use porous_sph_core::porous::state::update_pressures_at;
+use porous_sph_core::porous::state::{update_pressures_at, PorousContext, PorousState};
 use porous_sph_core::porous::DiffusionModel;
 use porous_sph_core::{DynamicsKind, Phase};
 use rayon::prelude::*;
@@ -341,73 +342,12 @@ pub fn pore_water_solve(
     let pf = &mut *pf;
     let dt = f64::from(state.dt);
     let n = pf.zone.len();
-    // Per skeleton with coupled particles: its rest data and predicted motion.
-    struct Input {
-        zones: Vec<u32>,
-        pos: Vec<Vec3A>,
-        inv_inertia: Vec<f64>,
-        predicted: Vec<Vec3A>,
-        normals: Vec<Vec3A>,
-        biot: f64,
-    }
     let by_slot = contacts.as_deref().map_or(&[][..], |c| &c.by_slot[..]);
-    let mut items: Vec<(Mut<ElasticRest>, Input)> = Vec::new();
+    let mut items: Vec<(Mut<ElasticRest>, SkeletonInput)> = Vec::new();
     for (_, _, er) in &mut bodies {
-        if er.rest().is_none() || er.slots().len() != er.ids().len() {
-            continue;
+        if let Some(input) = skeleton_input(&er, pf, &ps, &state, by_slot) {
+            items.push((er, input));
         }
-        let zones = zone_indices(&er, pf, &state);
-        let st = &pf.state;
-        let Some(first) = zones.iter().find(|&&z| z != u32::MAX) else {
-            continue;
-        };
-        let biot = ps.materials[st.material[*first as usize] as usize].effective_stress_factor;
-        let p = &state.particles;
-        let inv_inertia = er
-            .slots()
-            .iter()
-            .map(|&k| {
-                if p.dynamics[k as usize] == DynamicsKind::Free {
-                    1.0 / inertia(Some(pf), &state, k)
-                } else {
-                    0.0
-                }
-            })
-            .collect();
-        // Fixed and kinematic particles keep their velocity whatever their acc says.
-        let predicted = er
-            .slots()
-            .iter()
-            .map(|&k| {
-                let k = k as usize;
-                if p.dynamics[k] == DynamicsKind::Free {
-                    p.vel[k] + p.acc[k] * state.dt
-                } else {
-                    p.vel[k]
-                }
-            })
-            .collect();
-        let pos = er.slots().iter().map(|&k| p.pos[k as usize]).collect();
-        // Pressed particles: the plate takes the pore force along their contact normal.
-        let normals = if by_slot.is_empty() {
-            Vec::new()
-        } else {
-            er.slots()
-                .iter()
-                .map(|&k| by_slot.get(k as usize).map_or(Vec3A::ZERO, |c| c.normal))
-                .collect()
-        };
-        items.push((
-            er,
-            Input {
-                zones,
-                pos,
-                inv_inertia,
-                predicted,
-                normals,
-                biot,
-            },
-        ));
     }
     if items.is_empty() {
         return;
@@ -446,22 +386,7 @@ pub fn pore_water_solve(
     let before = pf.state.absorbed_mass.clone();
     let mut buffers = std::mem::take(&mut pw.buffers);
     let step = {
-        let skeletons: Vec<Skeleton> = items
-            .iter()
-            .map(|(er, input)| Skeleton {
-                rest: er.rest().expect("checked above"),
-                pos: &input.pos,
-                normalisation: er.volume_normalisation,
-                rest_moment: &er.rest_moment,
-                volume: &er.volume,
-                deformation: er.deformation(),
-                inv_inertia: &input.inv_inertia,
-                predicted_velocity: &input.predicted,
-                constraint_normal: &input.normals,
-                context_index: &input.zones,
-                biot: input.biot,
-            })
-            .collect();
+        let skeletons: Vec<Skeleton> = items.iter().map(|(er, input)| input.skeleton(er)).collect();
         solve_pore_water(
             &ctx,
             &mut pf.state,
@@ -476,38 +401,20 @@ pub fn pore_water_solve(
         )
     };
     pw.buffers = buffers;
-    let st = &mut pf.state;
     for (b, (er, input)) in items.iter_mut().enumerate() {
-        let acc = &step.acceleration[b];
-        for (r, &k) in er.slots().iter().enumerate() {
-            state.particles.acc[k as usize] += acc[r];
-        }
-        // What the contact constraints took goes to the pressing body (momentum ledger).
-        let taken = step.constrained_acceleration[b]
-            .iter()
-            .enumerate()
-            .filter(|&(r, a)| *a != Vec3A::ZERO && input.inv_inertia[r] > 0.0)
-            .map(|(r, a)| {
-                let imp = *a * (dt / input.inv_inertia[r]) as f32;
-                let body = by_slot[er.slots()[r] as usize].body;
-                (body, [f64::from(imp.x), f64::from(imp.y), f64::from(imp.z)])
-            });
+        let taken = apply_to_skeleton(
+            er,
+            input,
+            &step,
+            b,
+            &coupled,
+            &ctx,
+            &mut pf.state,
+            &mut state,
+            by_slot,
+            dt,
+        );
         crate::elastic_stage::book_contact_impulses(&mut ledger, taken);
-        for (v, dv) in er.volume.iter_mut().zip(&step.volume_change[b]) {
-            *v += dv;
-        }
-        for (r, &z) in input.zones.iter().enumerate() {
-            if z == u32::MAX {
-                continue;
-            }
-            let zi = z as usize;
-            let p = step.pressure[zi];
-            er.pore_water[r] = p;
-            if coupled[zi] {
-                st.pore_water_pressure[zi] = p;
-                st.potential[zi] = p - st.capillary_pressure[zi] + ctx.gravity_potential(zi);
-            }
-        }
     }
     // Eq 11: the liquid the Darcy fluxes moved carries its momentum, and the forces act on
     // the inertia after the move.
@@ -528,4 +435,148 @@ pub fn pore_water_solve(
     let elapsed = t0.elapsed();
     stats.last.forces += elapsed;
     stats.last.add_part(PORE_WATER_TIMER, elapsed);
+}
+
+/// One skeleton's rest-order inputs to the solve: its zone indices and predicted motion.
+struct SkeletonInput {
+    zones: Vec<u32>,
+    pos: Vec<Vec3A>,
+    inv_inertia: Vec<f64>,
+    predicted: Vec<Vec3A>,
+    normals: Vec<Vec3A>,
+    biot: f64,
+}
+
+impl SkeletonInput {
+    /// The solve's view of the skeleton `er` with these inputs.
+    fn skeleton<'a>(&'a self, er: &'a ElasticRest) -> Skeleton<'a> {
+        Skeleton {
+            rest: er.rest().expect("checked by skeleton_input"),
+            pos: &self.pos,
+            normalisation: er.volume_normalisation,
+            rest_moment: &er.rest_moment,
+            volume: &er.volume,
+            deformation: er.deformation(),
+            inv_inertia: &self.inv_inertia,
+            predicted_velocity: &self.predicted,
+            constraint_normal: &self.normals,
+            context_index: &self.zones,
+            biot: self.biot,
+        }
+    }
+}
+
+/// The inputs of a body with rest data and porous particles in the zone (None otherwise):
+/// positions, 1/inertia (dry plus absorbed mass; 0 for fixed and kinematic particles),
+/// predicted velocities v + Δt a, contact normals and the Biot coefficient.
+fn skeleton_input(
+    er: &ElasticRest,
+    pf: &PorousFlow,
+    ps: &PorousSettings,
+    state: &SphState,
+    by_slot: &[ContactConstraint],
+) -> Option<SkeletonInput> {
+    if er.rest().is_none() || er.slots().len() != er.ids().len() {
+        return None;
+    }
+    let zones = zone_indices(er, pf, state);
+    let st = &pf.state;
+    let first = zones.iter().find(|&&z| z != u32::MAX)?;
+    let biot = ps.materials[st.material[*first as usize] as usize].effective_stress_factor;
+    let p = &state.particles;
+    let inv_inertia = er
+        .slots()
+        .iter()
+        .map(|&k| {
+            if p.dynamics[k as usize] == DynamicsKind::Free {
+                1.0 / inertia(Some(pf), state, k)
+            } else {
+                0.0
+            }
+        })
+        .collect();
+    // Fixed and kinematic particles keep their velocity whatever their acc says.
+    let predicted = er
+        .slots()
+        .iter()
+        .map(|&k| {
+            let k = k as usize;
+            if p.dynamics[k] == DynamicsKind::Free {
+                p.vel[k] + p.acc[k] * state.dt
+            } else {
+                p.vel[k]
+            }
+        })
+        .collect();
+    let pos = er.slots().iter().map(|&k| p.pos[k as usize]).collect();
+    // Pressed particles: the plate takes the pore force along their contact normal.
+    let normals = if by_slot.is_empty() {
+        Vec::new()
+    } else {
+        er.slots()
+            .iter()
+            .map(|&k| by_slot.get(k as usize).map_or(Vec3A::ZERO, |c| c.normal))
+            .collect()
+    };
+    Some(SkeletonInput {
+        zones,
+        pos,
+        inv_inertia,
+        predicted,
+        normals,
+        biot,
+    })
+}
+
+/// Applies skeleton `b`'s share of `step` to `er`, the particles and the porous state: the
+/// pore water's acceleration, the volume change, and the new P^w (and Ψ of the coupled
+/// particles). Returns the impulse (N·s) the contact constraints took from each pressed
+/// particle, with the body that pressed it, for the momentum ledger.
+#[expect(
+    clippy::too_many_arguments,
+    reason = "the solve's outputs and where they go"
+)]
+fn apply_to_skeleton(
+    er: &mut ElasticRest,
+    input: &SkeletonInput,
+    step: &PoreWaterStep,
+    b: usize,
+    coupled: &[bool],
+    ctx: &PorousContext,
+    st: &mut PorousState,
+    state: &mut SphState,
+    by_slot: &[ContactConstraint],
+    dt: f64,
+) -> Vec<(u32, [f64; 3])> {
+    let acc = &step.acceleration[b];
+    for (r, &k) in er.slots().iter().enumerate() {
+        state.particles.acc[k as usize] += acc[r];
+    }
+    // What the contact constraints took goes to the pressing body.
+    let taken = step.constrained_acceleration[b]
+        .iter()
+        .enumerate()
+        .filter(|&(r, a)| *a != Vec3A::ZERO && input.inv_inertia[r] > 0.0)
+        .map(|(r, a)| {
+            let imp = *a * (dt / input.inv_inertia[r]) as f32;
+            let body = by_slot[er.slots()[r] as usize].body;
+            (body, [f64::from(imp.x), f64::from(imp.y), f64::from(imp.z)])
+        })
+        .collect();
+    for (v, dv) in er.volume.iter_mut().zip(&step.volume_change[b]) {
+        *v += dv;
+    }
+    for (r, &z) in input.zones.iter().enumerate() {
+        if z == u32::MAX {
+            continue;
+        }
+        let zi = z as usize;
+        let p = step.pressure[zi];
+        er.pore_water[r] = p;
+        if coupled[zi] {
+            st.pore_water_pressure[zi] = p;
+            st.potential[zi] = p - st.capillary_pressure[zi] + ctx.gravity_potential(zi);
+        }
+    }
+    taken
 }

@@ -609,7 +609,6 @@ pub fn solve_pore_water(
     buffers: &mut PoreWaterBuffers,
 ) -> PoreWaterStep {
     let n = ctx.len();
-    let rho = ctx.fluid_density;
     buffers
         .bodies
         .resize_with(skeletons.len().max(buffers.bodies.len()), Default::default);
@@ -618,22 +617,16 @@ pub fn solve_pore_water(
         .zip(buffers.bodies.iter_mut())
         .map(|(sk, buf)| Body::new(*sk, buf))
         .collect();
-    // Rest place of each context particle.
-    let mut place = vec![(u32::MAX, u32::MAX); n];
-    for (b, sk) in skeletons.iter().enumerate() {
-        for (r, &c) in sk.context_index.iter().enumerate() {
-            if c != u32::MAX {
-                place[c as usize] = (b as u32, r as u32);
-            }
-        }
-    }
-    // Unknowns: every coupled or constrained particle (p ≥ 0 against m ≤ ρ_f V_p, its
-    // pressure driving Darcy fluxes); the saturated ones (`wet`) carry their whole flux.
-    let member = |i: usize| place[i].0 != u32::MAX && !st.fixed[i];
-    let active: Vec<bool> = (0..n)
-        .map(|i| (coupled[i] || constrained.get(i).copied().unwrap_or(false)) && member(i))
-        .collect();
-    let wet: Vec<bool> = (0..n).map(|i| coupled[i] && member(i)).collect();
+    let net = Network::new(
+        ctx,
+        st,
+        coupled,
+        constrained,
+        previous,
+        faces,
+        skeletons,
+        dt,
+    );
     let mut out = PoreWaterStep {
         pressure: vec![0.0; n],
         acceleration: skeletons
@@ -642,331 +635,27 @@ pub fn solve_pore_water(
             .collect(),
         ..Default::default()
     };
-    // Pair transmissibilities of every coupled particle with its porous neighbours.
-    let nl = ctx.neighbors;
-    let st_ro = &*st;
-    let active_ro = &active;
-    let pairs: Vec<Vec<(usize, f64)>> = (0..n)
-        .into_par_iter()
-        .map(|i| {
-            let st = st_ro;
-            if !active_ro[i] {
-                return Vec::new();
-            }
-            nl.of(i)
-                .iter()
-                .map(|&j| j as usize)
-                .filter(|&j| ctx.is_porous(j))
-                .filter_map(|j| {
-                    let t = super::implicit::pair_transmissibility(ctx, st, i, j);
-                    (t != 0.0).then_some((j, t))
-                })
-                .collect()
-        })
-        .collect();
-    // Seepage faces open to air (k_r = 1): outflow only, decided on the previous pressure.
-    let face: Vec<Option<(f64, f64)>> = (0..n)
-        .map(|i| {
-            let f = faces.get(i).copied().flatten()?;
-            let base = if wet[i] {
-                ctx.gravity_potential(i)
-            } else {
-                st.potential[i]
-            };
-            let open = previous[i].max(0.0) + base > f.potential;
-            (active[i] && open).then_some((f.transmissibility, f.potential))
-        })
-        .collect();
-    // Potential of the non-coupled neighbours, held through the solve. Its capillary suction
-    // (Eq 4, stiff near S = 1 for small α: 6 kPa at S = 1 − 1e-4 for k_c = 1.5e4 Pa, α = 0.1)
-    // is limited to what fills the neighbour's remaining pore room within this substep: held
-    // at full strength it pulled a whole percent of pore volume into such a particle in one
-    // substep (measured; 2e7 Pa of overfill at the next), a flux that in fact stops as the
-    // particle fills.
-    let mut conductance = vec![0.0; n];
-    for i in (0..n).filter(|&i| wet[i]) {
-        for &(j, t) in &pairs[i] {
-            if !wet[j] && !st.fixed[j] {
-                conductance[j] += dt * t;
-            }
-        }
-    }
-    let held: Vec<f64> = (0..n)
-        .map(|j| {
-            if conductance[j] > 0.0 {
-                let room = (rho * st.pore_volume(j) - st.absorbed_mass[j]).max(0.0);
-                let pc = st.capillary_pressure[j].max(0.0);
-                st.potential[j] + pc - pc.min(room / conductance[j])
-            } else {
-                st.potential[j]
-            }
-        })
-        .collect();
-    // Potential of a particle without its pore-water pressure: gravity for a saturated one,
-    // the held potential (capillary suction limited as above, and gravity) otherwise.
-    let base_potential = |i: usize| {
-        if wet[i] {
-            ctx.gravity_potential(i)
-        } else {
-            held[i]
-        }
-    };
-    let mut p_unk: Vec<f64> = Vec::new();
-    let mut unknowns: Vec<Unknown> = Vec::new();
-    let mut unk_of_ctx = vec![u32::MAX; n];
-    let mut force = Vec::new();
-    let mut w: Vec<Vec<DVec3>> = vec![Vec::new(); bodies.len()];
-    'solve: {
-        unknowns.clear();
-        unk_of_ctx.fill(u32::MAX);
-        for body in &mut bodies {
-            body.unknown.fill(u32::MAX);
-        }
-        for i in (0..n).filter(|&i| active[i]) {
-            let (b, r) = (place[i].0 as usize, place[i].1 as usize);
-            unk_of_ctx[i] = unknowns.len() as u32;
-            bodies[b].unknown[r] = unknowns.len() as u32;
-            unknowns.push(Unknown {
-                ctx: i,
-                body: b,
-                rest: r,
-            });
-        }
-        for body in &mut bodies {
-            body.mark_touched();
-        }
-        let m = unknowns.len();
-        out.unknowns = m;
-        if m == 0 {
-            break 'solve;
-        }
-        // Row data: storage ρ_f V_p/K_w, Darcy diagonal, right-hand side.
-        let storage: Vec<f64> = unknowns
-            .iter()
-            .map(|u| {
-                let k_w = ctx.materials[st.material[u.ctx] as usize].pore_water_modulus;
-                rho * st.pore_volume(u.ctx) / k_w
-            })
-            .collect();
-        // Predicted volume rates B v* per body.
-        for (b, body) in bodies.iter().enumerate() {
-            w[b].clear();
-            w[b].extend(body.sk.predicted_velocity.iter().map(|&v| dv(v)));
-        }
-        let mut rhs = vec![0.0; m];
-        let mut diag = vec![0.0; m];
-        for (k, u) in unknowns.iter().enumerate() {
-            let body = &bodies[u.body];
-            // m' = ρ_f V_p' (1 + p'/K_w) from the actual state: an earlier step's residual (or
-            // linearisation error) is made good here rather than carried on.
-            let mut b = st.absorbed_mass[u.ctx]
-                - rho * st.pore_volume(u.ctx)
-                - rho * dt * body.volume_rate(&w[u.body], u.rest);
-            let mut d = storage[k] + rho * dt * dt * body.sk.biot * body.inertia_diagonal(u.rest);
-            let gu = base_potential(u.ctx);
-            if let Some((t, psi_air)) = face[u.ctx] {
-                d += dt * t;
-                b -= dt * t * (gu - psi_air);
-            }
-            for &(j, t) in &pairs[u.ctx] {
-                d += dt * t;
-                if wet[u.ctx] || wet[j] {
-                    b -= dt * t * (gu - base_potential(j));
-                }
-            }
-            rhs[k] = b;
-            diag[k] = d;
-        }
-        let inv_diag: Vec<f64> = diag
-            .iter()
-            .map(|&d| if d > 0.0 { 1.0 / d } else { 0.0 })
-            .collect();
-        p_unk.clear();
-        p_unk.extend(unknowns.iter().map(|u| previous[u.ctx].max(0.0)));
-        let (mut g, mut e) = (Vec::new(), Vec::new());
-        let mut acc: Vec<Vec<DVec3>> = vec![Vec::new(); bodies.len()];
-        let mut matvec = |x: &[f64], y: &mut Vec<f64>| {
-            y.clear();
-            y.resize(m, 0.0);
-            for (body, a) in bodies.iter().zip(acc.iter_mut()) {
-                body.force(x, &mut e, &mut g);
-                let inv = body.sk.inv_inertia;
-                let normals = body.sk.constraint_normal;
-                a.clear();
-                a.extend(g.iter().zip(inv).enumerate().map(|(r, (&f, &im))| {
-                    let mut acc = f * im;
-                    if let Some(&n) = normals.get(r) {
-                        constrain(&mut acc, n);
-                    }
-                    acc
-                }));
-            }
-            let (acc, unknowns, pairs, unk_of_ctx) = (&acc, &unknowns, &pairs, &unk_of_ctx);
-            y.par_iter_mut()
-                .with_min_len(ROWS_PER_TASK)
-                .enumerate()
-                .for_each(|(k, out)| {
-                    let u = &unknowns[k];
-                    let body = &bodies[u.body];
-                    let mut s =
-                        storage[k] * x[k] + rho * dt * dt * body.volume_rate(&acc[u.body], u.rest);
-                    if let Some((t, _)) = face[u.ctx] {
-                        s += dt * t * x[k];
-                    }
-                    for &(j, t) in &pairs[u.ctx] {
-                        let uj = unk_of_ctx[j];
-                        let xj = if uj != u32::MAX { x[uj as usize] } else { 0.0 };
-                        s += dt * t * (x[k] - xj);
-                    }
-                    *out = s;
-                });
-        };
-        let limit: Vec<f64> = unknowns
-            .iter()
-            .map(|u| settings.tolerance * rho * st.pore_volume(u.ctx))
-            .collect();
-        // MPRGP hands `converged` the projected residual (b − A p where p > 0, max(b − A p, 0)
-        // at p = 0, where the water only has to fit): the last one it saw is the result's.
-        let last_residual = std::cell::Cell::new(f64::INFINITY);
-        let converged = |r: &[f64]| {
-            let worst = r
-                .iter()
-                .zip(&unknowns)
-                .map(|(&r, u)| r.abs() / (rho * st.pore_volume(u.ctx)))
-                .fold(0.0, f64::max);
-            last_residual.set(worst);
-            r.iter().zip(&limit).all(|(&r, &l)| r.abs() <= l)
-        };
-        let iterations = krylov::mprgp(
-            &mut matvec,
-            &inv_diag,
-            &rhs,
-            &mut p_unk,
-            settings.max_iterations,
-            converged,
-        );
-        out.iterations += iterations;
-        out.residual = if iterations < settings.max_iterations {
-            last_residual.get()
-        } else {
-            // Stopped by the iteration limit after a step it did not check: the residual of
-            // the result itself.
-            let mut y = Vec::new();
-            matvec(&p_unk, &mut y);
-            (0..m)
-                .map(|k| {
-                    let r = (rhs[k] - y[k]) / (rho * st.pore_volume(unknowns[k].ctx));
-                    if p_unk[k] > 0.0 {
-                        r.abs()
-                    } else {
-                        r.max(0.0)
-                    }
-                })
-                .fold(0.0, f64::max)
-        };
-        out.released = p_unk.iter().filter(|&&p| p <= 0.0).count();
-    }
-    let m = unknowns.len();
+    let unknowns = net.assign_unknowns(&mut bodies);
+    let p_unk = solve_pressures(&net, st, &bodies, &unknowns, previous, settings, &mut out);
     let pressure_of = |i: usize| {
-        let u = unk_of_ctx[i];
+        let u = unknowns.of_ctx[i];
         if u == u32::MAX {
             0.0
         } else {
             p_unk[u as usize].max(0.0)
         }
     };
-    for u in &unknowns {
+    for u in &unknowns.list {
         out.pressure[u.ctx] = pressure_of(u.ctx);
     }
-    // Accelerations of the skeletons, and their volume change with the final velocities.
-    let clamped: Vec<f64> = (0..m).map(|k| p_unk[k].max(0.0)).collect();
-    for (b, body) in bodies.iter().enumerate() {
-        let inv = body.sk.inv_inertia;
-        let mut vel: Vec<DVec3> = body.sk.predicted_velocity.iter().map(|&v| dv(v)).collect();
-        let mut taken = Vec::new();
-        if m > 0 {
-            body.force(&clamped, &mut Vec::new(), &mut force);
-            let normals = body.sk.constraint_normal;
-            for (a, (f, &im)) in force.iter().zip(inv).enumerate() {
-                let mut acc = *f * im;
-                if let Some(&n) = normals.get(a) {
-                    let removed = constrain(&mut acc, n);
-                    if removed != DVec3::ZERO {
-                        taken.resize(body.sk.rest.len(), Vec3A::ZERO);
-                        taken[a] = Vec3A::new(removed.x as f32, removed.y as f32, removed.z as f32);
-                    }
-                }
-                out.acceleration[b][a] = Vec3A::new(acc.x as f32, acc.y as f32, acc.z as f32);
-                vel[a] += acc * dt;
-            }
-        }
-        out.constrained_acceleration.push(taken);
-        out.volume_change.push(
-            (0..body.sk.rest.len())
-                .map(|r| dt * body.volume_rate(&vel, r))
-                .collect(),
-        );
-    }
-    // Mass: the Darcy fluxes at the solution (released particles have p = 0).
-    let potential = |i: usize| pressure_of(i) + base_potential(i);
-    // Flux from i to j of every pair (each coupled pair once, from its lower index).
-    let mut flows: Vec<(usize, usize, f64)> = Vec::new();
-    for u in &unknowns {
-        let i = u.ctx;
-        let psi_i = potential(i);
-        for &(j, t) in &pairs[i] {
-            if active[j] && j < i {
-                continue;
-            }
-            // Between two unsaturated particles only the pore water's share: their capillary
-            // and gravity flow is the porous solve's.
-            let f = if wet[i] || wet[j] {
-                psi_i - potential(j)
-            } else {
-                pressure_of(i) - pressure_of(j)
-            };
-            flows.push((i, j, dt * t * f));
-        }
-    }
-    // A non-coupled donor never gives more than it holds, and a non-coupled receiver never
-    // takes more than its pores' room after this substep's volume change: its flows scale
-    // by min(1, m_j / Σ outflow_j), or min(1, room_j / Σ inflow_j) (pair-wise, so mass stays
-    // conserved; what a coupled particle could not give is its next step's residual).
-    let mut outflow = vec![0.0; n];
-    let mut inflow = vec![0.0; n];
-    for &(_, j, f) in &flows {
-        if !active[j] && !st.fixed[j] {
-            if f < 0.0 {
-                outflow[j] -= f;
-            } else {
-                inflow[j] += f;
-            }
-        }
-    }
-    let room_after = |j: usize| {
-        let dv = match place[j] {
-            (b, r) if b != u32::MAX => out.volume_change[b as usize][r as usize],
-            _ => 0.0,
-        };
-        (rho * (st.pore_volume(j) + dv) - st.absorbed_mass[j]).max(0.0)
-    };
-    let mut dm = vec![0.0; n];
-    for &(i, j, f) in &flows {
-        let f = if active[j] || st.fixed[j] {
-            f
-        } else if f < 0.0 && outflow[j] > st.absorbed_mass[j] {
-            f * (st.absorbed_mass[j].max(0.0) / outflow[j])
-        } else if f > 0.0 && inflow[j] > room_after(j) {
-            f * (room_after(j) / inflow[j])
-        } else {
-            f
-        };
-        dm[i] -= f;
-        dm[j] += f;
-    }
+    let clamped: Vec<f64> = p_unk.iter().map(|p| p.max(0.0)).collect();
+    skeleton_response(&bodies, &clamped, dt, &mut out);
+    let potential = |i: usize| pressure_of(i) + net.base_potential(i);
+    let flows = net.darcy_flows(&unknowns.list, &pressure_of, &potential);
+    let mut dm = net.limited_exchange(st, &flows, &out.volume_change);
     // Seepage into air: debited into `seep_pending` (spawned as droplets by the emission).
-    for u in &unknowns {
-        if let Some((t, psi_air)) = face[u.ctx] {
+    for u in &unknowns.list {
+        if let Some((t, psi_air)) = net.face[u.ctx] {
             let out_flow = (dt * t * (potential(u.ctx) - psi_air)).max(0.0);
             dm[u.ctx] -= out_flow;
             st.seep_pending[u.ctx] += out_flow;
@@ -988,4 +677,441 @@ pub fn solve_pore_water(
         body.release(buf);
     }
     out
+}
+
+/// The Darcy network of one solve: which context particles are unknowns, their pair
+/// transmissibilities, open faces and the potentials held at their non-coupled neighbours.
+struct Network<'a> {
+    ctx: &'a PorousContext<'a>,
+    dt: f64,
+    /// Skeleton and rest index of each context particle (`u32::MAX`: in no skeleton).
+    place: Vec<(u32, u32)>,
+    /// Unknowns: every coupled or constrained particle (p ≥ 0 against m ≤ ρ_f V_p, its
+    /// pressure driving Darcy fluxes).
+    active: Vec<bool>,
+    /// The saturated unknowns, which carry their whole flux.
+    wet: Vec<bool>,
+    /// Pair transmissibilities of every unknown with its porous neighbours.
+    pairs: Vec<Vec<(usize, f64)>>,
+    /// Seepage face open to air (k_r = 1) of each unknown: (transmissibility, Ψ_air).
+    face: Vec<Option<(f64, f64)>>,
+    /// Potential of each non-coupled particle held through the solve.
+    held: Vec<f64>,
+}
+
+impl<'a> Network<'a> {
+    #[expect(
+        clippy::too_many_arguments,
+        reason = "the solve's inputs, each a different array"
+    )]
+    fn new(
+        ctx: &'a PorousContext<'a>,
+        st: &PorousState,
+        coupled: &[bool],
+        constrained: &[bool],
+        previous: &[f64],
+        faces: &[Option<SeepageFace>],
+        skeletons: &[Skeleton],
+        dt: f64,
+    ) -> Self {
+        let n = ctx.len();
+        let mut place = vec![(u32::MAX, u32::MAX); n];
+        for (b, sk) in skeletons.iter().enumerate() {
+            for (r, &c) in sk.context_index.iter().enumerate() {
+                if c != u32::MAX {
+                    place[c as usize] = (b as u32, r as u32);
+                }
+            }
+        }
+        let member = |i: usize| place[i].0 != u32::MAX && !st.fixed[i];
+        let active: Vec<bool> = (0..n)
+            .map(|i| (coupled[i] || constrained.get(i).copied().unwrap_or(false)) && member(i))
+            .collect();
+        let wet: Vec<bool> = (0..n).map(|i| coupled[i] && member(i)).collect();
+        let pairs = coupled_pairs(ctx, st, &active);
+        // Seepage faces open to air (k_r = 1): outflow only, decided on the previous pressure.
+        let face: Vec<Option<(f64, f64)>> = (0..n)
+            .map(|i| {
+                let f = faces.get(i).copied().flatten()?;
+                let base = if wet[i] {
+                    ctx.gravity_potential(i)
+                } else {
+                    st.potential[i]
+                };
+                let open = previous[i].max(0.0) + base > f.potential;
+                (active[i] && open).then_some((f.transmissibility, f.potential))
+            })
+            .collect();
+        let held = held_potentials(ctx, st, &wet, &pairs, dt);
+        Self {
+            ctx,
+            dt,
+            place,
+            active,
+            wet,
+            pairs,
+            face,
+            held,
+        }
+    }
+
+    /// Potential of a particle without its pore-water pressure: gravity for a saturated one,
+    /// the held potential (capillary suction limited as in [`held_potentials`], and gravity)
+    /// otherwise.
+    fn base_potential(&self, i: usize) -> f64 {
+        if self.wet[i] {
+            self.ctx.gravity_potential(i)
+        } else {
+            self.held[i]
+        }
+    }
+
+    /// Numbers the unknowns in context order and marks them, and the rows their force
+    /// reaches, in their bodies.
+    fn assign_unknowns(&self, bodies: &mut [Body]) -> Unknowns {
+        let n = self.ctx.len();
+        let mut list = Vec::new();
+        let mut of_ctx = vec![u32::MAX; n];
+        for body in bodies.iter_mut() {
+            body.unknown.fill(u32::MAX);
+        }
+        for i in (0..n).filter(|&i| self.active[i]) {
+            let (b, r) = (self.place[i].0 as usize, self.place[i].1 as usize);
+            of_ctx[i] = list.len() as u32;
+            bodies[b].unknown[r] = list.len() as u32;
+            list.push(Unknown {
+                ctx: i,
+                body: b,
+                rest: r,
+            });
+        }
+        for body in bodies.iter_mut() {
+            body.mark_touched();
+        }
+        Unknowns { list, of_ctx }
+    }
+
+    /// Δt T (Ψ_i − Ψ_j) (kg) from i to j of every pair at the pressures `pressure_of` and
+    /// potentials `potential` (each pair of unknowns once, from its lower index).
+    fn darcy_flows(
+        &self,
+        unknowns: &[Unknown],
+        pressure_of: &impl Fn(usize) -> f64,
+        potential: &impl Fn(usize) -> f64,
+    ) -> Vec<(usize, usize, f64)> {
+        let mut flows = Vec::new();
+        for u in unknowns {
+            let i = u.ctx;
+            let psi_i = potential(i);
+            for &(j, t) in &self.pairs[i] {
+                if self.active[j] && j < i {
+                    continue;
+                }
+                // Between two unsaturated particles only the pore water's share: their
+                // capillary and gravity flow is the porous solve's.
+                let f = if self.wet[i] || self.wet[j] {
+                    psi_i - potential(j)
+                } else {
+                    pressure_of(i) - pressure_of(j)
+                };
+                flows.push((i, j, self.dt * t * f));
+            }
+        }
+        flows
+    }
+
+    /// The mass change of every context particle by `flows`, limited pair-wise so that a
+    /// non-coupled donor never gives more than it holds and a non-coupled receiver never
+    /// takes more than its pores' room after this substep's `volume_change` (per skeleton):
+    /// its flows scale by min(1, m_j / Σ outflow_j), or min(1, room_j / Σ inflow_j) (mass
+    /// stays conserved; what a coupled particle could not give is its next step's residual).
+    fn limited_exchange(
+        &self,
+        st: &PorousState,
+        flows: &[(usize, usize, f64)],
+        volume_change: &[Vec<f64>],
+    ) -> Vec<f64> {
+        let n = self.ctx.len();
+        let rho = self.ctx.fluid_density;
+        let mut outflow = vec![0.0; n];
+        let mut inflow = vec![0.0; n];
+        for &(_, j, f) in flows {
+            if !self.active[j] && !st.fixed[j] {
+                if f < 0.0 {
+                    outflow[j] -= f;
+                } else {
+                    inflow[j] += f;
+                }
+            }
+        }
+        let room_after = |j: usize| {
+            let dv = match self.place[j] {
+                (b, r) if b != u32::MAX => volume_change[b as usize][r as usize],
+                _ => 0.0,
+            };
+            (rho * (st.pore_volume(j) + dv) - st.absorbed_mass[j]).max(0.0)
+        };
+        let mut dm = vec![0.0; n];
+        for &(i, j, f) in flows {
+            let f = if self.active[j] || st.fixed[j] {
+                f
+            } else if f < 0.0 && outflow[j] > st.absorbed_mass[j] {
+                f * (st.absorbed_mass[j].max(0.0) / outflow[j])
+            } else if f > 0.0 && inflow[j] > room_after(j) {
+                f * (room_after(j) / inflow[j])
+            } else {
+                f
+            };
+            dm[i] -= f;
+            dm[j] += f;
+        }
+        dm
+    }
+}
+
+/// The unknowns of one solve.
+struct Unknowns {
+    list: Vec<Unknown>,
+    /// Unknown index of each context particle (`u32::MAX`: none).
+    of_ctx: Vec<u32>,
+}
+
+/// Pair transmissibilities of every `active` particle with its porous neighbours (empty rows
+/// for the others).
+fn coupled_pairs(ctx: &PorousContext, st: &PorousState, active: &[bool]) -> Vec<Vec<(usize, f64)>> {
+    let nl = ctx.neighbors;
+    (0..ctx.len())
+        .into_par_iter()
+        .map(|i| {
+            if !active[i] {
+                return Vec::new();
+            }
+            nl.of(i)
+                .iter()
+                .map(|&j| j as usize)
+                .filter(|&j| ctx.is_porous(j))
+                .filter_map(|j| {
+                    let t = super::implicit::pair_transmissibility(ctx, st, i, j);
+                    (t != 0.0).then_some((j, t))
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// Potential of the non-coupled neighbours, held through the solve. Its capillary suction
+/// (Eq 4, stiff near S = 1 for small α: 6 kPa at S = 1 − 1e-4 for k_c = 1.5e4 Pa, α = 0.1)
+/// is limited to what fills the neighbour's remaining pore room within this substep: held
+/// at full strength it pulled a whole percent of pore volume into such a particle in one
+/// substep (measured; 2e7 Pa of overfill at the next), a flux that in fact stops as the
+/// particle fills.
+fn held_potentials(
+    ctx: &PorousContext,
+    st: &PorousState,
+    wet: &[bool],
+    pairs: &[Vec<(usize, f64)>],
+    dt: f64,
+) -> Vec<f64> {
+    let n = ctx.len();
+    let rho = ctx.fluid_density;
+    let mut conductance = vec![0.0; n];
+    for i in (0..n).filter(|&i| wet[i]) {
+        for &(j, t) in &pairs[i] {
+            if !wet[j] && !st.fixed[j] {
+                conductance[j] += dt * t;
+            }
+        }
+    }
+    (0..n)
+        .map(|j| {
+            if conductance[j] > 0.0 {
+                let room = (rho * st.pore_volume(j) - st.absorbed_mass[j]).max(0.0);
+                let pc = st.capillary_pressure[j].max(0.0);
+                st.potential[j] + pc - pc.min(room / conductance[j])
+            } else {
+                st.potential[j]
+            }
+        })
+        .collect()
+}
+
+/// The pressures of the `unknowns` (Pa, unknown order; negative entries are at the bound,
+/// p = 0) by MPRGP from the previous ones; fills `out`'s unknowns, iterations, residual and
+/// released count.
+fn solve_pressures(
+    net: &Network,
+    st: &PorousState,
+    bodies: &[Body],
+    unknowns: &Unknowns,
+    previous: &[f64],
+    settings: &PoreWaterSettings,
+    out: &mut PoreWaterStep,
+) -> Vec<f64> {
+    let (ctx, dt) = (net.ctx, net.dt);
+    let rho = ctx.fluid_density;
+    let list = &unknowns.list;
+    let m = list.len();
+    out.unknowns = m;
+    if m == 0 {
+        return Vec::new();
+    }
+    // Row data: storage ρ_f V_p/K_w, Darcy diagonal, right-hand side.
+    let storage: Vec<f64> = list
+        .iter()
+        .map(|u| {
+            let k_w = ctx.materials[st.material[u.ctx] as usize].pore_water_modulus;
+            rho * st.pore_volume(u.ctx) / k_w
+        })
+        .collect();
+    // Predicted volume rates B v* per body.
+    let w: Vec<Vec<DVec3>> = bodies
+        .iter()
+        .map(|body| body.sk.predicted_velocity.iter().map(|&v| dv(v)).collect())
+        .collect();
+    let mut rhs = vec![0.0; m];
+    let mut diag = vec![0.0; m];
+    for (k, u) in list.iter().enumerate() {
+        let body = &bodies[u.body];
+        // m' = ρ_f V_p' (1 + p'/K_w) from the actual state: an earlier step's residual (or
+        // linearisation error) is made good here rather than carried on.
+        let mut b = st.absorbed_mass[u.ctx]
+            - rho * st.pore_volume(u.ctx)
+            - rho * dt * body.volume_rate(&w[u.body], u.rest);
+        let mut d = storage[k] + rho * dt * dt * body.sk.biot * body.inertia_diagonal(u.rest);
+        let gu = net.base_potential(u.ctx);
+        if let Some((t, psi_air)) = net.face[u.ctx] {
+            d += dt * t;
+            b -= dt * t * (gu - psi_air);
+        }
+        for &(j, t) in &net.pairs[u.ctx] {
+            d += dt * t;
+            if net.wet[u.ctx] || net.wet[j] {
+                b -= dt * t * (gu - net.base_potential(j));
+            }
+        }
+        rhs[k] = b;
+        diag[k] = d;
+    }
+    let inv_diag: Vec<f64> = diag
+        .iter()
+        .map(|&d| if d > 0.0 { 1.0 / d } else { 0.0 })
+        .collect();
+    let mut p_unk: Vec<f64> = list.iter().map(|u| previous[u.ctx].max(0.0)).collect();
+    let (mut g, mut e) = (Vec::new(), Vec::new());
+    let mut acc: Vec<Vec<DVec3>> = vec![Vec::new(); bodies.len()];
+    let mut matvec = |x: &[f64], y: &mut Vec<f64>| {
+        y.clear();
+        y.resize(m, 0.0);
+        for (body, a) in bodies.iter().zip(acc.iter_mut()) {
+            body.force(x, &mut e, &mut g);
+            let inv = body.sk.inv_inertia;
+            let normals = body.sk.constraint_normal;
+            a.clear();
+            a.extend(g.iter().zip(inv).enumerate().map(|(r, (&f, &im))| {
+                let mut acc = f * im;
+                if let Some(&n) = normals.get(r) {
+                    constrain(&mut acc, n);
+                }
+                acc
+            }));
+        }
+        let acc = &acc;
+        y.par_iter_mut()
+            .with_min_len(ROWS_PER_TASK)
+            .enumerate()
+            .for_each(|(k, out)| {
+                let u = &list[k];
+                let body = &bodies[u.body];
+                let mut s =
+                    storage[k] * x[k] + rho * dt * dt * body.volume_rate(&acc[u.body], u.rest);
+                if let Some((t, _)) = net.face[u.ctx] {
+                    s += dt * t * x[k];
+                }
+                for &(j, t) in &net.pairs[u.ctx] {
+                    let uj = unknowns.of_ctx[j];
+                    let xj = if uj != u32::MAX { x[uj as usize] } else { 0.0 };
+                    s += dt * t * (x[k] - xj);
+                }
+                *out = s;
+            });
+    };
+    let limit: Vec<f64> = list
+        .iter()
+        .map(|u| settings.tolerance * rho * st.pore_volume(u.ctx))
+        .collect();
+    // MPRGP hands `converged` the projected residual (b − A p where p > 0, max(b − A p, 0)
+    // at p = 0, where the water only has to fit): the last one it saw is the result's.
+    let last_residual = std::cell::Cell::new(f64::INFINITY);
+    let converged = |r: &[f64]| {
+        let worst = r
+            .iter()
+            .zip(list)
+            .map(|(&r, u)| r.abs() / (rho * st.pore_volume(u.ctx)))
+            .fold(0.0, f64::max);
+        last_residual.set(worst);
+        r.iter().zip(&limit).all(|(&r, &l)| r.abs() <= l)
+    };
+    let iterations = krylov::mprgp(
+        &mut matvec,
+        &inv_diag,
+        &rhs,
+        &mut p_unk,
+        settings.max_iterations,
+        converged,
+    );
+    out.iterations += iterations;
+    out.residual = if iterations < settings.max_iterations {
+        last_residual.get()
+    } else {
+        // Stopped by the iteration limit after a step it did not check: the residual of
+        // the result itself.
+        let mut y = Vec::new();
+        matvec(&p_unk, &mut y);
+        (0..m)
+            .map(|k| {
+                let r = (rhs[k] - y[k]) / (rho * st.pore_volume(list[k].ctx));
+                if p_unk[k] > 0.0 {
+                    r.abs()
+                } else {
+                    r.max(0.0)
+                }
+            })
+            .fold(0.0, f64::max)
+    };
+    out.released = p_unk.iter().filter(|&&p| p <= 0.0).count();
+    p_unk
+}
+
+/// The skeletons' accelerations from the pore water at the pressures `clamped` (Pa, unknown
+/// order, ≥ 0), what the contact constraints took of them, and the bulk volume change with
+/// the final velocities, into `out`.
+fn skeleton_response(bodies: &[Body], clamped: &[f64], dt: f64, out: &mut PoreWaterStep) {
+    let mut force = Vec::new();
+    for (b, body) in bodies.iter().enumerate() {
+        let inv = body.sk.inv_inertia;
+        let mut vel: Vec<DVec3> = body.sk.predicted_velocity.iter().map(|&v| dv(v)).collect();
+        let mut taken = Vec::new();
+        if !clamped.is_empty() {
+            body.force(clamped, &mut Vec::new(), &mut force);
+            let normals = body.sk.constraint_normal;
+            for (a, (f, &im)) in force.iter().zip(inv).enumerate() {
+                let mut acc = *f * im;
+                if let Some(&n) = normals.get(a) {
+                    let removed = constrain(&mut acc, n);
+                    if removed != DVec3::ZERO {
+                        taken.resize(body.sk.rest.len(), Vec3A::ZERO);
+                        taken[a] = Vec3A::new(removed.x as f32, removed.y as f32, removed.z as f32);
+                    }
+                }
+                out.acceleration[b][a] = Vec3A::new(acc.x as f32, acc.y as f32, acc.z as f32);
+                vel[a] += acc * dt;
+            }
+        }
+        out.constrained_acceleration.push(taken);
+        out.volume_change.push(
+            (0..body.sk.rest.len())
+                .map(|r| dt * body.volume_rate(&vel, r))
+                .collect(),
+        );
+    }
 }
