@@ -150,188 +150,26 @@ pub fn guard_fluid(
 ) -> GuardReport {
     let n = p.len();
     debug_assert_eq!(prev.len(), n);
-    let (pos, vel, phase, mass, body, h, vol, dynamics) = (
-        &p.pos,
-        &p.vel,
-        &p.phase,
-        &p.mass,
-        &p.body,
-        &p.h,
-        &p.volume,
-        &p.dynamics,
-    );
+    let guard = Guard {
+        pos: &p.pos,
+        vel: &p.vel,
+        phase: &p.phase,
+        mass: &p.mass,
+        body: &p.body,
+        h: &p.h,
+        vol: &p.volume,
+        dynamics: &p.dynamics,
+        prev,
+        nl,
+        per,
+        kernel,
+        level,
+        dx,
+        reach,
+    };
     let fixes: Vec<Correction> = (0..n)
         .into_par_iter()
-        .filter_map(|i| {
-            let fluid = phase[i] == Phase::Fluid;
-            let free_body = phase[i].is_solid() && dynamics[i] == DynamicsKind::Free;
-            if !(fluid || free_body) {
-                return None;
-            }
-            // A fluid particle is kept out of every solid; a free body particle out of the
-            // walls and scripted solids of other bodies (its own body and other free bodies
-            // are its contact forces' business).
-            let obstacle = |j: usize| {
-                phase[j].is_solid()
-                    && (fluid || (dynamics[j] != DynamicsKind::Free && body[j] != body[i]))
-            };
-            let list = nl.of(i);
-            let mut step = per.delta(pos[i], prev[i]);
-            let mut clamped = false;
-            let len = step.length();
-            if len > reach {
-                step *= reach / len;
-                clamped = true;
-            }
-            // φ along the motion in each solid's own frame (solids may move):
-            // φ(s) = Σ_b V_b W(d0_b + s dd_b), d0_b = x_i⁰ − x_b⁰, dd_b = Δx_i − Δx_b.
-            let mut any_solid = false;
-            let mut longest = step.length();
-            let mut wall_shift = Vec3A::ZERO;
-            let mut wall_w = 0.0f32;
-            // An upper bound of φ over the whole motion: each solid at its closest possible
-            // distance |d0| − |dd| (W decreases with r). Below the level, nothing to do: the
-            // common case (fluid at rest or in the bulk) costs this one pass.
-            let mut phi_upper = 0.0f32;
-            for &j in list {
-                let j = j as usize;
-                if obstacle(j) {
-                    any_solid = true;
-                    let dj = per.delta(pos[j], prev[j]);
-                    let dd = step - dj;
-                    longest = longest.max(dd.length());
-                    let r0 = per.delta(prev[i], prev[j]).length();
-                    let w = vol[j] * kernel.w(r0, h[j]);
-                    phi_upper += vol[j] * kernel.w((r0 - dd.length()).max(0.0), h[j]);
-                    wall_shift += dj * w;
-                    wall_w += w;
-                }
-            }
-            if !any_solid || (phi_upper < level && !clamped) {
-                return None;
-            }
-            let wall_shift = if wall_w > 0.0 {
-                wall_shift / wall_w
-            } else {
-                Vec3A::ZERO
-            };
-            let phi_path = |s: f32| -> f32 {
-                let mut phi = 0.0;
-                for &j in list {
-                    let j = j as usize;
-                    if obstacle(j) {
-                        let d0 = per.delta(prev[i], prev[j]);
-                        let dd = step - per.delta(pos[j], prev[j]);
-                        phi += vol[j] * kernel.w((d0 + dd * s).length(), h[j]);
-                    }
-                }
-                phi
-            };
-            let at = |x: Vec3A| field(x, list, pos, vel, h, vol, obstacle, kernel, per);
-            let samples = ((longest / (SAMPLE_STEP_RATIO * dx)).ceil() as u32).clamp(1, 64);
-            let mut contact: Option<f32> = None;
-            if phi_path(0.0) < level {
-                let mut lo = 0.0f32;
-                for k in 1..=samples {
-                    let s = k as f32 / samples as f32;
-                    if phi_path(s) >= level {
-                        let mut hi = s;
-                        for _ in 0..BISECTIONS {
-                            let mid = 0.5 * (lo + hi);
-                            if phi_path(mid) >= level {
-                                hi = mid;
-                            } else {
-                                lo = mid;
-                            }
-                        }
-                        contact = Some(lo);
-                        break;
-                    }
-                    lo = s;
-                }
-            }
-            let mut x = prev[i] + step;
-            let mut v = vel[i];
-            let mut impulses: Vec<(u32, Vec3A)> = Vec::new();
-            let m = mass[i] as f32;
-            // Zero-restitution response along the field's normal −∇φ/|∇φ|, relative to the
-            // solids' local velocity; the impulse goes to the bodies in proportion to their
-            // share of φ.
-            let mut respond = |v: &mut Vec3A, x: Vec3A| -> Vec3A {
-                let (phi, grad, vw) = at(x);
-                let Some(nrm) = (-grad).try_normalize() else {
-                    return Vec3A::ZERO;
-                };
-                if phi <= 0.0 {
-                    return nrm;
-                }
-                let vn = (*v - vw / phi).dot(nrm);
-                if vn < 0.0 {
-                    *v -= nrm * vn;
-                    let imp = nrm * (m * vn);
-                    for &j in list {
-                        let j = j as usize;
-                        if !obstacle(j) {
-                            continue;
-                        }
-                        let w = vol[j] * kernel.w(per.delta(x, pos[j]).length(), h[j]) / phi;
-                        if w > 0.0 {
-                            match impulses.iter_mut().find(|(b, _)| *b == body[j]) {
-                                Some((_, acc)) => *acc += imp * w,
-                                None => impulses.push((body[j], imp * w)),
-                            }
-                        }
-                    }
-                }
-                nrm
-            };
-            let hit = contact.is_some();
-            if let Some(s) = contact {
-                // Stop at the contact (riding with the solids for the rest of the substep),
-                // then slide the rest of the motion along the surface if that stays outside.
-                x = prev[i] + step * s + wall_shift * (1.0 - s);
-                let nrm = respond(&mut v, x);
-                let rest = (step - wall_shift) * (1.0 - s);
-                let slide = x + (rest - nrm * rest.dot(nrm));
-                if at(slide).0 < level {
-                    x = slide;
-                }
-            }
-            // Inside at the end (started inside, or a solid moved onto it): Newton steps along
-            // the gradient to just below the level.
-            let mut pushes = 0u32;
-            for _ in 0..MAX_PUSHES {
-                let (phi, grad, _) = at(x);
-                if phi < level {
-                    break;
-                }
-                let g2 = grad.length_squared();
-                if g2 <= 0.0 {
-                    break;
-                }
-                let target = level * (1.0 - PUSH_MARGIN);
-                // Step along −∇φ by (φ − target)/|∇φ|, at least a small fraction of dx.
-                let dist = ((phi - target) / g2.sqrt()).max(0.01 * dx);
-                x -= grad / g2.sqrt() * dist;
-                pushes += 1;
-            }
-            if pushes > 0 {
-                respond(&mut v, x);
-            }
-            if !hit && pushes == 0 && !clamped {
-                return None;
-            }
-            Some(Correction {
-                slot: i,
-                pos: per.wrap(x),
-                shift: x - (prev[i] + per.delta(pos[i], prev[i])),
-                vel: v,
-                hit,
-                pushes,
-                clamped,
-                impulses,
-            })
-        })
+        .filter_map(|i| guard.correct(i))
         .collect();
     let mut report = GuardReport::default();
     for f in fixes {
@@ -352,6 +190,280 @@ pub fn guard_fluid(
         }
     }
     report
+}
+
+/// What the guard reads in one pass: the packed arrays before the correction, the
+/// positions before the drift, the list and the guard's parameters ([`guard_fluid`]).
+struct Guard<'a> {
+    pos: &'a [Vec3A],
+    vel: &'a [Vec3A],
+    phase: &'a [Phase],
+    mass: &'a [f64],
+    body: &'a [u32],
+    h: &'a [f32],
+    vol: &'a [f32],
+    dynamics: &'a [DynamicsKind],
+    prev: &'a [Vec3A],
+    nl: &'a NeighborList,
+    per: &'a Periodicity,
+    kernel: Kernel,
+    level: f32,
+    dx: f32,
+    reach: f32,
+}
+
+/// One guarded particle's motion over the substep.
+struct Motion<'a> {
+    /// Slot.
+    i: usize,
+    /// A fluid particle (else a free body particle).
+    fluid: bool,
+    /// Its neighbour row.
+    list: &'a [u32],
+    /// Displacement x − x⁰ (m), shortened to the list's reach.
+    step: Vec3A,
+}
+
+impl Guard<'_> {
+    /// Whether solid `j` is an obstacle to `m`'s particle. A fluid particle is kept out of
+    /// every solid; a free body particle out of the walls and scripted solids of other
+    /// bodies (its own body and other free bodies are its contact forces' business).
+    #[inline]
+    fn obstacle(&self, m: &Motion, j: usize) -> bool {
+        self.phase[j].is_solid()
+            && (m.fluid
+                || (self.dynamics[j] != DynamicsKind::Free && self.body[j] != self.body[m.i]))
+    }
+
+    /// The correction of particle `i`, or None when its motion stays clear of the solids.
+    fn correct(&self, i: usize) -> Option<Correction> {
+        let (pos, prev, per) = (self.pos, self.prev, self.per);
+        let fluid = self.phase[i] == Phase::Fluid;
+        let free_body = self.phase[i].is_solid() && self.dynamics[i] == DynamicsKind::Free;
+        if !(fluid || free_body) {
+            return None;
+        }
+        let mut step = per.delta(pos[i], prev[i]);
+        let mut clamped = false;
+        let len = step.length();
+        if len > self.reach {
+            step *= self.reach / len;
+            clamped = true;
+        }
+        let m = Motion {
+            i,
+            fluid,
+            list: self.nl.of(i),
+            step,
+        };
+        let sweep = self.sweep(&m)?;
+        if sweep.phi_upper < self.level && !clamped {
+            return None;
+        }
+        let samples = ((sweep.longest / (SAMPLE_STEP_RATIO * self.dx)).ceil() as u32).clamp(1, 64);
+        let contact = self.first_contact(&m, samples);
+        let mut x = prev[i] + step;
+        let mut v = self.vel[i];
+        let mut impulses: Vec<(u32, Vec3A)> = Vec::new();
+        let hit = contact.is_some();
+        if let Some(s) = contact {
+            // Stop at the contact (riding with the solids for the rest of the substep),
+            // then slide the rest of the motion along the surface if that stays outside.
+            x = prev[i] + step * s + sweep.wall_shift * (1.0 - s);
+            let nrm = self.respond(&m, &mut v, x, &mut impulses);
+            let rest = (step - sweep.wall_shift) * (1.0 - s);
+            let slide = x + (rest - nrm * rest.dot(nrm));
+            if self.at(&m, slide).0 < self.level {
+                x = slide;
+            }
+        }
+        let pushes = self.push_out(&m, &mut x);
+        if pushes > 0 {
+            self.respond(&m, &mut v, x, &mut impulses);
+        }
+        if !hit && pushes == 0 && !clamped {
+            return None;
+        }
+        Some(Correction {
+            slot: i,
+            pos: per.wrap(x),
+            shift: x - (prev[i] + per.delta(pos[i], prev[i])),
+            vel: v,
+            hit,
+            pushes,
+            clamped,
+            impulses,
+        })
+    }
+
+    /// One pass over the obstacles of `m` (None: it has none): an upper bound of φ over the
+    /// whole motion (each solid at its closest possible distance |d0| − |dd|; W decreases
+    /// with r), the longest relative motion, and the solids' W-weighted mean displacement.
+    /// Below the level, nothing is to be done: the common case (fluid at rest or in the
+    /// bulk) costs this one pass.
+    fn sweep(&self, m: &Motion) -> Option<Sweep> {
+        let (pos, prev, per, vol, h) = (self.pos, self.prev, self.per, self.vol, self.h);
+        let mut any_solid = false;
+        let mut longest = m.step.length();
+        let mut wall_shift = Vec3A::ZERO;
+        let mut wall_w = 0.0f32;
+        let mut phi_upper = 0.0f32;
+        for &j in m.list {
+            let j = j as usize;
+            if self.obstacle(m, j) {
+                any_solid = true;
+                let dj = per.delta(pos[j], prev[j]);
+                let dd = m.step - dj;
+                longest = longest.max(dd.length());
+                let r0 = per.delta(prev[m.i], prev[j]).length();
+                let w = vol[j] * self.kernel.w(r0, h[j]);
+                phi_upper += vol[j] * self.kernel.w((r0 - dd.length()).max(0.0), h[j]);
+                wall_shift += dj * w;
+                wall_w += w;
+            }
+        }
+        if !any_solid {
+            return None;
+        }
+        let wall_shift = if wall_w > 0.0 {
+            wall_shift / wall_w
+        } else {
+            Vec3A::ZERO
+        };
+        Some(Sweep {
+            longest,
+            wall_shift,
+            phi_upper,
+        })
+    }
+
+    /// φ along the motion, in each solid's own frame (solids may move), at fraction `s`:
+    /// φ(s) = Σ_b V_b W(d0_b + s dd_b), d0_b = x_i⁰ − x_b⁰, dd_b = Δx_i − Δx_b.
+    fn phi_path(&self, m: &Motion, s: f32) -> f32 {
+        let (pos, prev, per) = (self.pos, self.prev, self.per);
+        let mut phi = 0.0;
+        for &j in m.list {
+            let j = j as usize;
+            if self.obstacle(m, j) {
+                let d0 = per.delta(prev[m.i], prev[j]);
+                let dd = m.step - per.delta(pos[j], prev[j]);
+                phi += self.vol[j] * self.kernel.w((d0 + dd * s).length(), self.h[j]);
+            }
+        }
+        phi
+    }
+
+    /// The fraction of the motion at which φ first reaches the level (`samples` even
+    /// samples, then bisection), None when it starts inside or never reaches it.
+    fn first_contact(&self, m: &Motion, samples: u32) -> Option<f32> {
+        if self.phi_path(m, 0.0) >= self.level {
+            return None;
+        }
+        let mut lo = 0.0f32;
+        for k in 1..=samples {
+            let s = k as f32 / samples as f32;
+            if self.phi_path(m, s) >= self.level {
+                let mut hi = s;
+                for _ in 0..BISECTIONS {
+                    let mid = 0.5 * (lo + hi);
+                    if self.phi_path(m, mid) >= self.level {
+                        hi = mid;
+                    } else {
+                        lo = mid;
+                    }
+                }
+                return Some(lo);
+            }
+            lo = s;
+        }
+        None
+    }
+
+    /// The obstacles' field of `m` at `x` ([`field`]).
+    fn at(&self, m: &Motion, x: Vec3A) -> (f32, Vec3A, Vec3A) {
+        field(
+            x,
+            m.list,
+            self.pos,
+            self.vel,
+            self.h,
+            self.vol,
+            |j| self.obstacle(m, j),
+            self.kernel,
+            self.per,
+        )
+    }
+
+    /// Zero-restitution response of the velocity `v` at `x` along the field's normal
+    /// −∇φ/|∇φ|, relative to the solids' local velocity; the impulse goes to the bodies in
+    /// proportion to their share of φ (into `impulses`). Returns the normal (zero: none).
+    fn respond(
+        &self,
+        m: &Motion,
+        v: &mut Vec3A,
+        x: Vec3A,
+        impulses: &mut Vec<(u32, Vec3A)>,
+    ) -> Vec3A {
+        let (phi, grad, vw) = self.at(m, x);
+        let Some(nrm) = (-grad).try_normalize() else {
+            return Vec3A::ZERO;
+        };
+        if phi <= 0.0 {
+            return nrm;
+        }
+        let vn = (*v - vw / phi).dot(nrm);
+        if vn < 0.0 {
+            *v -= nrm * vn;
+            let imp = nrm * (self.mass[m.i] as f32 * vn);
+            for &j in m.list {
+                let j = j as usize;
+                if !self.obstacle(m, j) {
+                    continue;
+                }
+                let w = self.vol[j]
+                    * self
+                        .kernel
+                        .w(self.per.delta(x, self.pos[j]).length(), self.h[j])
+                    / phi;
+                if w > 0.0 {
+                    match impulses.iter_mut().find(|(b, _)| *b == self.body[j]) {
+                        Some((_, acc)) => *acc += imp * w,
+                        None => impulses.push((self.body[j], imp * w)),
+                    }
+                }
+            }
+        }
+        nrm
+    }
+
+    /// Inside at the end (started inside, or a solid moved onto it): Newton steps of `x`
+    /// along the gradient to just below the level. Returns the steps taken.
+    fn push_out(&self, m: &Motion, x: &mut Vec3A) -> u32 {
+        let mut pushes = 0u32;
+        for _ in 0..MAX_PUSHES {
+            let (phi, grad, _) = self.at(m, *x);
+            if phi < self.level {
+                break;
+            }
+            let g2 = grad.length_squared();
+            if g2 <= 0.0 {
+                break;
+            }
+            let target = self.level * (1.0 - PUSH_MARGIN);
+            // Step along −∇φ by (φ − target)/|∇φ|, at least a small fraction of dx.
+            let dist = ((phi - target) / g2.sqrt()).max(0.01 * self.dx);
+            *x -= grad / g2.sqrt() * dist;
+            pushes += 1;
+        }
+        pushes
+    }
+}
+
+/// What [`Guard::sweep`] found.
+struct Sweep {
+    longest: f32,
+    wall_shift: Vec3A,
+    phi_upper: f32,
 }
 
 /// φ of the solids among `candidates` at `x` ([`WALL_GUARD_LEVEL`]), optionally leaving out the
