@@ -459,9 +459,9 @@ mod tests {
     }
 
     /// A problem whose solution is interior (b > 0 on an M-matrix: x > 0 everywhere), started
-    /// inside, never needs ᾱ: MPRGP runs pure CG, and the power iterations are not paid (one operator
-    /// product for the initial gradient, one per CG step). Where the bound is active, the
-    /// estimate runs once: exactly POWER_ITERATIONS products more.
+    /// inside, never needs ᾱ: MPRGP runs pure CG, and the power iterations are not paid (one
+    /// operator product for the initial gradient, one per CG step). Where the bound is
+    /// active, an expansion step needs ᾱ: the estimate runs (once) and its products show.
     #[test]
     fn mprgp_runs_power_iterations_only_when_a_step_needs_them() {
         let n = 200;
@@ -474,8 +474,7 @@ mod tests {
         let tol = 1e-10;
         let converged = |r: &[f64]| r.iter().all(|r| r.abs() <= tol);
         let interior = vec![1.0; n];
-        // Started inside (from x = 0 every variable sits at the bound with a gradient
-        // pointing in, which the proportioning test must weigh with ᾱ).
+        // Started inside, where every step is a CG step.
         let mut x = vec![0.5; n];
         let it = mprgp(
             counted,

@@ -700,6 +700,7 @@ struct Network<'a> {
 }
 
 impl<'a> Network<'a> {
+    /// The network of one solve, from [`solve_pore_water`]'s inputs.
     #[expect(
         clippy::too_many_arguments,
         reason = "the solve's inputs, each a different array"
