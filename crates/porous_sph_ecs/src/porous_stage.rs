@@ -509,182 +509,232 @@ fn exchange_on_zones(
     ledger: &mut SphLedger,
     requests: &mut SphRequests,
 ) {
-    let dt = s.dt as f64;
-    let nominal = config.nominal_fluid_mass();
-    let zctx = context(&pf.zone, config, &ps.materials);
     match ps.model {
         DiffusionModel::Darcy => {
-            pf.pending_dt += dt;
-            if pf.pending_dt >= ps.porous_dt {
-                let before = pf.state.absorbed_mass.clone();
-                let (stats, region) = exchange_porous_wet_cached(
-                    &zctx,
-                    &mut pf.state,
-                    pf.pending_dt,
-                    &ps.implicit,
-                    WET_REGION_RINGS,
-                    &pf.zone_ids,
-                    &mut pf.transmissibilities,
-                );
-                pf.last_implicit = stats;
-                pf.last_wet_region = region;
-                carry_moved_momentum(
-                    &mut s.particles,
-                    &pf.zone.slots,
-                    &before,
-                    &pf.state.absorbed_mass,
-                    false,
-                );
-                ledger.inflow_mass += pf.last_implicit.boundary_inflow;
-                pf.implicit_solves += 1;
-                pf.pending_dt = 0.0;
-                // [LAD08] Eq 7 at the cadence of the porous flow it describes.
-                pore_velocity(&zctx, &mut pf.state);
-            }
+            darcy_porous_flow(s, config, ps, pf, ledger);
             if !pf.interface.is_empty() {
-                // Explicit fluid–porous exchange and volume floor on the interface.
-                let iz = &pf.interface;
-                let global: Vec<usize> = iz
-                    .slots
-                    .iter()
-                    .map(|&k| pf.zone.slots[k as usize] as usize)
-                    .collect();
-                let mut sub = pf.state.select(&iz.slots);
-                let mass_before: Vec<f64> = global.iter().map(|&g| s.particles.mass[g]).collect();
-                let pressure: Vec<f32> = global.iter().map(|&g| s.particles.pressure[g]).collect();
-                let mut mass = mass_before.clone();
-                let ictx = context(iz, config, &ps.materials);
-                let ex = exchange_fluid(
-                    &ictx,
-                    &mut sub,
-                    FluidArrays {
-                        mass: &mut mass,
-                        pressure: &pressure,
-                        nominal_mass: nominal,
-                    },
-                    dt,
-                );
-                ledger.inflow_mass += ex.boundary_inflow;
-                // [LAD08] Eq 11: a free porous particle takes up the momentum of the liquid it
-                // absorbs; what fixed and kinematic bodies take is booked.
-                let mut received = ex.porous_received.clone();
-                let mut momentum_in = ex.porous_momentum_in.clone();
-                for (k, &g) in global.iter().enumerate() {
-                    if iz.phase[k] == Phase::Porous && s.particles.dynamics[g] != DynamicsKind::Free
-                    {
-                        for (acc, dp) in ledger.absorbed_momentum.iter_mut().zip(momentum_in[k]) {
-                            *acc += dp;
-                        }
-                    }
-                }
-                // A particle emptied below the volume floor is removed right after (its
-                // remainder placed): its velocity is left alone. Dividing its momentum change by
-                // a remainder of 1e-12 of its mass turned round-off into 1e4–1e5 m/s.
-                let keep = ps.volume_floor * nominal;
-                for (k, &g) in global.iter().enumerate() {
-                    if iz.phase[k] == Phase::Fluid && mass[k] != mass_before[k] && mass[k] >= keep {
-                        s.particles.vel[g] = momentum_update(
-                            s.particles.vel[g],
-                            mass_before[k],
-                            mass[k],
-                            ex.fluid_momentum_delta[k],
-                        );
-                    }
-                }
-                let floor = absorption_floor(&ictx, &mut sub, &mut mass, nominal, ps.volume_floor);
-                for pl in &floor.placements {
-                    if iz.phase[pl.to] == Phase::Porous {
-                        let v = s.particles.vel[global[pl.from]];
-                        received[pl.to] += pl.mass;
-                        for (a, c) in momentum_in[pl.to].iter_mut().zip(v.to_array()) {
-                            *a += pl.mass * f64::from(c);
-                        }
-                    }
-                }
-                for (k, &g) in global.iter().enumerate() {
-                    if iz.phase[k] == Phase::Porous
-                        && s.particles.dynamics[g] == DynamicsKind::Free
-                        && received[k] > 0.0
-                    {
-                        let m_new = s.particles.mass[g] + sub.absorbed_mass[k];
-                        s.particles.vel[g] = momentum_update(
-                            s.particles.vel[g],
-                            m_new - received[k],
-                            m_new,
-                            momentum_in[k],
-                        );
-                    }
-                }
-                for k in floor.despawn {
-                    requests.despawn_emptied.push(s.particles.id[global[k]]);
-                }
-                update_pressures(&ictx, &mut sub);
-                pf.state.assign_exchanged(&sub, &iz.slots);
-                for (k, &g) in global.iter().enumerate() {
-                    if iz.phase[k] == Phase::Fluid {
-                        s.particles.mass[g] = mass[k];
-                    }
-                }
+                interface_exchange(s, config, ps, pf, ledger, requests);
             }
-            let mut settings = EmissionSettings::new(config.spacing, nominal);
-            settings.seed = config.seed;
-            settings.step = s.step;
-            let before: f64 = pf.state.absorbed_mass.iter().sum();
-            for r in seepage_spawns(&zctx, &mut pf.state, &pf.zone_ids, &settings, dt) {
-                // The droplet leaves with the Darcy flux on top of the particle's velocity: a
-                // free particle takes the recoil, so the pair keeps its momentum.
-                let g = pf.zone.slots[r.source] as usize;
-                if s.particles.dynamics[g] == DynamicsKind::Free {
-                    let left = s.particles.mass[g] + pf.state.absorbed_mass[r.source];
-                    let v = s.particles.vel[g];
-                    s.particles.vel[g] = v - (r.velocity - v) * (r.mass / left) as f32;
-                }
-                requests.spawn_emitted.push(SpawnParticle {
-                    position: r.position,
-                    velocity: r.velocity,
-                    mass: r.mass,
-                    h: config.nominal_h(),
-                });
-            }
-            // Seepage debited some particles: their S and pressures follow.
-            if pf.state.absorbed_mass.iter().sum::<f64>() != before {
-                update_pressures(&zctx, &mut pf.state);
-            }
+            seepage_emission(s, config, ps, pf, requests);
         }
-        DiffusionModel::Paper => {
-            // Eq 3, 7–9 on the porous zone (explicit, pair-limited), then the volume floor.
-            let mut mass = pf.zone.gather(&s.particles.mass);
-            let pressure = pf.zone.gather(&s.particles.pressure);
-            let _ = paper::step(
-                &zctx,
-                &mut pf.state,
-                FluidArrays {
-                    mass: &mut mass,
-                    pressure: &pressure,
-                    nominal_mass: nominal,
-                },
-                dt,
-            );
-            let floor = absorption_floor(&zctx, &mut pf.state, &mut mass, nominal, ps.volume_floor);
-            for k in floor.despawn {
-                requests.despawn_emptied.push(pf.zone_ids[k]);
-            }
-            update_pressures(&zctx, &mut pf.state);
-            pore_velocity(&zctx, &mut pf.state);
-            for (k, &g) in pf.zone.slots.iter().enumerate() {
-                if pf.zone.phase[k] == Phase::Fluid {
-                    s.particles.mass[g as usize] = mass[k];
-                }
-            }
-        }
+        DiffusionModel::Paper => paper_exchange(s, config, ps, pf, requests),
     }
     if let Some(r) = ps.shrink_min_ratio {
+        let nominal = config.nominal_fluid_mass();
         let h0 = config.nominal_h();
         let p = &mut s.particles;
         for ((h, m), phase) in p.h.iter_mut().zip(&p.mass).zip(&p.phase) {
             if *phase == Phase::Fluid {
                 *h = h0 * ((m / nominal).max(0.0).cbrt() as f32).clamp(r, 1.0);
             }
+        }
+    }
+}
+
+/// Darcy model: the implicit porous–porous solve on the wet region once `porous_dt` has
+/// accumulated (the moved liquid carries its momentum), then the pore velocity of Eq 7.
+fn darcy_porous_flow(
+    s: &mut SphState,
+    config: &SphConfig,
+    ps: &PorousSettings,
+    pf: &mut PorousFlow,
+    ledger: &mut SphLedger,
+) {
+    pf.pending_dt += s.dt as f64;
+    if pf.pending_dt < ps.porous_dt {
+        return;
+    }
+    let zctx = context(&pf.zone, config, &ps.materials);
+    let before = pf.state.absorbed_mass.clone();
+    let (stats, region) = exchange_porous_wet_cached(
+        &zctx,
+        &mut pf.state,
+        pf.pending_dt,
+        &ps.implicit,
+        WET_REGION_RINGS,
+        &pf.zone_ids,
+        &mut pf.transmissibilities,
+    );
+    pf.last_implicit = stats;
+    pf.last_wet_region = region;
+    carry_moved_momentum(
+        &mut s.particles,
+        &pf.zone.slots,
+        &before,
+        &pf.state.absorbed_mass,
+        false,
+    );
+    ledger.inflow_mass += pf.last_implicit.boundary_inflow;
+    pf.implicit_solves += 1;
+    pf.pending_dt = 0.0;
+    // [LAD08] Eq 7 at the cadence of the porous flow it describes.
+    pore_velocity(&zctx, &mut pf.state);
+}
+
+/// Darcy model: the explicit fluid–porous exchange and the volume floor on the interface
+/// (fluid particles beside porous ones), with the momentum of the liquid moved (Eq 11).
+fn interface_exchange(
+    s: &mut SphState,
+    config: &SphConfig,
+    ps: &PorousSettings,
+    pf: &mut PorousFlow,
+    ledger: &mut SphLedger,
+    requests: &mut SphRequests,
+) {
+    let dt = s.dt as f64;
+    let nominal = config.nominal_fluid_mass();
+    let iz = &pf.interface;
+    let global: Vec<usize> = iz
+        .slots
+        .iter()
+        .map(|&k| pf.zone.slots[k as usize] as usize)
+        .collect();
+    let mut sub = pf.state.select(&iz.slots);
+    let mass_before: Vec<f64> = global.iter().map(|&g| s.particles.mass[g]).collect();
+    let pressure: Vec<f32> = global.iter().map(|&g| s.particles.pressure[g]).collect();
+    let mut mass = mass_before.clone();
+    let ictx = context(iz, config, &ps.materials);
+    let ex = exchange_fluid(
+        &ictx,
+        &mut sub,
+        FluidArrays {
+            mass: &mut mass,
+            pressure: &pressure,
+            nominal_mass: nominal,
+        },
+        dt,
+    );
+    ledger.inflow_mass += ex.boundary_inflow;
+    // [LAD08] Eq 11: a free porous particle takes up the momentum of the liquid it
+    // absorbs; what fixed and kinematic bodies take is booked.
+    let mut received = ex.porous_received.clone();
+    let mut momentum_in = ex.porous_momentum_in.clone();
+    for (k, &g) in global.iter().enumerate() {
+        if iz.phase[k] == Phase::Porous && s.particles.dynamics[g] != DynamicsKind::Free {
+            for (acc, dp) in ledger.absorbed_momentum.iter_mut().zip(momentum_in[k]) {
+                *acc += dp;
+            }
+        }
+    }
+    // A particle emptied below the volume floor is removed right after (its remainder
+    // placed): its velocity is left alone. Dividing its momentum change by a remainder of
+    // 1e-12 of its mass turned round-off into 1e4–1e5 m/s.
+    let keep = ps.volume_floor * nominal;
+    for (k, &g) in global.iter().enumerate() {
+        if iz.phase[k] == Phase::Fluid && mass[k] != mass_before[k] && mass[k] >= keep {
+            s.particles.vel[g] = momentum_update(
+                s.particles.vel[g],
+                mass_before[k],
+                mass[k],
+                ex.fluid_momentum_delta[k],
+            );
+        }
+    }
+    let floor = absorption_floor(&ictx, &mut sub, &mut mass, nominal, ps.volume_floor);
+    for pl in &floor.placements {
+        if iz.phase[pl.to] == Phase::Porous {
+            let v = s.particles.vel[global[pl.from]];
+            received[pl.to] += pl.mass;
+            for (a, c) in momentum_in[pl.to].iter_mut().zip(v.to_array()) {
+                *a += pl.mass * f64::from(c);
+            }
+        }
+    }
+    for (k, &g) in global.iter().enumerate() {
+        if iz.phase[k] == Phase::Porous
+            && s.particles.dynamics[g] == DynamicsKind::Free
+            && received[k] > 0.0
+        {
+            let m_new = s.particles.mass[g] + sub.absorbed_mass[k];
+            s.particles.vel[g] = momentum_update(
+                s.particles.vel[g],
+                m_new - received[k],
+                m_new,
+                momentum_in[k],
+            );
+        }
+    }
+    for k in floor.despawn {
+        requests.despawn_emptied.push(s.particles.id[global[k]]);
+    }
+    update_pressures(&ictx, &mut sub);
+    pf.state.assign_exchanged(&sub, &iz.slots);
+    for (k, &g) in global.iter().enumerate() {
+        if iz.phase[k] == Phase::Fluid {
+            s.particles.mass[g] = mass[k];
+        }
+    }
+}
+
+/// Darcy model: liquid seeping out of open faces spawned as droplets (a free particle takes
+/// the recoil), then the pressures of the particles it left.
+fn seepage_emission(
+    s: &mut SphState,
+    config: &SphConfig,
+    ps: &PorousSettings,
+    pf: &mut PorousFlow,
+    requests: &mut SphRequests,
+) {
+    let dt = s.dt as f64;
+    let zctx = context(&pf.zone, config, &ps.materials);
+    let mut settings = EmissionSettings::new(config.spacing, config.nominal_fluid_mass());
+    settings.seed = config.seed;
+    settings.step = s.step;
+    let before: f64 = pf.state.absorbed_mass.iter().sum();
+    for r in seepage_spawns(&zctx, &mut pf.state, &pf.zone_ids, &settings, dt) {
+        // The droplet leaves with the Darcy flux on top of the particle's velocity: a free
+        // particle takes the recoil, so the pair keeps its momentum.
+        let g = pf.zone.slots[r.source] as usize;
+        if s.particles.dynamics[g] == DynamicsKind::Free {
+            let left = s.particles.mass[g] + pf.state.absorbed_mass[r.source];
+            let v = s.particles.vel[g];
+            s.particles.vel[g] = v - (r.velocity - v) * (r.mass / left) as f32;
+        }
+        requests.spawn_emitted.push(SpawnParticle {
+            position: r.position,
+            velocity: r.velocity,
+            mass: r.mass,
+            h: config.nominal_h(),
+        });
+    }
+    // Seepage debited some particles: their S and pressures follow.
+    if pf.state.absorbed_mass.iter().sum::<f64>() != before {
+        update_pressures(&zctx, &mut pf.state);
+    }
+}
+
+/// Paper model: Eq 3, 7–9 on the porous zone (explicit, pair-limited), then the volume
+/// floor, the pressures and the pore velocity.
+fn paper_exchange(
+    s: &mut SphState,
+    config: &SphConfig,
+    ps: &PorousSettings,
+    pf: &mut PorousFlow,
+    requests: &mut SphRequests,
+) {
+    let nominal = config.nominal_fluid_mass();
+    let zctx = context(&pf.zone, config, &ps.materials);
+    let mut mass = pf.zone.gather(&s.particles.mass);
+    let pressure = pf.zone.gather(&s.particles.pressure);
+    let _ = paper::step(
+        &zctx,
+        &mut pf.state,
+        FluidArrays {
+            mass: &mut mass,
+            pressure: &pressure,
+            nominal_mass: nominal,
+        },
+        s.dt as f64,
+    );
+    let floor = absorption_floor(&zctx, &mut pf.state, &mut mass, nominal, ps.volume_floor);
+    for k in floor.despawn {
+        requests.despawn_emptied.push(pf.zone_ids[k]);
+    }
+    update_pressures(&zctx, &mut pf.state);
+    pore_velocity(&zctx, &mut pf.state);
+    for (k, &g) in pf.zone.slots.iter().enumerate() {
+        if pf.zone.phase[k] == Phase::Fluid {
+            s.particles.mass[g as usize] = mass[k];
         }
     }
 }
