@@ -271,11 +271,7 @@ fn porous(c: &mut Criterion) {
     });
     let state = w.resource::<SphState>();
     let iz = &pf.interface;
-    let global: Vec<usize> = iz
-        .slots
-        .iter()
-        .map(|&k| pf.zone.slots[k as usize] as usize)
-        .collect();
+    let global = pf.interface_slots();
     let ictx = iz.context(
         &config.periodic,
         config.kernel,

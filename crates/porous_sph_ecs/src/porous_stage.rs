@@ -132,6 +132,17 @@ pub struct PorousFlow {
 /// in practice, and a solve whose front reaches the outer ring is redone on the whole body.
 pub const WET_REGION_RINGS: usize = 2;
 
+impl PorousFlow {
+    /// The packed slot of every interface particle (interface order).
+    pub fn interface_slots(&self) -> Vec<usize> {
+        self.interface
+            .slots
+            .iter()
+            .map(|&k| self.zone.slots[k as usize] as usize)
+            .collect()
+    }
+}
+
 impl Default for PorousFlow {
     fn default() -> Self {
         Self {
@@ -584,11 +595,7 @@ fn interface_exchange(
     let dt = s.dt as f64;
     let nominal = config.nominal_fluid_mass();
     let iz = &pf.interface;
-    let global: Vec<usize> = iz
-        .slots
-        .iter()
-        .map(|&k| pf.zone.slots[k as usize] as usize)
-        .collect();
+    let global = pf.interface_slots();
     let mut sub = pf.state.select(&iz.slots);
     let mass_before: Vec<f64> = global.iter().map(|&g| s.particles.mass[g]).collect();
     let pressure: Vec<f32> = global.iter().map(|&g| s.particles.pressure[g]).collect();
